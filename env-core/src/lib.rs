@@ -1,0 +1,24 @@
+//! # bekker-env-core
+//!
+//! The pure-Rust core of bekker, a reinforcement-learning and optimisation environment of a
+//! six-wheeled rocker-bogie lunar rover on deformable soil (Wu, Li, Zhao & Li 2011, Procedia
+//! Engineering 15, 510–515). This crate has no Python dependency; `bekker-bindings` wraps it.
+//!
+//! - [`soil`]: soil parameters and the named presets;
+//! - [`wheel`]: rigid wheel geometry;
+//! - [`terramechanics`]: the Wong–Reece wheel–soil model and the static single-wheel problem;
+//! - [`quadrature`]: Gauss–Legendre rules;
+//! - [`error`]: the crate's one error type.
+//!
+//! All quantities are SI; angles are radians except config fields named `*_deg`.
+
+pub mod error;
+pub mod quadrature;
+pub mod soil;
+pub mod terramechanics;
+pub mod wheel;
+
+pub use error::{CoreError, Result};
+pub use soil::{SoilParams, SoilPreset, SoilSpec};
+pub use terramechanics::{ContactForces, StaticSolution, WongReece};
+pub use wheel::Wheel;

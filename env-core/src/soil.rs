@@ -1,0 +1,321 @@
+//! Soil parameters for the Bekker/Wong–Reece wheel–soil model, and the named presets of SPEC.md §3.
+//!
+//! A config names a preset and may override any field ([`SoilSpec`]); [`SoilSpec::resolve`] applies
+//! the overrides and validates the result, naming the bad field and its allowed range.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CoreError, Result, check_range};
+
+/// Parameters of one soil.
+///
+/// Pressure–sinkage (Bekker): p = (k_c/b + k_φ) zⁿ. Shear (Mohr–Coulomb with Janosi–Hanamoto
+/// mobilisation): τ = (c + σ tan φ)(1 − e^(−|j|/K)). Stress distribution (Wong–Reece): the angle of
+/// peak stress θm = (a0 + a1 λ) θ1. Defaults are the `lunar-nominal` preset.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SoilParams {
+    /// Sinkage exponent n (dimensionless). Default 1.0. Allowed (0, 3].
+    pub sinkage_exponent: f64,
+    /// Cohesive modulus of deformation k_c, N/m^(n+1). Default 1400. Allowed: finite, with
+    /// k_c/b + k_φ > 0 for the wheel it is used with.
+    pub k_c: f64,
+    /// Frictional modulus of deformation k_φ, N/m^(n+2). Default 820 000. Allowed [0, ∞).
+    pub k_phi: f64,
+    /// Cohesion c, Pa. Default 170. Allowed [0, ∞).
+    pub cohesion_pa: f64,
+    /// Internal friction angle φ, degrees. Default 35. Allowed [0, 90).
+    pub friction_angle_deg: f64,
+    /// Shear deformation modulus K (Janosi–Hanamoto), m. Default 0.018. Allowed (0, ∞).
+    pub shear_modulus_m: f64,
+    /// Wong–Reece coefficient a0 of the peak-stress angle θm = (a0 + a1 λ) θ1 (dimensionless).
+    /// Default 0.40. With a1, a0 ± |a1| must lie in (0, 1) so θm stays inside the contact.
+    pub a0: f64,
+    /// Wong–Reece slip coefficient a1 of θm (dimensionless). Default 0.15.
+    pub a1: f64,
+    /// Rebound ratio κ of the exit angle θ2 = −acos(1 − κ z/r) (dimensionless; Ishigami uses about
+    /// 0.9 at the rear of the wheel). Default 0, which gives θ2 = 0 (no rebound contact). Allowed
+    /// [0, 1].
+    pub rebound_ratio: f64,
+}
+
+impl Default for SoilParams {
+    fn default() -> Self {
+        SoilPreset::LunarNominal.params()
+    }
+}
+
+impl SoilParams {
+    /// Internal friction angle φ in radians.
+    pub fn friction_angle_rad(&self) -> f64 {
+        self.friction_angle_deg.to_radians()
+    }
+
+    /// Checks every field's range, naming the field (prefixed by `path`, e.g. `"soil"`).
+    pub fn validate(&self, path: &str) -> Result<()> {
+        let f = |name: &str| {
+            if path.is_empty() {
+                name.to_string()
+            } else {
+                format!("{path}.{name}")
+            }
+        };
+        check_range(
+            &f("sinkage_exponent"),
+            self.sinkage_exponent,
+            0.0,
+            false,
+            3.0,
+            true,
+        )?;
+        check_range(&f("k_c"), self.k_c, f64::MIN, true, f64::MAX, true)?;
+        check_range(&f("k_phi"), self.k_phi, 0.0, true, f64::MAX, true)?;
+        check_range(
+            &f("cohesion_pa"),
+            self.cohesion_pa,
+            0.0,
+            true,
+            f64::MAX,
+            true,
+        )?;
+        check_range(
+            &f("friction_angle_deg"),
+            self.friction_angle_deg,
+            0.0,
+            true,
+            90.0,
+            false,
+        )?;
+        check_range(
+            &f("shear_modulus_m"),
+            self.shear_modulus_m,
+            0.0,
+            false,
+            f64::MAX,
+            true,
+        )?;
+        check_range(&f("a0"), self.a0, 0.0, false, 1.0, false)?;
+        check_range(&f("a1"), self.a1, -1.0, false, 1.0, false)?;
+        if self.a0 - self.a1.abs() <= 0.0 || self.a0 + self.a1.abs() >= 1.0 {
+            return Err(CoreError::config(
+                f("a1"),
+                format!(
+                    "a0 ± |a1| = [{}, {}] must lie inside (0, 1) so that the peak-stress angle \
+                     θm = (a0 + a1 λ) θ1 stays inside the contact for every slip λ in [-1, 1]",
+                    self.a0 - self.a1.abs(),
+                    self.a0 + self.a1.abs()
+                ),
+            ));
+        }
+        check_range(
+            &f("rebound_ratio"),
+            self.rebound_ratio,
+            0.0,
+            true,
+            1.0,
+            true,
+        )?;
+        Ok(())
+    }
+}
+
+/// The named soils of SPEC.md §3.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SoilPreset {
+    /// The paper's lunar soil (Lunar Sourcebook values): n = 1, k_c = 1400, k_φ = 820 000,
+    /// c = 170 Pa, φ = 35°, with K = 0.018 m, a0 = 0.40, a1 = 0.15 (not in the paper; the values
+    /// commonly used with this soil). The default.
+    #[default]
+    LunarNominal,
+    /// Lunar regolith simulant of Ishigami et al. (2007), J. Field Robotics 24(3): n = 1,
+    /// k_c = 1370, k_φ = 814 000, c = 800 Pa, φ = 37.2°, K = 0.036 m, a0 = 0.40, a1 = 0.15.
+    RegolithSimulant,
+}
+
+impl SoilPreset {
+    /// Every preset, in the order the docs list them.
+    pub const ALL: [SoilPreset; 2] = [SoilPreset::LunarNominal, SoilPreset::RegolithSimulant];
+
+    /// The preset's config name (`lunar-nominal`, `regolith-simulant`).
+    pub fn name(self) -> &'static str {
+        match self {
+            SoilPreset::LunarNominal => "lunar-nominal",
+            SoilPreset::RegolithSimulant => "regolith-simulant",
+        }
+    }
+
+    /// The preset's parameters (SPEC.md §3 table).
+    pub fn params(self) -> SoilParams {
+        match self {
+            SoilPreset::LunarNominal => SoilParams {
+                sinkage_exponent: 1.0,
+                k_c: 1400.0,
+                k_phi: 820_000.0,
+                cohesion_pa: 170.0,
+                friction_angle_deg: 35.0,
+                shear_modulus_m: 0.018,
+                a0: 0.40,
+                a1: 0.15,
+                rebound_ratio: 0.0,
+            },
+            SoilPreset::RegolithSimulant => SoilParams {
+                sinkage_exponent: 1.0,
+                k_c: 1370.0,
+                k_phi: 814_000.0,
+                cohesion_pa: 800.0,
+                friction_angle_deg: 37.2,
+                shear_modulus_m: 0.036,
+                a0: 0.40,
+                a1: 0.15,
+                rebound_ratio: 0.0,
+            },
+        }
+    }
+}
+
+impl fmt::Display for SoilPreset {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for SoilPreset {
+    type Err = CoreError;
+
+    fn from_str(s: &str) -> Result<Self> {
+        Self::ALL
+            .into_iter()
+            .find(|p| p.name() == s)
+            .ok_or_else(|| {
+                let known: Vec<_> = Self::ALL.iter().map(|p| p.name()).collect();
+                CoreError::config(
+                    "soil.preset",
+                    format!(
+                        "unknown soil preset {s:?}; known presets: {}",
+                        known.join(", ")
+                    ),
+                )
+            })
+    }
+}
+
+/// A soil as written in a config: a preset plus optional per-field overrides.
+///
+/// JSON example: `{"preset": "regolith-simulant", "cohesion_pa": 600}`. Unknown fields are rejected.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SoilSpec {
+    /// The preset the overrides apply to. Default `lunar-nominal`.
+    pub preset: SoilPreset,
+    /// Override of [`SoilParams::sinkage_exponent`].
+    pub sinkage_exponent: Option<f64>,
+    /// Override of [`SoilParams::k_c`], N/m^(n+1).
+    pub k_c: Option<f64>,
+    /// Override of [`SoilParams::k_phi`], N/m^(n+2).
+    pub k_phi: Option<f64>,
+    /// Override of [`SoilParams::cohesion_pa`], Pa.
+    pub cohesion_pa: Option<f64>,
+    /// Override of [`SoilParams::friction_angle_deg`], degrees.
+    pub friction_angle_deg: Option<f64>,
+    /// Override of [`SoilParams::shear_modulus_m`], m.
+    pub shear_modulus_m: Option<f64>,
+    /// Override of [`SoilParams::a0`].
+    pub a0: Option<f64>,
+    /// Override of [`SoilParams::a1`].
+    pub a1: Option<f64>,
+    /// Override of [`SoilParams::rebound_ratio`].
+    pub rebound_ratio: Option<f64>,
+}
+
+impl SoilSpec {
+    /// The preset's parameters with the overrides applied, validated (errors are prefixed `path`).
+    pub fn resolve(&self, path: &str) -> Result<SoilParams> {
+        let mut p = self.preset.params();
+        let set = |dst: &mut f64, src: Option<f64>| {
+            if let Some(v) = src {
+                *dst = v;
+            }
+        };
+        set(&mut p.sinkage_exponent, self.sinkage_exponent);
+        set(&mut p.k_c, self.k_c);
+        set(&mut p.k_phi, self.k_phi);
+        set(&mut p.cohesion_pa, self.cohesion_pa);
+        set(&mut p.friction_angle_deg, self.friction_angle_deg);
+        set(&mut p.shear_modulus_m, self.shear_modulus_m);
+        set(&mut p.a0, self.a0);
+        set(&mut p.a1, self.a1);
+        set(&mut p.rebound_ratio, self.rebound_ratio);
+        p.validate(path)?;
+        Ok(p)
+    }
+
+    /// Parses a JSON soil spec (a preset name as a bare JSON string is accepted too).
+    pub fn from_json(text: &str) -> Result<Self> {
+        if let Ok(name) = serde_json::from_str::<String>(text) {
+            return Ok(Self {
+                preset: name.parse()?,
+                ..Self::default()
+            });
+        }
+        serde_json::from_str(text).map_err(|e| CoreError::ConfigParse(format!("soil: {e}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_is_lunar_nominal_and_valid() {
+        assert_eq!(SoilParams::default(), SoilPreset::LunarNominal.params());
+        for p in SoilPreset::ALL {
+            p.params().validate("soil").unwrap();
+            assert_eq!(p.name().parse::<SoilPreset>().unwrap(), p);
+        }
+    }
+
+    #[test]
+    fn friction_angle_of_90_degrees_is_rejected_with_its_path() {
+        let spec = SoilSpec {
+            friction_angle_deg: Some(90.0),
+            ..SoilSpec::default()
+        };
+        let err = spec.resolve("soil").unwrap_err().to_string();
+        assert!(err.contains("soil.friction_angle_deg"), "{err}");
+        assert!(err.contains("[0, 90)"), "{err}");
+    }
+
+    #[test]
+    fn overrides_apply_to_the_named_preset() {
+        let spec =
+            SoilSpec::from_json(r#"{"preset": "regolith-simulant", "cohesion_pa": 600}"#).unwrap();
+        let p = spec.resolve("soil").unwrap();
+        assert_eq!(p.cohesion_pa, 600.0);
+        assert_eq!(p.k_phi, 814_000.0);
+    }
+
+    #[test]
+    fn unknown_fields_and_presets_are_rejected() {
+        let err = SoilSpec::from_json(r#"{"cohesion": 600}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("unknown field `cohesion`"), "{err}");
+        let err = SoilSpec::from_json(r#""mars""#).unwrap_err().to_string();
+        assert!(err.contains("lunar-nominal, regolith-simulant"), "{err}");
+    }
+
+    #[test]
+    fn peak_angle_coefficients_must_keep_theta_m_inside_the_contact() {
+        let p = SoilParams {
+            a0: 0.9,
+            a1: 0.15,
+            ..SoilParams::default()
+        };
+        let err = p.validate("soil").unwrap_err().to_string();
+        assert!(err.contains("soil.a1"), "{err}");
+    }
+}

@@ -1,0 +1,552 @@
+//! Rigid wheel on deformable soil: the Wong–Reece model (SPEC.md §3).
+//!
+//! Angles are measured at the wheel axle from the downward contact normal, positive towards the
+//! direction of travel: the soil is met at the entry angle θ1 > 0 and left at the exit angle
+//! θ2 ≤ 0. Forces are in the local contact frame: `normal_force_n` along the contact normal
+//! (pointing from the soil into the wheel), `drawbar_pull_n` along the tangent in the direction of
+//! travel, and `soil_torque_nm` about the axle, positive when it opposes a forward (driving) spin.
+//!
+//! Equations (Wong & Reece 1967, J. Terramechanics 4(1) and 4(2); Wong, *Theory of Ground
+//! Vehicles*, 4th ed., §2.4 and §4.3; Ishigami et al. 2007, J. Field Robotics 24(3)):
+//! - θ1 = acos(1 − z/r), θ2 = −acos(1 − κ z/r), θm = (a0 + a1 λ) θ1;
+//! - σ(θ) = k (cos θ − cos θ1)ⁿ on [θm, θ1] and
+//!   σ(θ) = k (cos(θ1 − (θ − θ2)(θ1 − θm)/(θm − θ2)) − cos θ1)ⁿ on [θ2, θm), with
+//!   k = (k_c/b + k_φ) rⁿ;
+//! - τ(θ) = (c + σ tan φ)(1 − e^(−|j|/K)) sgn j, with the shear displacement
+//!   j(θ) = r[(θ1 − θ) − ρ (sin θ1 − sin θ)], where ρ = v/(rω) is the wheel's velocity ratio:
+//!   ρ = 1 − λ when driving (λ ≥ 0, SPEC.md eq. 3 with λ = (rω − v)/(rω)) and ρ = 1/(1 + λ) when
+//!   braking (λ < 0, λ = (rω − v)/v). Both branches give ρ = 1 and dρ/dλ = −1 at λ = 0, so the
+//!   model is continuously differentiable through zero slip; a locked wheel (λ = −1) mobilises the
+//!   full shear strength;
+//! - W = r b ∫(σ cos θ + τ sin θ) dθ, DP = r b ∫(τ cos θ − σ sin θ) dθ, T = r² b ∫ τ dθ over
+//!   [θ2, θ1].
+//!
+//! The integrals are evaluated by Gauss–Legendre quadrature on each of the two segments [θ2, θm]
+//! and [θm, θ1], split at the kink of σ at θm. With n = 1 the integrand is smooth on each segment,
+//! so the [`FAST_POINTS`]-point rule agrees with the converged integral ([`CONVERGED_POINTS`]) to
+//! well under 1% over the operating box (proved by `tests/fast_path.rs`).
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CoreError, Result, check_range};
+use crate::quadrature::GaussLegendre;
+use crate::soil::SoilParams;
+use crate::wheel::Wheel;
+
+/// Gauss–Legendre points per segment of the fast path used by the simulator.
+pub const FAST_POINTS: usize = 8;
+/// Gauss–Legendre points per segment of the converged reference evaluation.
+pub const CONVERGED_POINTS: usize = 256;
+/// Bound of the slip ratio's domain: λ ∈ [−1, 1] (SPEC.md §1).
+pub const SLIP_LIMIT: f64 = 1.0;
+
+/// Forces and contact angles of one wheel on the soil.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ContactForces {
+    /// Normal load W carried by the soil, along the contact normal, N.
+    pub normal_force_n: f64,
+    /// Drawbar pull DP along the contact tangent (direction of travel), N.
+    pub drawbar_pull_n: f64,
+    /// Soil torque T about the axle, N·m; positive opposes a forward spin.
+    pub soil_torque_nm: f64,
+    /// Entry angle θ1, rad.
+    pub entry_angle_rad: f64,
+    /// Exit angle θ2 (≤ 0), rad.
+    pub exit_angle_rad: f64,
+    /// Angle of peak normal stress θm, rad.
+    pub peak_stress_angle_rad: f64,
+}
+
+/// Solution of the static single-wheel problem: the sinkage that carries a load at a slip.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct StaticSolution {
+    /// Sinkage z below the undeformed surface, m.
+    pub sinkage_m: f64,
+    /// Forces at that sinkage (its `normal_force_n` equals the load to solver tolerance).
+    pub forces: ContactForces,
+}
+
+/// Angles and kinematics of one contact, shared by every quadrature node.
+#[derive(Debug, Clone, Copy)]
+struct ContactGeometry {
+    theta1: f64,
+    theta2: f64,
+    theta_m: f64,
+    cos_theta1: f64,
+    sin_theta1: f64,
+    /// ρ = v/(rω), see the module docs.
+    velocity_ratio: f64,
+}
+
+/// The Wong–Reece model of one wheel on one soil, with its quadrature rule built once.
+#[derive(Debug, Clone)]
+pub struct WongReece {
+    wheel: Wheel,
+    soil: SoilParams,
+    /// k = (k_c/b + k_φ) rⁿ, Pa.
+    stress_coefficient: f64,
+    tan_phi: f64,
+    rule: GaussLegendre,
+}
+
+impl WongReece {
+    /// Builds the model with `points_per_segment` Gauss–Legendre points on each side of θm.
+    /// Validates the wheel and the soil (errors name `wheel.*` / `soil.*`).
+    pub fn new(wheel: Wheel, soil: SoilParams, points_per_segment: usize) -> Result<Self> {
+        wheel.validate("wheel")?;
+        soil.validate("soil")?;
+        let modulus = soil.k_c / wheel.width_m + soil.k_phi;
+        if modulus <= 0.0 {
+            return Err(CoreError::config(
+                "soil.k_c",
+                format!(
+                    "k_c/b + k_phi = {modulus} must be positive (k_c = {}, b = {} m, k_phi = {})",
+                    soil.k_c, wheel.width_m, soil.k_phi
+                ),
+            ));
+        }
+        Ok(Self {
+            wheel,
+            soil,
+            stress_coefficient: modulus * wheel.radius_m.powf(soil.sinkage_exponent),
+            tan_phi: soil.friction_angle_rad().tan(),
+            rule: GaussLegendre::new(points_per_segment)?,
+        })
+    }
+
+    /// The fast model ([`FAST_POINTS`] per segment) used by the simulator.
+    pub fn fast(wheel: Wheel, soil: SoilParams) -> Result<Self> {
+        Self::new(wheel, soil, FAST_POINTS)
+    }
+
+    /// The converged reference model ([`CONVERGED_POINTS`] per segment).
+    pub fn converged(wheel: Wheel, soil: SoilParams) -> Result<Self> {
+        Self::new(wheel, soil, CONVERGED_POINTS)
+    }
+
+    /// The wheel.
+    pub fn wheel(&self) -> &Wheel {
+        &self.wheel
+    }
+
+    /// The soil.
+    pub fn soil(&self) -> &SoilParams {
+        &self.soil
+    }
+
+    /// Quadrature points per segment.
+    pub fn points_per_segment(&self) -> usize {
+        self.rule.len()
+    }
+
+    /// Checks a sinkage (m) and a slip ratio against the model's domain: z ∈ [0, r], λ ∈ [−1, 1].
+    pub fn check_state(&self, sinkage_m: f64, slip: f64) -> Result<()> {
+        let r = self.wheel.radius_m;
+        if !(sinkage_m.is_finite() && (0.0..=r).contains(&sinkage_m)) {
+            return Err(CoreError::input(
+                "sinkage",
+                format!("{sinkage_m} m is outside [0, r] = [0, {r}] m (must be finite)"),
+            ));
+        }
+        check_slip(slip)
+    }
+
+    /// Wong–Reece forces at sinkage z (m) and slip λ, checking both first.
+    pub fn forces(&self, sinkage_m: f64, slip: f64) -> Result<ContactForces> {
+        self.check_state(sinkage_m, slip)?;
+        Ok(self.forces_unchecked(sinkage_m, slip))
+    }
+
+    /// Wong–Reece forces without input checks, for hot loops whose inputs are valid by
+    /// construction. Sinkage is clamped to [0, r] and slip to [−1, 1]; NaN inputs give NaN
+    /// outputs. Allocates nothing.
+    pub fn forces_unchecked(&self, sinkage_m: f64, slip: f64) -> ContactForces {
+        let r = self.wheel.radius_m;
+        let z = sinkage_m.clamp(0.0, r);
+        let slip = slip.clamp(-SLIP_LIMIT, SLIP_LIMIT);
+        if z <= 0.0 {
+            // No penetration: no contact. (The peak-angle fraction is still reported as 0 rad.)
+            return ContactForces::default();
+        }
+        let g = self.geometry(z, slip);
+        let (mut sum_w, mut sum_dp, mut sum_t) = (0.0, 0.0, 0.0);
+        for (lo, hi, rear) in [(g.theta2, g.theta_m, true), (g.theta_m, g.theta1, false)] {
+            let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+            if half <= 0.0 {
+                continue;
+            }
+            let (mut w_acc, mut dp_acc, mut t_acc) = (0.0, 0.0, 0.0);
+            for (x, wt) in self.rule.nodes().iter().zip(self.rule.weights()) {
+                let theta = mid + half * x;
+                let (sin_t, cos_t) = theta.sin_cos();
+                let sigma = self.normal_stress_at(&g, theta, cos_t, rear);
+                let tau = self.shear_stress_at(&g, theta, sin_t, sigma);
+                w_acc += wt * (sigma * cos_t + tau * sin_t);
+                dp_acc += wt * (tau * cos_t - sigma * sin_t);
+                t_acc += wt * tau;
+            }
+            sum_w += half * w_acc;
+            sum_dp += half * dp_acc;
+            sum_t += half * t_acc;
+        }
+        let rb = r * self.wheel.width_m;
+        ContactForces {
+            normal_force_n: rb * sum_w,
+            drawbar_pull_n: rb * sum_dp,
+            soil_torque_nm: r * rb * sum_t,
+            entry_angle_rad: g.theta1,
+            exit_angle_rad: g.theta2,
+            peak_stress_angle_rad: g.theta_m,
+        }
+    }
+
+    /// Normal and shear stress (σ, τ) in Pa at angle θ (rad) for sinkage z (m) and slip λ, for
+    /// plotting and tests. Zero outside [θ2, θ1].
+    pub fn stresses(&self, sinkage_m: f64, slip: f64, theta: f64) -> Result<(f64, f64)> {
+        self.check_state(sinkage_m, slip)?;
+        if sinkage_m <= 0.0 {
+            return Ok((0.0, 0.0));
+        }
+        let g = self.geometry(sinkage_m, slip);
+        if !(g.theta2..=g.theta1).contains(&theta) {
+            return Ok((0.0, 0.0));
+        }
+        let (sin_t, cos_t) = theta.sin_cos();
+        let sigma = self.normal_stress_at(&g, theta, cos_t, theta < g.theta_m);
+        Ok((sigma, self.shear_stress_at(&g, theta, sin_t, sigma)))
+    }
+
+    fn geometry(&self, z: f64, slip: f64) -> ContactGeometry {
+        let r = self.wheel.radius_m;
+        let cos_theta1 = 1.0 - z / r;
+        let theta1 = cos_theta1.acos();
+        let theta2 = -(1.0 - self.soil.rebound_ratio * z / r).acos();
+        // ρ = v/(rω); the braking branch is capped where 1 + λ → 0 (locked wheel): ρ = 1e12 already
+        // saturates the shear mobilisation 1 − e^(−|j|/K) to 1 at every node.
+        let velocity_ratio = if slip >= 0.0 {
+            1.0 - slip
+        } else {
+            1.0 / (1.0 + slip).max(1e-12)
+        };
+        ContactGeometry {
+            theta1,
+            theta2,
+            theta_m: (self.soil.a0 + self.soil.a1 * slip) * theta1,
+            cos_theta1,
+            sin_theta1: (1.0 - cos_theta1 * cos_theta1).max(0.0).sqrt(),
+            velocity_ratio,
+        }
+    }
+
+    /// Wong–Reece normal stress σ(θ), Pa. `rear` selects the [θ2, θm) branch.
+    #[inline]
+    fn normal_stress_at(&self, g: &ContactGeometry, theta: f64, cos_theta: f64, rear: bool) -> f64 {
+        let cos_equiv = if rear {
+            (g.theta1 - (theta - g.theta2) * (g.theta1 - g.theta_m) / (g.theta_m - g.theta2)).cos()
+        } else {
+            cos_theta
+        };
+        let depth = (cos_equiv - g.cos_theta1).max(0.0);
+        let n = self.soil.sinkage_exponent;
+        // n = 1 is both presets; skipping powf there halves the cost of a node.
+        let shape = if n == 1.0 { depth } else { depth.powf(n) };
+        self.stress_coefficient * shape
+    }
+
+    /// Janosi–Hanamoto shear stress τ(θ), Pa, given σ(θ).
+    #[inline]
+    fn shear_stress_at(&self, g: &ContactGeometry, theta: f64, sin_theta: f64, sigma: f64) -> f64 {
+        let r = self.wheel.radius_m;
+        let j = r * ((g.theta1 - theta) - g.velocity_ratio * (g.sin_theta1 - sin_theta));
+        let strength = self.soil.cohesion_pa + sigma * self.tan_phi;
+        let mobilised = -(-j.abs() / self.soil.shear_modulus_m).exp_m1();
+        strength * mobilised * j.signum()
+    }
+
+    /// Solves the static single-wheel problem: the sinkage z ∈ (0, r] whose normal force equals
+    /// `load_n` (N) at slip λ, by Brent's bracketed root find on [0, r] (W(0) = 0 and W grows with
+    /// z). Errors: a negative or non-finite load or slip ([`CoreError::InvalidInput`]); a load above
+    /// what z = r carries ([`CoreError::LoadExceedsCapacity`]).
+    pub fn solve_sinkage(&self, load_n: f64, slip: f64) -> Result<StaticSolution> {
+        if !(load_n.is_finite() && load_n >= 0.0) {
+            return Err(CoreError::input(
+                "load",
+                format!("{load_n} N must be finite and non-negative"),
+            ));
+        }
+        check_slip(slip)?;
+        let r = self.wheel.radius_m;
+        if load_n == 0.0 {
+            return Ok(StaticSolution::default());
+        }
+        let at_full = self.forces_unchecked(r, slip);
+        if at_full.normal_force_n < load_n {
+            return Err(CoreError::LoadExceedsCapacity {
+                load_n,
+                slip,
+                capacity_n: at_full.normal_force_n,
+            });
+        }
+        let sinkage_m = brent(
+            |z| self.forces_unchecked(z, slip).normal_force_n - load_n,
+            0.0,
+            r,
+            -load_n,
+            at_full.normal_force_n - load_n,
+            1e-13 * r,
+        )?;
+        Ok(StaticSolution {
+            sinkage_m,
+            forces: self.forces_unchecked(sinkage_m, slip),
+        })
+    }
+
+    /// [`Self::forces`] over paired slices, in parallel (rayon's global pool). Every input is
+    /// checked before any is evaluated; the first bad one (lowest index) is reported with its index.
+    pub fn forces_many(&self, sinkage_m: &[f64], slip: &[f64]) -> Result<Vec<ContactForces>> {
+        check_same_len(sinkage_m.len(), slip.len(), "slip")?;
+        for (i, (&z, &s)) in sinkage_m.iter().zip(slip).enumerate() {
+            self.check_state(z, s).map_err(|e| e.at_index(i))?;
+        }
+        Ok(sinkage_m
+            .par_iter()
+            .zip(slip)
+            .with_min_len(512)
+            .map(|(&z, &s)| self.forces_unchecked(z, s))
+            .collect())
+    }
+
+    /// [`Self::solve_sinkage`] over paired slices, in parallel; one result per element, in order.
+    pub fn solve_sinkage_many(
+        &self,
+        load_n: &[f64],
+        slip: &[f64],
+    ) -> Result<Vec<Result<StaticSolution>>> {
+        check_same_len(load_n.len(), slip.len(), "slip")?;
+        Ok(load_n
+            .par_iter()
+            .zip(slip)
+            .with_min_len(64)
+            .map(|(&w, &s)| self.solve_sinkage(w, s))
+            .collect())
+    }
+}
+
+fn check_slip(slip: f64) -> Result<()> {
+    if slip.is_finite() && (-SLIP_LIMIT..=SLIP_LIMIT).contains(&slip) {
+        Ok(())
+    } else {
+        Err(CoreError::input(
+            "slip",
+            format!("{slip} is outside the slip ratio's domain [-1, 1] (must be finite)"),
+        ))
+    }
+}
+
+fn check_same_len(first: usize, second: usize, second_name: &'static str) -> Result<()> {
+    if first == second {
+        Ok(())
+    } else {
+        Err(CoreError::input(
+            second_name,
+            format!("has {second} elements but the first argument has {first}"),
+        ))
+    }
+}
+
+/// Brent's method (Brent 1973, *Algorithms for Minimization without Derivatives*, ch. 4; the
+/// `zbrent` form of *Numerical Recipes* §9.3) for f(x) = 0 on [a, b] with f(a)·f(b) ≤ 0.
+fn brent(
+    f: impl Fn(f64) -> f64,
+    mut a: f64,
+    mut b: f64,
+    mut fa: f64,
+    mut fb: f64,
+    xtol: f64,
+) -> Result<f64> {
+    const MAX_ITER: usize = 200;
+    if fa == 0.0 {
+        return Ok(a);
+    }
+    if fb == 0.0 {
+        return Ok(b);
+    }
+    let (mut c, mut fc) = (b, fb);
+    let (mut d, mut e) = (b - a, b - a);
+    for _ in 0..MAX_ITER {
+        if (fb > 0.0) == (fc > 0.0) {
+            c = a;
+            fc = fa;
+            d = b - a;
+            e = d;
+        }
+        if fc.abs() < fb.abs() {
+            a = b;
+            b = c;
+            c = a;
+            fa = fb;
+            fb = fc;
+            fc = fa;
+        }
+        let tol = 2.0 * f64::EPSILON * b.abs() + 0.5 * xtol;
+        let m = 0.5 * (c - b);
+        if m.abs() <= tol || fb == 0.0 {
+            return Ok(b);
+        }
+        if e.abs() >= tol && fa.abs() > fb.abs() {
+            // Inverse quadratic interpolation, or the secant step when only two points differ.
+            let s = fb / fa;
+            let (mut p, mut q) = if a == c {
+                (2.0 * m * s, 1.0 - s)
+            } else {
+                let q = fa / fc;
+                let rr = fb / fc;
+                (
+                    s * (2.0 * m * q * (q - rr) - (b - a) * (rr - 1.0)),
+                    (q - 1.0) * (rr - 1.0) * (s - 1.0),
+                )
+            };
+            if p > 0.0 {
+                q = -q;
+            }
+            p = p.abs();
+            if 2.0 * p < (3.0 * m * q - (tol * q).abs()).min((e * q).abs()) {
+                e = d;
+                d = p / q;
+            } else {
+                d = m;
+                e = d;
+            }
+        } else {
+            d = m;
+            e = d;
+        }
+        a = b;
+        fa = fb;
+        b += if d.abs() > tol { d } else { tol.copysign(m) };
+        fb = f(b);
+    }
+    Err(CoreError::NoConvergence {
+        solver: "Brent sinkage solve",
+        iterations: MAX_ITER,
+    })
+}
+
+/// Options of the wheel–soil model as a config section.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TerramechanicsConfig {
+    /// Gauss–Legendre points on each of the two segments of the contact (dimensionless). Default
+    /// [`FAST_POINTS`] = 8. Allowed [2, 1024].
+    pub quadrature_points: usize,
+}
+
+impl Default for TerramechanicsConfig {
+    fn default() -> Self {
+        Self {
+            quadrature_points: FAST_POINTS,
+        }
+    }
+}
+
+impl TerramechanicsConfig {
+    /// Checks the fields, naming them with the prefix `path`.
+    pub fn validate(&self, path: &str) -> Result<()> {
+        check_range(
+            &format!("{path}.quadrature_points"),
+            self.quadrature_points as f64,
+            2.0,
+            true,
+            GaussLegendre::MAX_POINTS as f64,
+            true,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn model() -> WongReece {
+        WongReece::converged(Wheel::default(), SoilParams::default()).unwrap()
+    }
+
+    #[test]
+    fn no_sinkage_no_force() {
+        assert_eq!(model().forces(0.0, 0.3).unwrap(), ContactForces::default());
+    }
+
+    #[test]
+    fn continuous_through_zero_slip() {
+        // Both branches of ρ(λ) give ρ = 1 and dρ/dλ = −1 at λ = 0, so the forces' one-sided
+        // difference quotients agree to O(h).
+        let m = model();
+        let h = 1e-6;
+        let (lo, mid, hi) = (
+            m.forces(0.02, -h).unwrap(),
+            m.forces(0.02, 0.0).unwrap(),
+            m.forces(0.02, h).unwrap(),
+        );
+        for (a, b, c) in [
+            (lo.soil_torque_nm, mid.soil_torque_nm, hi.soil_torque_nm),
+            (lo.drawbar_pull_n, mid.drawbar_pull_n, hi.drawbar_pull_n),
+        ] {
+            let left = (b - a) / h;
+            let right = (c - b) / h;
+            assert!(
+                (left - right).abs() <= 1e-3 * left.abs().max(1.0),
+                "{left} vs {right}"
+            );
+        }
+    }
+
+    #[test]
+    fn locked_wheel_mobilises_full_shear() {
+        // At λ = −1, |j| → ∞ away from θ1, so τ = −(c + σ tan φ): T = −r²b∫(c + σ tan φ)dθ.
+        let m = model();
+        let z = 0.02;
+        let f = m.forces(z, -1.0).unwrap();
+        let g = m.geometry(z, -1.0);
+        let soil = m.soil();
+        let r = m.wheel().radius_m;
+        let b = m.wheel().width_m;
+        let rule = GaussLegendre::new(256).unwrap();
+        let strength = |t: f64, rear: bool| {
+            soil.cohesion_pa + m.normal_stress_at(&g, t, t.cos(), rear) * m.tan_phi
+        };
+        let expected = -r
+            * r
+            * b
+            * (rule.integrate(g.theta2, g.theta_m, |t| strength(t, true))
+                + rule.integrate(g.theta_m, g.theta1, |t| strength(t, false)));
+        assert!((f.soil_torque_nm - expected).abs() < 1e-3 * expected.abs());
+    }
+
+    #[test]
+    fn out_of_domain_inputs_are_named() {
+        let m = model();
+        let e = m.forces(f64::NAN, 0.1).unwrap_err().to_string();
+        assert!(e.contains("`sinkage`"), "{e}");
+        let e = m.forces(0.01, 1.5).unwrap_err().to_string();
+        assert!(e.contains("`slip`"), "{e}");
+        let e = m.solve_sinkage(-1.0, 0.1).unwrap_err().to_string();
+        assert!(e.contains("`load`"), "{e}");
+    }
+
+    #[test]
+    fn overload_is_an_error_not_a_panic() {
+        let err = model().solve_sinkage(1e6, 0.2).unwrap_err();
+        match err {
+            CoreError::LoadExceedsCapacity { capacity_n, .. } => assert!(capacity_n < 1e6),
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+
+    #[test]
+    fn brent_finds_a_cubic_root() {
+        let f = |x: f64| x * x * x - 2.0;
+        let root = brent(f, 0.0, 2.0, f(0.0), f(2.0), 1e-14).unwrap();
+        assert!((root - 2f64.cbrt()).abs() < 1e-13);
+    }
+}

@@ -1,0 +1,63 @@
+//! Rigid wheel geometry.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Result, check_range};
+
+/// A rigid cylindrical wheel (no grousers).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Wheel {
+    /// Wheel radius r, m. Default 0.15 (Yutu-class rover, SPEC.md §2). Allowed (0, 5].
+    pub radius_m: f64,
+    /// Wheel width b, m. Default 0.15. Allowed (0, 5].
+    pub width_m: f64,
+}
+
+impl Default for Wheel {
+    fn default() -> Self {
+        Self {
+            radius_m: 0.15,
+            width_m: 0.15,
+        }
+    }
+}
+
+impl Wheel {
+    /// Checks both dimensions, naming the field (prefixed by `path`, e.g. `"wheel"`).
+    pub fn validate(&self, path: &str) -> Result<()> {
+        let sep = if path.is_empty() { "" } else { "." };
+        check_range(
+            &format!("{path}{sep}radius_m"),
+            self.radius_m,
+            0.0,
+            false,
+            5.0,
+            true,
+        )?;
+        check_range(
+            &format!("{path}{sep}width_m"),
+            self.width_m,
+            0.0,
+            false,
+            5.0,
+            true,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn negative_width_is_an_error_naming_the_field() {
+        let w = Wheel {
+            width_m: -0.1,
+            ..Wheel::default()
+        };
+        let err = w.validate("wheel").unwrap_err().to_string();
+        assert!(err.contains("`wheel.width_m`"), "{err}");
+        assert!(Wheel::default().validate("wheel").is_ok());
+    }
+}
