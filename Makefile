@@ -1,0 +1,56 @@
+# bekker's commands. `make help` lists them. Everything installs into ./.venv from the registries.
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+
+PYTHON ?= python3
+VENV := .venv
+VENV_ABS := $(abspath $(VENV))
+PY := $(VENV)/bin/python
+DEPS_STAMP := $(VENV)/.deps-stamp
+CARGO_TEST := cargo test --workspace --exclude bekker-bindings --release
+# maturin installs into the venv it finds through VIRTUAL_ENV.
+IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
+
+.PHONY: help setup build test test-rust test-python lint demo bench clean
+
+help: ## list the targets
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
+
+$(DEPS_STAMP): requirements-dev.txt
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements-dev.txt
+	touch $@
+
+setup: $(DEPS_STAMP) ## create .venv and install the Python tools (maturin, numpy, pytest, ruff, mypy)
+
+build: setup ## build the native extension (release) and install bekker into .venv
+	$(IN_VENV) maturin develop --release --quiet
+
+test: build test-rust test-python lint ## build, then every Rust and Python test and the lints (what CI runs)
+
+test-rust: ## cargo test over the pure-Rust crates (the pyo3 crate needs Python and has no Rust tests)
+	$(CARGO_TEST)
+
+test-python: build ## the pytest suite against the installed extension
+	$(PY) -m pytest
+
+lint: build ## cargo fmt/clippy/doc, ruff check/format, mypy, stubtest
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
+	$(PY) -m mypy.stubtest bekker._native
+
+demo: build ## the main job: the wheel–soil table for the default wheel and soil, beside SPEC.md's reference
+	$(PY) -m bekker wheel-table
+
+bench: build ## criterion benchmarks of the Rust kernels, then the Python batch benchmark
+	cargo bench -p bekker-env-core --bench wheel_soil
+	$(PY) scripts/bench_python.py
+
+clean: ## remove build products and the venv
+	cargo clean
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

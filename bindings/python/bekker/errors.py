@@ -1,0 +1,37 @@
+"""The exceptions bekker raises.
+
+Every error from the native core arrives as one of these. Each subclasses :class:`BekkerError` and
+the builtin a caller would catch anyway: bad configuration and bad arguments are ``ValueError`` s.
+"""
+
+from __future__ import annotations
+
+__all__ = [
+    "BekkerError",
+    "ConfigError",
+    "ConvergenceError",
+    "InputError",
+    "NoSolutionError",
+]
+
+
+class BekkerError(Exception):
+    """Base class of every bekker error."""
+
+
+class ConfigError(BekkerError, ValueError):
+    """A configuration field is unknown, unparsable, or outside its allowed range (the message
+    names the field's path and the range)."""
+
+
+class InputError(BekkerError, ValueError):
+    """A call argument is invalid: wrong shape or type, NaN or inf, outside the model's domain."""
+
+
+class NoSolutionError(BekkerError, ValueError):
+    """A well-formed problem has no solution, e.g. no sinkage below the wheel radius carries the
+    requested load."""
+
+
+class ConvergenceError(BekkerError, RuntimeError):
+    """An iterative solver failed to converge (a bug worth reporting)."""
