@@ -10,6 +10,7 @@ pyo3::import_exception!(bekker.errors, ConfigError);
 pyo3::import_exception!(bekker.errors, InputError);
 pyo3::import_exception!(bekker.errors, NoSolutionError);
 pyo3::import_exception!(bekker.errors, ConvergenceError);
+pyo3::import_exception!(bekker.errors, SimulationError);
 pyo3::import_exception!(bekker.errors, BekkerError);
 
 /// Maps a core error onto its exception class, by the kind of the innermost error (a batch
@@ -24,6 +25,7 @@ pub(crate) fn to_py(err: CoreError) -> PyErr {
         CoreError::InvalidInput { .. } => InputError::new_err(message),
         CoreError::LoadExceedsCapacity { .. } => NoSolutionError::new_err(message),
         CoreError::NoConvergence { .. } => ConvergenceError::new_err(message),
+        CoreError::Diverged { .. } => SimulationError::new_err(message),
         _ => BekkerError::new_err(message),
     }
 }

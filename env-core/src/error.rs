@@ -55,6 +55,15 @@ pub enum CoreError {
         /// Iterations spent.
         iterations: usize,
     },
+    /// The simulation left its valid domain (a non-finite or runaway state, a singular system).
+    /// The state is left as it was before the failing step.
+    #[error("simulation diverged at t = {time_s:.4} s: {reason}")]
+    Diverged {
+        /// Simulated time of the failing step, s.
+        time_s: f64,
+        /// What was detected.
+        reason: String,
+    },
     /// An error at one element of a batch call; `index` is the flat (C-order) element index.
     #[error("at element {index}: {source}")]
     AtIndex {

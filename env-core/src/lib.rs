@@ -8,13 +8,19 @@
 //! - [`wheel`]: rigid wheel geometry;
 //! - [`terramechanics`]: the Wong–Reece wheel–soil model and the static single-wheel problem;
 //! - [`quadrature`]: Gauss–Legendre rules;
+//! - [`terrain`]: height profiles with soil patches, and wheel–terrain contact;
+//! - [`rover`]: the planar rocker-bogie half-rover, its integrator and energy accounting;
+//! - [`drive`]: scripted drivers (speed hold) for examples and tests;
 //! - [`error`]: the crate's one error type.
 //!
 //! All quantities are SI; angles are radians except config fields named `*_deg`.
 
+pub mod drive;
 pub mod error;
 pub mod quadrature;
+pub mod rover;
 pub mod soil;
+pub mod terrain;
 pub mod terramechanics;
 pub mod wheel;
 

@@ -16,6 +16,7 @@ from bekker.errors import (
     ConvergenceError,
     InputError,
     NoSolutionError,
+    SimulationError,
 )
 
 __all__ = [
@@ -24,6 +25,7 @@ __all__ = [
     "ConvergenceError",
     "InputError",
     "NoSolutionError",
+    "SimulationError",
     "__version__",
     "terramechanics",
 ]

@@ -12,6 +12,7 @@ __all__ = [
     "ConvergenceError",
     "InputError",
     "NoSolutionError",
+    "SimulationError",
 ]
 
 
@@ -35,3 +36,8 @@ class NoSolutionError(BekkerError, ValueError):
 
 class ConvergenceError(BekkerError, RuntimeError):
     """An iterative solver failed to converge (a bug worth reporting)."""
+
+
+class SimulationError(BekkerError, RuntimeError):
+    """The simulation left its valid domain (a runaway or non-finite state); the state is left as
+    it was before the failing step."""

@@ -1,0 +1,1026 @@
+//! The planar rocker-bogie half-rover: dynamics, integrator, energy accounting (SPEC.md §2, §5, §6).
+//!
+//! # Model
+//! One side of the rover under bilateral symmetry (the paper's m0 = m/2), side view, world frame x
+//! forward and z up, angles counter-clockwise (a positive pitch lifts the nose). Three rigid bodies
+//! and three wheel spins, in reduced coordinates:
+//!
+//! - the **main body with the rocker** (one rigid body per side under symmetry): pose of the rocker
+//!   pivot P = (x, z) and pitch θ; it carries the front wheel;
+//! - the **bogie**, hinged on the rocker at the bogie pivot, at angle β relative to the rocker; it
+//!   carries the middle and rear wheels;
+//! - the **wheel spins** ωᵢ, relative to the link that carries each wheel, positive for forward
+//!   rolling (clockwise in this view). The motor torque uᵢ acts between wheel and link.
+//!
+//! Generalised velocity v = (ẋ, ż, θ̇, β̇, ω1, ω2, ω3). Wheel masses sit at their axles. The spin
+//! kinetic energy is ½ Iw ωᵢ² with Iw the wheel's spin inertia including the reflected rotor and gear
+//! inertia, which dominates, so it is taken on the motor-side (relative) rate.
+//!
+//! The equations of motion follow from virtual power (Kane's form):
+//! M(q) v̇ = Σ Jᵀ F − Σ m Jᵀ (J̇ v) with the point Jacobians J of every mass and force point:
+//! gravity at each centre of mass, the wheel–soil wrench at each contact, the motor torques, and a
+//! stiff, damped bogie joint limit.
+//!
+//! # Contact
+//! Each wheel circle meets the terrain profile in up to [`MAX_CONTACTS`] regions
+//! ([`Terrain::wheel_contacts`]); each carries the Wong–Reece wrench of [`WongReece`] at the
+//! penetration z along that contact's own normal n, with the tangent t (so ditch walls push along
+//! their normal): a force W n + DP t at the axle and the soil torque T about it. The slip is taken
+//! from the axle velocity along t and the wheel's absolute forward spin rate ω_abs = ωᵢ − Ω_link:
+//! λ = (rω_abs − v_t)/max(|rω_abs|, |v_t|, v_eps), clamped to [−1, 1] (SPEC.md eq. 3, regularised
+//! with [`RoverConfig::slip_velocity_epsilon_m_s`]).
+//!
+//! Wong–Reece is a model of a wheel *rolling forward*: its stress distribution has an entry side.
+//! For motion backwards the contact is mirrored (the same model in the reversed sense, with DP and
+//! T negated), and within |v_t| < v_eps the two are blended linearly in v_t, so a wheel at rest
+//! feels the symmetric average: no compaction resistance without motion, continuous through v = 0.
+//!
+//! The soil is not a spring: W(z) is the soil's plastic bearing response, and the contact adds a
+//! normal damping −c vₙ with c = 2ζ√(k m_eff), k = ∂W/∂z at the current sinkage and m_eff a third
+//! of the side's mass, ζ = [`RoverConfig::contact_damping_ratio`] (critical by default): just what
+//! keeps a landing wheel from bouncing. The normal force is clamped at zero (no adhesion). Beyond
+//! z = r (only reached when a wall is hit hard) W continues with its slope at z = r, so a wheel
+//! cannot tunnel through a wall.
+//!
+//! # Integration
+//! Linearly implicit Euler in the velocities and positions (Baraff & Witkin 1998, *Large steps in
+//! cloth simulation*; Hairer & Wanner, *Solving ODEs II*, §IV.9):
+//! (M − h D − h² K) Δv = h (Q + h K v), v' = v + Δv, q' = q + h v', with D = ∂Q/∂v and K = ∂Q/∂q
+//! of the contact and joint-limit forces (the stiff ones: the slip dynamics make ∂T/∂ω large at low
+//! wheel speed). The contact partials come from one-sided differences of the contact law in z, v_t
+//! and rω. A locked (braked) wheel replaces its row by ωᵢ' = 0. Everything is fixed-size
+//! (nalgebra `SMatrix`): a step allocates nothing.
+//!
+//! # Energy (SPEC.md §6)
+//! E⁺ = ∫ Σ max(uᵢ ωᵢ, 0) dt (motor mechanical output, no regeneration), E_abs = ∫ Σ |uᵢ ωᵢ| dt and
+//! E_net = ∫ Σ uᵢ ωᵢ dt, integrated with the end-of-step ωᵢ (the implicit scheme's rates).
+
+use std::sync::Arc;
+
+use nalgebra::{SMatrix, SVector, Vector2};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CoreError, Result, check_range};
+use crate::terrain::{MAX_CONTACTS, Terrain, WheelContact};
+use crate::terramechanics::{FAST_POINTS, WongReece};
+use crate::wheel::Wheel;
+
+/// Number of wheels on one side.
+pub const NUM_WHEELS: usize = 3;
+/// Degrees of freedom: x, z, θ, β and the three wheel spins.
+pub const NUM_DOF: usize = 7;
+
+type Mat7 = SMatrix<f64, NUM_DOF, NUM_DOF>;
+type Vec7 = SVector<f64, NUM_DOF>;
+type Vec2 = Vector2<f64>;
+
+const IX: usize = 0;
+const IZ: usize = 1;
+const ITHETA: usize = 2;
+const IBETA: usize = 3;
+const IOMEGA: usize = 4;
+
+/// Geometry, masses and contact options of one side of the rover (SPEC.md §2). Positions are given
+/// for the rover at rest on flat ground, with x from the rocker pivot and heights above the ground.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RoverConfig {
+    /// Gravitational acceleration, m/s². Default 1.62 (Moon). Allowed (0, 30].
+    pub gravity_m_s2: f64,
+    /// Wheel radius and width. Default r = b = 0.15 m.
+    pub wheel: Wheel,
+    /// Mass of each wheel, kg (at its axle). Default 4.
+    pub wheel_mass_kg: f64,
+    /// Spin inertia of each wheel including reflected gear and rotor inertia, kg·m². Default 0.05.
+    pub wheel_spin_inertia_kg_m2: f64,
+    /// Mass of the main body on this side, kg. Default 40.
+    pub body_mass_kg: f64,
+    /// Pitch inertia of the main body about its centre of mass, kg·m². Default 3.6 (a uniform
+    /// 1.0 m × 0.3 m box of 40 kg).
+    pub body_pitch_inertia_kg_m2: f64,
+    /// Body centre of mass, x from the rocker pivot, m. Default 0.0 (above the middle wheel).
+    pub body_com_x_m: f64,
+    /// Body centre of mass height above flat ground, m. Default 0.50.
+    pub body_com_height_m: f64,
+    /// Rocker mass, kg; its centre of mass is midway between the rocker pivot and the front axle.
+    /// Default 4.
+    pub rocker_mass_kg: f64,
+    /// Rocker pitch inertia about its centre of mass, kg·m². Default 0.12.
+    pub rocker_pitch_inertia_kg_m2: f64,
+    /// Bogie mass, kg; its centre of mass is at the bogie pivot. Default 4.
+    pub bogie_mass_kg: f64,
+    /// Bogie pitch inertia about its pivot, kg·m². Default 0.083.
+    pub bogie_pitch_inertia_kg_m2: f64,
+    /// Front axle x from the rocker pivot, m. Default +0.50.
+    pub front_axle_x_m: f64,
+    /// Middle axle x from the rocker pivot, m. Default 0.00.
+    pub middle_axle_x_m: f64,
+    /// Rear axle x from the rocker pivot, m. Default −0.50. The bogie pivot is midway between the
+    /// middle and rear axles.
+    pub rear_axle_x_m: f64,
+    /// Rocker pivot height above flat ground, m. Default 0.45.
+    pub rocker_pivot_height_m: f64,
+    /// Bogie pivot height above flat ground, m. Default 0.30.
+    pub bogie_pivot_height_m: f64,
+    /// Motor torque limit per wheel (the stall torque), N·m. Default 5.
+    pub motor_torque_limit_nm: f64,
+    /// Motor no-load speed, rad/s of wheel spin: the torque available in the direction of spin
+    /// falls linearly from the stall torque at rest to zero here (a voltage-limited DC motor), so
+    /// a wheel that loses traction cannot spin up without bound. Default 5 (a rim speed of
+    /// 0.75 m/s, 13× the paper's 0.056 m/s). Allowed (0, 1000].
+    pub motor_no_load_speed_rad_s: f64,
+    /// Bogie joint limit |β| relative to the rocker, degrees. Default 40. Beyond it a stiff,
+    /// damped end stop acts.
+    pub bogie_angle_limit_deg: f64,
+    /// Damping ratio ζ of the wheel–soil normal contact (dimensionless). Default 1.0 (critical).
+    pub contact_damping_ratio: f64,
+    /// v_eps of the slip regularisation and the forward/backward contact blend, m/s. Default 0.001
+    /// (2% of the paper's 0.056 m/s).
+    pub slip_velocity_epsilon_m_s: f64,
+    /// Gauss–Legendre points per contact segment of the wheel–soil model. Default 8.
+    pub quadrature_points: usize,
+}
+
+impl Default for RoverConfig {
+    fn default() -> Self {
+        Self {
+            gravity_m_s2: 1.62,
+            wheel: Wheel::default(),
+            wheel_mass_kg: 4.0,
+            wheel_spin_inertia_kg_m2: 0.05,
+            body_mass_kg: 40.0,
+            body_pitch_inertia_kg_m2: 3.6,
+            body_com_x_m: 0.0,
+            body_com_height_m: 0.50,
+            rocker_mass_kg: 4.0,
+            rocker_pitch_inertia_kg_m2: 0.12,
+            bogie_mass_kg: 4.0,
+            bogie_pitch_inertia_kg_m2: 0.083,
+            front_axle_x_m: 0.5,
+            middle_axle_x_m: 0.0,
+            rear_axle_x_m: -0.5,
+            rocker_pivot_height_m: 0.45,
+            bogie_pivot_height_m: 0.30,
+            motor_torque_limit_nm: 5.0,
+            motor_no_load_speed_rad_s: 5.0,
+            bogie_angle_limit_deg: 40.0,
+            contact_damping_ratio: 1.0,
+            slip_velocity_epsilon_m_s: 0.001,
+            quadrature_points: FAST_POINTS,
+        }
+    }
+}
+
+impl RoverConfig {
+    /// Checks every field, naming it with the prefix `path` (e.g. `"rover"`).
+    pub fn validate(&self, path: &str) -> Result<()> {
+        let f = |name: &str| format!("{path}.{name}");
+        check_range(
+            &f("gravity_m_s2"),
+            self.gravity_m_s2,
+            0.0,
+            false,
+            30.0,
+            true,
+        )?;
+        self.wheel.validate(&f("wheel"))?;
+        for (name, v) in [
+            ("wheel_mass_kg", self.wheel_mass_kg),
+            ("wheel_spin_inertia_kg_m2", self.wheel_spin_inertia_kg_m2),
+            ("body_mass_kg", self.body_mass_kg),
+            ("body_pitch_inertia_kg_m2", self.body_pitch_inertia_kg_m2),
+            ("rocker_mass_kg", self.rocker_mass_kg),
+            (
+                "rocker_pitch_inertia_kg_m2",
+                self.rocker_pitch_inertia_kg_m2,
+            ),
+            ("bogie_mass_kg", self.bogie_mass_kg),
+            ("bogie_pitch_inertia_kg_m2", self.bogie_pitch_inertia_kg_m2),
+            ("motor_torque_limit_nm", self.motor_torque_limit_nm),
+            ("motor_no_load_speed_rad_s", self.motor_no_load_speed_rad_s),
+        ] {
+            check_range(&f(name), v, 0.0, false, 1e4, true)?;
+        }
+        for (name, v) in [
+            ("body_com_x_m", self.body_com_x_m),
+            ("front_axle_x_m", self.front_axle_x_m),
+            ("middle_axle_x_m", self.middle_axle_x_m),
+            ("rear_axle_x_m", self.rear_axle_x_m),
+        ] {
+            check_range(&f(name), v, -10.0, true, 10.0, true)?;
+        }
+        if !(self.front_axle_x_m > self.middle_axle_x_m
+            && self.middle_axle_x_m > self.rear_axle_x_m)
+        {
+            return Err(CoreError::config(
+                f("middle_axle_x_m"),
+                format!(
+                    "the axles must be ordered front > middle > rear, got {} > {} > {}",
+                    self.front_axle_x_m, self.middle_axle_x_m, self.rear_axle_x_m
+                ),
+            ));
+        }
+        let r = self.wheel.radius_m;
+        check_range(
+            &f("bogie_pivot_height_m"),
+            self.bogie_pivot_height_m,
+            r,
+            false,
+            10.0,
+            true,
+        )?;
+        check_range(
+            &f("rocker_pivot_height_m"),
+            self.rocker_pivot_height_m,
+            r,
+            false,
+            10.0,
+            true,
+        )?;
+        check_range(
+            &f("body_com_height_m"),
+            self.body_com_height_m,
+            0.0,
+            false,
+            10.0,
+            true,
+        )?;
+        check_range(
+            &f("bogie_angle_limit_deg"),
+            self.bogie_angle_limit_deg,
+            0.0,
+            false,
+            90.0,
+            false,
+        )?;
+        check_range(
+            &f("contact_damping_ratio"),
+            self.contact_damping_ratio,
+            0.0,
+            true,
+            10.0,
+            true,
+        )?;
+        check_range(
+            &f("slip_velocity_epsilon_m_s"),
+            self.slip_velocity_epsilon_m_s,
+            1e-6,
+            true,
+            1.0,
+            true,
+        )?;
+        check_range(
+            &f("quadrature_points"),
+            self.quadrature_points as f64,
+            2.0,
+            true,
+            64.0,
+            true,
+        )
+    }
+
+    /// Mass of the side (m0 = m/2), kg.
+    pub fn side_mass_kg(&self) -> f64 {
+        self.body_mass_kg + self.rocker_mass_kg + self.bogie_mass_kg + 3.0 * self.wheel_mass_kg
+    }
+}
+
+/// Geometry derived once from a [`RoverConfig`], in the rocker frame (origin at the rocker pivot,
+/// axes along the world's when θ = 0) and the bogie frame (origin at the bogie pivot).
+#[derive(Debug, Clone, Copy)]
+struct Geometry {
+    /// Combined body + rocker: mass, centre of mass (rocker frame), pitch inertia about it.
+    main_mass: f64,
+    main_com_b: Vec2,
+    main_inertia: f64,
+    bogie_mass: f64,
+    bogie_inertia: f64,
+    /// Bogie pivot in the rocker frame.
+    bogie_pivot_b: Vec2,
+    /// Front axle in the rocker frame.
+    front_axle_b: Vec2,
+    /// Middle and rear axles in the bogie frame.
+    middle_axle_g: Vec2,
+    rear_axle_g: Vec2,
+}
+
+impl Geometry {
+    fn new(c: &RoverConfig) -> Self {
+        let h = c.rocker_pivot_height_m;
+        let r = c.wheel.radius_m;
+        let body = Vec2::new(c.body_com_x_m, c.body_com_height_m - h);
+        let front_axle_b = Vec2::new(c.front_axle_x_m, r - h);
+        let rocker = 0.5 * front_axle_b;
+        let main_mass = c.body_mass_kg + c.rocker_mass_kg;
+        let main_com_b = (c.body_mass_kg * body + c.rocker_mass_kg * rocker) / main_mass;
+        let main_inertia = c.body_pitch_inertia_kg_m2
+            + c.body_mass_kg * (body - main_com_b).norm_squared()
+            + c.rocker_pitch_inertia_kg_m2
+            + c.rocker_mass_kg * (rocker - main_com_b).norm_squared();
+        let bogie_x = 0.5 * (c.middle_axle_x_m + c.rear_axle_x_m);
+        let bogie_pivot_b = Vec2::new(bogie_x, c.bogie_pivot_height_m - h);
+        let dz = r - c.bogie_pivot_height_m;
+        Self {
+            main_mass,
+            main_com_b,
+            main_inertia,
+            bogie_mass: c.bogie_mass_kg,
+            bogie_inertia: c.bogie_pitch_inertia_kg_m2,
+            bogie_pivot_b,
+            front_axle_b,
+            middle_axle_g: Vec2::new(c.middle_axle_x_m - bogie_x, dz),
+            rear_axle_g: Vec2::new(c.rear_axle_x_m - bogie_x, dz),
+        }
+    }
+}
+
+/// Position and velocity kinematics of one point of the mechanism.
+#[derive(Debug, Clone, Copy)]
+struct PointKin {
+    /// World position, m.
+    pos_w: Vec2,
+    /// ∂p/∂θ and ∂p/∂β (∂p/∂x, ∂p/∂z are the unit vectors).
+    d_theta: Vec2,
+    d_beta: Vec2,
+    /// J̇ v, m/s².
+    jdot_v: Vec2,
+}
+
+impl PointKin {
+    /// The 2 × 7 Jacobian applied to a generalised velocity.
+    fn velocity(&self, v: &Vec7) -> Vec2 {
+        Vec2::new(v[IX], v[IZ]) + self.d_theta * v[ITHETA] + self.d_beta * v[IBETA]
+    }
+
+    /// Adds Jᵀ f to a generalised force.
+    fn add_force(&self, f: Vec2, q: &mut Vec7) {
+        q[IX] += f.x;
+        q[IZ] += f.y;
+        q[ITHETA] += self.d_theta.dot(&f);
+        q[IBETA] += self.d_beta.dot(&f);
+    }
+
+    /// The Jacobian as a 7-vector row along direction `dir`: dirᵀ J.
+    fn row(&self, dir: Vec2) -> Vec7 {
+        let mut row = Vec7::zeros();
+        row[IX] = dir.x;
+        row[IZ] = dir.y;
+        row[ITHETA] = self.d_theta.dot(&dir);
+        row[IBETA] = self.d_beta.dot(&dir);
+        row
+    }
+}
+
+fn rot(angle: f64, p: Vec2) -> Vec2 {
+    let (s, c) = angle.sin_cos();
+    Vec2::new(c * p.x - s * p.y, s * p.x + c * p.y)
+}
+
+/// d/dφ of R(φ)p: R(φ) rotated a further 90°.
+fn rot_d(angle: f64, p: Vec2) -> Vec2 {
+    let r = rot(angle, p);
+    Vec2::new(-r.y, r.x)
+}
+
+/// Pose of the rover: generalised positions.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Pose {
+    /// Rocker pivot x (world), m.
+    pub x_m: f64,
+    /// Rocker pivot z (world), m.
+    pub z_m: f64,
+    /// Pitch of the body/rocker, rad, positive nose-up.
+    pub pitch_rad: f64,
+    /// Bogie angle relative to the rocker, rad, counter-clockwise.
+    pub bogie_rad: f64,
+}
+
+/// Energy integrals of SPEC.md §6, J.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Energy {
+    /// E⁺ = ∫ Σ max(uᵢ ωᵢ, 0) dt, motor mechanical output without regeneration, J.
+    pub positive_j: f64,
+    /// ∫ Σ |uᵢ ωᵢ| dt, J.
+    pub absolute_j: f64,
+    /// ∫ Σ uᵢ ωᵢ dt, J.
+    pub net_j: f64,
+}
+
+/// The full dynamic state: positions, velocities, time and the energy integrals.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RoverState {
+    /// Generalised positions.
+    pub pose: Pose,
+    /// Generalised velocities (ẋ m/s, ż m/s, θ̇ rad/s, β̇ rad/s, ω1..3 rad/s forward spin relative
+    /// to the carrying link).
+    pub velocity: [f64; NUM_DOF],
+    /// Simulated time, s.
+    pub time_s: f64,
+    /// Energy integrals.
+    pub energy: Energy,
+}
+
+/// What the wheel–soil contact of one wheel did in the last step.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct WheelOutput {
+    /// Slip ratio λ (SPEC.md eq. 3, regularised), in [−1, 1].
+    pub slip: f64,
+    /// Normal load: sum of the contact normal forces, N.
+    pub normal_load_n: f64,
+    /// Drawbar pull: sum of the contact tangential forces, N.
+    pub drawbar_pull_n: f64,
+    /// Soil torque about the axle, positive opposing forward spin, N·m.
+    pub soil_torque_nm: f64,
+    /// Sinkage (penetration of the deepest contact), m.
+    pub sinkage_m: f64,
+    /// Entry angle θ1 of the deepest contact, rad.
+    pub entry_angle_rad: f64,
+    /// Angle of the deepest contact's normal from the vertical, rad (positive: normal tilted
+    /// backwards, i.e. the wheel is climbing).
+    pub contact_angle_rad: f64,
+    /// Number of contact regions (0 = airborne).
+    pub contacts: usize,
+    /// Motor torque applied, N·m (after the limit; the holding torque for a locked wheel is not
+    /// modelled and reported as 0).
+    pub motor_torque_nm: f64,
+    /// Forward spin rate relative to the link, rad/s.
+    pub spin_rate_rad_s: f64,
+    /// Axle velocity along the contact tangent, m/s.
+    pub tangential_speed_m_s: f64,
+}
+
+/// Per-step outputs of the rover for the env and the controllers.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RoverOutputs {
+    /// Front, middle, rear.
+    pub wheels: [WheelOutput; NUM_WHEELS],
+    /// Body speed: the rocker pivot's velocity along the body's forward axis, m/s.
+    pub body_speed_m_s: f64,
+    /// Rocker pivot velocity (world), m/s.
+    pub body_velocity_w: [f64; 2],
+    /// Body pitch, rad (positive nose-up).
+    pub pitch_rad: f64,
+    /// Body pitch rate, rad/s.
+    pub pitch_rate_rad_s: f64,
+    /// Bogie angle relative to the rocker, rad.
+    pub bogie_rad: f64,
+}
+
+/// Contact wrench in the contact frame and its partials, for one contact.
+#[derive(Debug, Clone, Copy, Default)]
+struct ContactWrench {
+    normal_n: f64,
+    tangential_n: f64,
+    /// Soil torque, positive opposing forward spin.
+    torque_nm: f64,
+    slip: f64,
+    entry_angle_rad: f64,
+}
+
+/// The simulated half-rover on a terrain.
+#[derive(Debug, Clone)]
+pub struct Rover {
+    config: RoverConfig,
+    geometry: Geometry,
+    terrain: Arc<Terrain>,
+    /// One Wong–Reece model per soil of the terrain (index = `Terrain::soil_index`).
+    models: Vec<WongReece>,
+    state: RoverState,
+    outputs: RoverOutputs,
+    brakes: [bool; NUM_WHEELS],
+    /// Static sinkage of a wheel carrying a third of the side's weight on the base soil, m.
+    static_sinkage_m: f64,
+}
+
+/// The largest physics step accepted, s.
+pub const MAX_PHYSICS_DT_S: f64 = 0.2;
+const BOGIE_LIMIT_STIFFNESS_NM_RAD: f64 = 2000.0;
+const BOGIE_LIMIT_DAMPING_NMS_RAD: f64 = 100.0;
+/// A generalised speed beyond this is a runaway state (m/s or rad/s).
+const RUNAWAY_SPEED: f64 = 1e3;
+
+impl Rover {
+    /// Builds a rover on `terrain`, placed at rest with its rocker pivot at x = `x0_m`.
+    pub fn new(config: RoverConfig, terrain: Arc<Terrain>, x0_m: f64) -> Result<Self> {
+        config.validate("rover")?;
+        let models = terrain
+            .soils()
+            .iter()
+            .map(|s| WongReece::new(config.wheel, *s, config.quadrature_points))
+            .collect::<Result<Vec<_>>>()?;
+        let load = config.side_mass_kg() * config.gravity_m_s2 / NUM_WHEELS as f64;
+        let static_sinkage_m = models[0].solve_sinkage(load, 0.0)?.sinkage_m;
+        let mut rover = Self {
+            geometry: Geometry::new(&config),
+            config,
+            terrain,
+            models,
+            state: RoverState::default(),
+            outputs: RoverOutputs::default(),
+            brakes: [false; NUM_WHEELS],
+            static_sinkage_m,
+        };
+        rover.reset(x0_m)?;
+        Ok(rover)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &RoverConfig {
+        &self.config
+    }
+
+    /// The terrain.
+    pub fn terrain(&self) -> &Arc<Terrain> {
+        &self.terrain
+    }
+
+    /// The current state.
+    pub fn state(&self) -> &RoverState {
+        &self.state
+    }
+
+    /// Outputs of the last step (contact quantities as evaluated by the last substep).
+    pub fn outputs(&self) -> &RoverOutputs {
+        &self.outputs
+    }
+
+    /// Replaces the state (e.g. to restore a snapshot). Checks that it is finite.
+    pub fn set_state(&mut self, state: RoverState) -> Result<()> {
+        let p = state.pose;
+        let finite = [p.x_m, p.z_m, p.pitch_rad, p.bogie_rad, state.time_s]
+            .iter()
+            .chain(state.velocity.iter())
+            .all(|v| v.is_finite());
+        if !finite {
+            return Err(CoreError::input("state", "every field must be finite"));
+        }
+        self.state = state;
+        self.outputs = self.evaluate_outputs();
+        Ok(())
+    }
+
+    /// Locks (true) or releases the wheels; a locked wheel's spin is held at zero.
+    pub fn set_brakes(&mut self, brakes: [bool; NUM_WHEELS]) {
+        self.brakes = brakes;
+    }
+
+    /// Static sinkage used to place the rover, m.
+    pub fn static_sinkage_m(&self) -> f64 {
+        self.static_sinkage_m
+    }
+
+    /// Places the rover at rest with its rocker pivot at x = `x0_m`, each wheel sunk by the static
+    /// sinkage of a third of the side's weight into the terrain under it (Newton on z, θ, β).
+    /// Time and energy restart from zero.
+    pub fn reset(&mut self, x0_m: f64) -> Result<()> {
+        if !x0_m.is_finite() {
+            return Err(CoreError::input("x0", format!("{x0_m} must be finite")));
+        }
+        let h0 = self.terrain.height(x0_m);
+        let mut pose = Pose {
+            x_m: x0_m,
+            z_m: h0 + self.config.rocker_pivot_height_m - self.static_sinkage_m,
+            pitch_rad: 0.0,
+            bogie_rad: 0.0,
+        };
+        // Residual: each axle's penetration minus the static sinkage (penetration is measured along
+        // the terrain normal; with no contact the gap is measured vertically).
+        let residual = |p: &Pose| -> [f64; 3] {
+            let axles = self.axle_positions_at(p);
+            let mut out = [0.0; 3];
+            let r = self.config.wheel.radius_m;
+            for (o, a) in out.iter_mut().zip(axles) {
+                let mut contacts = [WheelContact::default(); MAX_CONTACTS];
+                let n = self.terrain.wheel_contacts(a[0], a[1], r, &mut contacts);
+                let pen = if n > 0 {
+                    contacts[0].penetration_m
+                } else {
+                    r - (a[1] - self.terrain.height(a[0]))
+                };
+                *o = pen - self.static_sinkage_m;
+            }
+            out
+        };
+        for _ in 0..50 {
+            let f0 = residual(&pose);
+            if f0.iter().all(|v| v.abs() < 1e-10) {
+                break;
+            }
+            let h = 1e-7;
+            let mut jac = SMatrix::<f64, 3, 3>::zeros();
+            for k in 0..3 {
+                let mut p = pose;
+                match k {
+                    0 => p.z_m += h,
+                    1 => p.pitch_rad += h,
+                    _ => p.bogie_rad += h,
+                }
+                let f1 = residual(&p);
+                for i in 0..3 {
+                    jac[(i, k)] = (f1[i] - f0[i]) / h;
+                }
+            }
+            let rhs = SVector::<f64, 3>::from_column_slice(&f0);
+            let Some(step) = jac.lu().solve(&rhs) else {
+                return Err(CoreError::input(
+                    "x0",
+                    format!("cannot place the rover at x = {x0_m} m: singular placement"),
+                ));
+            };
+            pose.z_m -= step[0];
+            pose.pitch_rad -= step[1];
+            pose.bogie_rad -= step[2];
+        }
+        let res = residual(&pose);
+        if !res.iter().all(|v| v.abs() < 1e-6) || !pose.z_m.is_finite() {
+            return Err(CoreError::input(
+                "x0",
+                format!("cannot place the rover at rest at x = {x0_m} m (residual {res:?} m)"),
+            ));
+        }
+        self.state = RoverState {
+            pose,
+            ..RoverState::default()
+        };
+        self.outputs = self.evaluate_outputs();
+        Ok(())
+    }
+
+    /// World positions of the front, middle and rear axles, m.
+    pub fn axle_positions(&self) -> [[f64; 2]; NUM_WHEELS] {
+        self.axle_positions_at(&self.state.pose)
+    }
+
+    fn axle_positions_at(&self, pose: &Pose) -> [[f64; 2]; NUM_WHEELS] {
+        let k = self.kinematics(pose, &Vec7::zeros());
+        [k.axles[0].pos_w, k.axles[1].pos_w, k.axles[2].pos_w].map(|p| [p.x, p.y])
+    }
+
+    /// Advances the state by one physics step of `dt_s` seconds with motor torques `torques_nm`
+    /// (N·m, forward positive), each clamped to the motor's envelope at the wheel's current spin
+    /// ([`Self::torque_bounds`]). On error the state is unchanged.
+    pub fn step(&mut self, torques_nm: &[f64; NUM_WHEELS], dt_s: f64) -> Result<()> {
+        if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= MAX_PHYSICS_DT_S) {
+            return Err(CoreError::input(
+                "dt",
+                format!("{dt_s} s is outside (0, {MAX_PHYSICS_DT_S}]"),
+            ));
+        }
+        if let Some(i) = torques_nm.iter().position(|t| !t.is_finite()) {
+            return Err(CoreError::input(
+                "torques",
+                format!("torque of wheel {i} is {} (must be finite)", torques_nm[i]),
+            ));
+        }
+        let mut u = [0.0; NUM_WHEELS];
+        for i in 0..NUM_WHEELS {
+            let (lo, hi) = self.torque_bounds(i);
+            u[i] = if self.brakes[i] {
+                0.0
+            } else {
+                torques_nm[i].clamp(lo, hi)
+            };
+        }
+        let (new_state, outputs) = self.integrate(&u, dt_s)?;
+        self.state = new_state;
+        self.outputs = outputs;
+        Ok(())
+    }
+
+    /// The motor torque envelope [lo, hi] of wheel `i` at its current spin rate ω, N·m:
+    /// hi = T_s clamp(1 − ω/ω0, 0, 1), lo = −T_s clamp(1 + ω/ω0, 0, 1) with the stall torque T_s
+    /// and the no-load speed ω0 (evaluated at the start of the step).
+    pub fn torque_bounds(&self, i: usize) -> (f64, f64) {
+        let stall = self.config.motor_torque_limit_nm;
+        let ratio = self.state.velocity[IOMEGA + i.min(NUM_WHEELS - 1)]
+            / self.config.motor_no_load_speed_rad_s;
+        (
+            -stall * (1.0 + ratio).clamp(0.0, 1.0),
+            stall * (1.0 - ratio).clamp(0.0, 1.0),
+        )
+    }
+
+    /// Kinematics of every mass and force point at `pose` with velocity `v` (for J̇ v).
+    fn kinematics(&self, pose: &Pose, v: &Vec7) -> Kinematics {
+        let g = &self.geometry;
+        let p = Vec2::new(pose.x_m, pose.z_m);
+        let (th, be) = (pose.pitch_rad, pose.bogie_rad);
+        let (thd, bed) = (v[ITHETA], v[ITHETA] + v[IBETA]);
+        let rocker_point = |a: Vec2| PointKin {
+            pos_w: p + rot(th, a),
+            d_theta: rot_d(th, a),
+            d_beta: Vec2::zeros(),
+            jdot_v: -thd * thd * rot(th, a),
+        };
+        let bogie_point = |c: Vec2| PointKin {
+            pos_w: p + rot(th, g.bogie_pivot_b) + rot(th + be, c),
+            d_theta: rot_d(th, g.bogie_pivot_b) + rot_d(th + be, c),
+            d_beta: rot_d(th + be, c),
+            jdot_v: -thd * thd * rot(th, g.bogie_pivot_b) - bed * bed * rot(th + be, c),
+        };
+        Kinematics {
+            main_com: rocker_point(g.main_com_b),
+            bogie_com: bogie_point(Vec2::zeros()),
+            axles: [
+                rocker_point(g.front_axle_b),
+                bogie_point(g.middle_axle_g),
+                bogie_point(g.rear_axle_g),
+            ],
+        }
+    }
+
+    /// The contact law of one contact: the wrench at penetration `z`, axle speed along the tangent
+    /// `v_t`, rim speed `r ω_abs` and normal speed `v_n` (see the module docs).
+    fn contact_law(
+        &self,
+        model: &WongReece,
+        z: f64,
+        v_t: f64,
+        rim_speed: f64,
+        v_n: f64,
+        stiffness: f64,
+    ) -> ContactWrench {
+        let eps = self.config.slip_velocity_epsilon_m_s;
+        let r = self.config.wheel.radius_m;
+        let den = rim_speed.abs().max(v_t.abs()).max(eps);
+        let slip_fwd = ((rim_speed - v_t) / den).clamp(-1.0, 1.0);
+        let z_eval = z.min(r);
+        let fwd = model.forces_unchecked(z_eval, slip_fwd);
+        let (mut w, mut dp, mut t) = (fwd.normal_force_n, fwd.drawbar_pull_n, fwd.soil_torque_nm);
+        if v_t.abs() < eps {
+            // Blend with the mirrored (backward-rolling) contact: at rest the average is symmetric.
+            let weight = 0.5 + 0.5 * v_t / eps;
+            let bwd = model.forces_unchecked(z_eval, -slip_fwd);
+            w = weight * w + (1.0 - weight) * bwd.normal_force_n;
+            dp = weight * dp - (1.0 - weight) * bwd.drawbar_pull_n;
+            t = weight * t - (1.0 - weight) * bwd.soil_torque_nm;
+        } else if v_t < 0.0 {
+            let bwd = model.forces_unchecked(z_eval, -slip_fwd);
+            w = bwd.normal_force_n;
+            dp = -bwd.drawbar_pull_n;
+            t = -bwd.soil_torque_nm;
+        }
+        if z > r {
+            w += stiffness * (z - r);
+        }
+        let m_eff = self.config.side_mass_kg() / NUM_WHEELS as f64;
+        let damping = 2.0 * self.config.contact_damping_ratio * (stiffness.max(0.0) * m_eff).sqrt();
+        ContactWrench {
+            normal_n: (w - damping * v_n).max(0.0),
+            tangential_n: dp,
+            torque_nm: t,
+            slip: slip_fwd,
+            entry_angle_rad: fwd.entry_angle_rad,
+        }
+    }
+
+    /// ∂W/∂z at penetration z (at zero slip; the damping coefficient and the wall extension use it).
+    fn normal_stiffness(&self, model: &WongReece, z: f64) -> f64 {
+        let r = self.config.wheel.radius_m;
+        let z = z.clamp(1e-6 * r, r);
+        let h = 1e-6 * r;
+        let lo = (z - h).max(0.0);
+        (model.forces_unchecked(z, 0.0).normal_force_n
+            - model.forces_unchecked(lo, 0.0).normal_force_n)
+            / (z - lo)
+    }
+
+    /// Generalised forces Q(q, v) and, if `jac` is given, their stiff partials D = ∂Q/∂v and
+    /// K = ∂Q/∂q. Also returns the per-wheel outputs.
+    fn forces(
+        &self,
+        kin: &Kinematics,
+        pose: &Pose,
+        v: &Vec7,
+        u: &[f64; NUM_WHEELS],
+        mut jac: Option<(&mut Mat7, &mut Mat7)>,
+    ) -> (Vec7, [WheelOutput; NUM_WHEELS]) {
+        let c = &self.config;
+        let g = c.gravity_m_s2;
+        let r = c.wheel.radius_m;
+        let mut q = Vec7::zeros();
+        // Gravity and the velocity-product terms −m Jᵀ (J̇ v) of every point mass.
+        let wheel_mass = c.wheel_mass_kg;
+        for (point, mass) in [
+            (&kin.main_com, self.geometry.main_mass),
+            (&kin.bogie_com, self.geometry.bogie_mass),
+            (&kin.axles[0], wheel_mass),
+            (&kin.axles[1], wheel_mass),
+            (&kin.axles[2], wheel_mass),
+        ] {
+            point.add_force(Vec2::new(0.0, -mass * g) - mass * point.jdot_v, &mut q);
+        }
+        // Bogie end stop.
+        let limit = c.bogie_angle_limit_deg.to_radians();
+        let excess = pose.bogie_rad - pose.bogie_rad.clamp(-limit, limit);
+        if excess != 0.0 {
+            q[IBETA] -=
+                BOGIE_LIMIT_STIFFNESS_NM_RAD * excess + BOGIE_LIMIT_DAMPING_NMS_RAD * v[IBETA];
+            if let Some((d, k)) = jac.as_mut() {
+                d[(IBETA, IBETA)] -= BOGIE_LIMIT_DAMPING_NMS_RAD;
+                k[(IBETA, IBETA)] -= BOGIE_LIMIT_STIFFNESS_NM_RAD;
+            }
+        }
+        let mut outputs = [WheelOutput::default(); NUM_WHEELS];
+        for (i, axle) in kin.axles.iter().enumerate() {
+            let omega = IOMEGA + i;
+            q[omega] += u[i];
+            // Rate of the link carrying the wheel, and its column(s).
+            let link_rate = if i == 0 {
+                v[ITHETA]
+            } else {
+                v[ITHETA] + v[IBETA]
+            };
+            let spin_abs = v[omega] - link_rate;
+            // d(spin_abs)/dv as a row.
+            let mut spin_row = Vec7::zeros();
+            spin_row[omega] = 1.0;
+            spin_row[ITHETA] = -1.0;
+            if i > 0 {
+                spin_row[IBETA] = -1.0;
+            }
+            let v_axle = axle.velocity(v);
+            let mut contacts = [WheelContact::default(); MAX_CONTACTS];
+            let n_contacts =
+                self.terrain
+                    .wheel_contacts(axle.pos_w.x, axle.pos_w.y, r, &mut contacts);
+            let out = &mut outputs[i];
+            out.contacts = n_contacts;
+            out.motor_torque_nm = u[i];
+            out.spin_rate_rad_s = v[omega];
+            for (k, contact) in contacts[..n_contacts].iter().enumerate() {
+                let model = &self.models[contact.soil_index.min(self.models.len() - 1)];
+                let n = Vec2::new(contact.normal_w[0], contact.normal_w[1]);
+                let t = Vec2::new(contact.tangent_w[0], contact.tangent_w[1]);
+                let z = contact.penetration_m;
+                let (v_t, v_n) = (t.dot(&v_axle), n.dot(&v_axle));
+                let rim = r * spin_abs;
+                let stiffness = self.normal_stiffness(model, z);
+                let w = self.contact_law(model, z, v_t, rim, v_n, stiffness);
+                axle.add_force(w.normal_n * n + w.tangential_n * t, &mut q);
+                // Soil torque T (opposing forward spin) acts on the wheel body, whose forward spin
+                // is spin_abs: Q += −T ∂(spin_abs)/∂v.
+                q -= w.torque_nm * spin_row;
+                if k == 0 {
+                    out.slip = w.slip;
+                    out.sinkage_m = z;
+                    out.entry_angle_rad = w.entry_angle_rad;
+                    out.contact_angle_rad = -n.x.atan2(n.y);
+                    out.tangential_speed_m_s = v_t;
+                }
+                out.normal_load_n += w.normal_n;
+                out.drawbar_pull_n += w.tangential_n;
+                out.soil_torque_nm += w.torque_nm;
+                if let Some((d, kq)) = jac.as_mut() {
+                    // One-sided differences of the contact law in z, v_t and rim speed.
+                    let scale = v_t.abs().max(rim.abs()).max(c.slip_velocity_epsilon_m_s);
+                    let hv = 1e-4 * scale;
+                    let hz = 1e-6 * r;
+                    let dz = self.contact_law(model, z + hz, v_t, rim, v_n, stiffness);
+                    let dvt = self.contact_law(model, z, v_t + hv, rim, v_n, stiffness);
+                    let drim = self.contact_law(model, z, v_t, rim + hv, v_n, stiffness);
+                    let m_eff = c.side_mass_kg() / NUM_WHEELS as f64;
+                    let damping = if w.normal_n > 0.0 {
+                        2.0 * c.contact_damping_ratio * (stiffness.max(0.0) * m_eff).sqrt()
+                    } else {
+                        0.0
+                    };
+                    let row_t = axle.row(t);
+                    let row_n = axle.row(n);
+                    let partial = |a: &ContactWrench, h: f64| {
+                        (
+                            (a.normal_n - w.normal_n) / h,
+                            (a.tangential_n - w.tangential_n) / h,
+                            (a.torque_nm - w.torque_nm) / h,
+                        )
+                    };
+                    let pz = partial(&dz, hz);
+                    let pvt = partial(&dvt, hv);
+                    let prim = partial(&drim, hv);
+                    // ∂(wrench)/∂v as rows, then Q = A·wrench with A = [Jᵀn, Jᵀt, −spin_row].
+                    let dn_dv = pvt.0 * row_t + prim.0 * r * spin_row - damping * row_n;
+                    let dt_dv = pvt.1 * row_t + prim.1 * r * spin_row;
+                    let dtq_dv = pvt.2 * row_t + prim.2 * r * spin_row;
+                    // Penetration falls as the axle moves along n: ∂z/∂q = −nᵀJ.
+                    let dz_dq = -row_n;
+                    let col_n = row_n;
+                    let col_t = row_t;
+                    **d += col_n * dn_dv.transpose() + col_t * dt_dv.transpose()
+                        - spin_row * dtq_dv.transpose();
+                    **kq += (col_n * pz.0 + col_t * pz.1 - spin_row * pz.2) * dz_dq.transpose();
+                }
+            }
+        }
+        (q, outputs)
+    }
+
+    fn mass_matrix(&self, kin: &Kinematics) -> Mat7 {
+        let c = &self.config;
+        let geo = &self.geometry;
+        let mut m = Mat7::zeros();
+        let mut add_point = |p: &PointKin, mass: f64| {
+            let rx = p.row(Vec2::new(1.0, 0.0));
+            let rz = p.row(Vec2::new(0.0, 1.0));
+            m += mass * (rx * rx.transpose() + rz * rz.transpose());
+        };
+        add_point(&kin.main_com, geo.main_mass);
+        add_point(&kin.bogie_com, geo.bogie_mass);
+        for axle in &kin.axles {
+            add_point(axle, c.wheel_mass_kg);
+        }
+        m[(ITHETA, ITHETA)] += geo.main_inertia + geo.bogie_inertia;
+        m[(ITHETA, IBETA)] += geo.bogie_inertia;
+        m[(IBETA, ITHETA)] += geo.bogie_inertia;
+        m[(IBETA, IBETA)] += geo.bogie_inertia;
+        for i in 0..NUM_WHEELS {
+            m[(IOMEGA + i, IOMEGA + i)] += c.wheel_spin_inertia_kg_m2;
+        }
+        m
+    }
+
+    fn integrate(&self, u: &[f64; NUM_WHEELS], h: f64) -> Result<(RoverState, RoverOutputs)> {
+        let s = &self.state;
+        let v = Vec7::from_column_slice(&s.velocity);
+        let kin = self.kinematics(&s.pose, &v);
+        let mut d = Mat7::zeros();
+        let mut k = Mat7::zeros();
+        let (q, wheel_outputs) = self.forces(&kin, &s.pose, &v, u, Some((&mut d, &mut k)));
+        let mass = self.mass_matrix(&kin);
+        let mut system = mass - h * d - (h * h) * k;
+        let mut rhs = h * (q + h * (k * v));
+        for i in 0..NUM_WHEELS {
+            if self.brakes[i] {
+                let row = IOMEGA + i;
+                system.row_mut(row).fill(0.0);
+                system[(row, row)] = 1.0;
+                rhs[row] = -v[row];
+            }
+        }
+        let diverged = |reason: String| CoreError::Diverged {
+            time_s: s.time_s,
+            reason,
+        };
+        let dv = system
+            .lu()
+            .solve(&rhs)
+            .ok_or_else(|| diverged("singular implicit system".into()))?;
+        let v_new = v + dv;
+        if let Some(i) = v_new
+            .iter()
+            .position(|x| !x.is_finite() || x.abs() > RUNAWAY_SPEED)
+        {
+            return Err(diverged(format!("velocity component {i} = {}", v_new[i])));
+        }
+        let pose = Pose {
+            x_m: s.pose.x_m + h * v_new[IX],
+            z_m: s.pose.z_m + h * v_new[IZ],
+            pitch_rad: s.pose.pitch_rad + h * v_new[ITHETA],
+            bogie_rad: s.pose.bogie_rad + h * v_new[IBETA],
+        };
+        let mut energy = s.energy;
+        for i in 0..NUM_WHEELS {
+            let power = u[i] * v_new[IOMEGA + i];
+            energy.positive_j += h * power.max(0.0);
+            energy.absolute_j += h * power.abs();
+            energy.net_j += h * power;
+        }
+        let mut velocity = [0.0; NUM_DOF];
+        velocity.copy_from_slice(v_new.as_slice());
+        let state = RoverState {
+            pose,
+            velocity,
+            time_s: s.time_s + h,
+            energy,
+        };
+        Ok((state, self.body_outputs(&state, wheel_outputs)))
+    }
+
+    fn body_outputs(&self, state: &RoverState, wheels: [WheelOutput; NUM_WHEELS]) -> RoverOutputs {
+        let v = &state.velocity;
+        let pitch = state.pose.pitch_rad;
+        RoverOutputs {
+            wheels,
+            body_speed_m_s: v[IX] * pitch.cos() + v[IZ] * pitch.sin(),
+            body_velocity_w: [v[IX], v[IZ]],
+            pitch_rad: pitch,
+            pitch_rate_rad_s: v[ITHETA],
+            bogie_rad: state.pose.bogie_rad,
+        }
+    }
+
+    /// Outputs at the current state with zero torque (used after a reset or a state change).
+    fn evaluate_outputs(&self) -> RoverOutputs {
+        let v = Vec7::from_column_slice(&self.state.velocity);
+        let kin = self.kinematics(&self.state.pose, &v);
+        let (_, wheels) = self.forces(&kin, &self.state.pose, &v, &[0.0; NUM_WHEELS], None);
+        self.body_outputs(&self.state, wheels)
+    }
+}
+
+/// Kinematics of every point at one state.
+#[derive(Debug, Clone, Copy)]
+struct Kinematics {
+    main_com: PointKin,
+    bogie_com: PointKin,
+    axles: [PointKin; NUM_WHEELS],
+}

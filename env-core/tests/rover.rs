@@ -1,0 +1,331 @@
+//! Rover dynamics on terrain (issue 3): statics on flat ground and on a slope against hand
+//! derivations, time-step convergence, the ditch, and robustness over random terrains and torques.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test panics
+
+use std::sync::Arc;
+
+use bekker_env_core::drive::SpeedHold;
+use bekker_env_core::rover::{NUM_WHEELS, Rover, RoverConfig};
+use bekker_env_core::terrain::{Terrain, TerrainConfig};
+use proptest::prelude::*;
+
+const DT: f64 = 0.005;
+
+fn terrain(json: &str) -> Arc<Terrain> {
+    let cfg: TerrainConfig = serde_json::from_str(json).unwrap();
+    Arc::new(cfg.build(0).unwrap())
+}
+
+fn run(rover: &mut Rover, seconds: f64, dt: f64, mut torques: impl FnMut(&Rover) -> [f64; 3]) {
+    let steps = (seconds / dt).round() as usize;
+    for _ in 0..steps {
+        let u = torques(rover);
+        rover.step(&u, dt).unwrap();
+    }
+}
+
+#[test]
+fn at_rest_on_flat_ground_the_three_loads_are_equal_and_carry_the_weight() {
+    // SPEC.md §2: the default geometry puts the body's centre of mass above the middle wheel, the
+    // rocker's midway to the front axle and the bogie's at its pivot midway between the middle and
+    // rear axles, so the moments about both pivots balance with N1 = N2 = N3 = m0 g / 3.
+    let cfg = RoverConfig::default();
+    let mut rover = Rover::new(cfg, Arc::new(Terrain::flat()), 0.0).unwrap();
+    run(&mut rover, 5.0, DT, |_| [0.0; 3]);
+    let weight = cfg.side_mass_kg() * cfg.gravity_m_s2;
+    let loads: Vec<f64> = rover
+        .outputs()
+        .wheels
+        .iter()
+        .map(|w| w.normal_load_n)
+        .collect();
+    let sum: f64 = loads.iter().sum();
+    assert!(
+        (sum - weight).abs() < 0.01 * weight,
+        "sum {sum} vs m0 g = {weight}"
+    );
+    for load in &loads {
+        assert!(
+            (load - weight / 3.0).abs() < 0.01 * weight / 3.0,
+            "{loads:?}"
+        );
+    }
+    // At rest nothing pushes it: the contact is symmetric without motion.
+    assert!(
+        rover.state().pose.x_m.abs() < 1e-4,
+        "drifted to {}",
+        rover.state().pose.x_m
+    );
+}
+
+/// Rocker-bogie statics on an incline of angle α (slope frame: x up the slope, z normal to it,
+/// contact points on z = 0 under the axles). Unknowns N1..N3; the tangential forces are assumed to
+/// share the load as the normal forces do, Fᵢ = μ Nᵢ with μ = tan α (a locked wheel's drawbar pull
+/// grows with its load). Equations: Σ N = m g cos α; moments of the whole rover about the rocker
+/// pivot; moments of the bogie with its two wheels about the bogie pivot.
+fn hand_statics(cfg: &RoverConfig, alpha: f64) -> [f64; 3] {
+    let g = cfg.gravity_m_s2;
+    let r = cfg.wheel.radius_m;
+    let mu = alpha.tan();
+    let (hp, hb) = (cfg.rocker_pivot_height_m, cfg.bogie_pivot_height_m);
+    let xw = [cfg.front_axle_x_m, cfg.middle_axle_x_m, cfg.rear_axle_x_m];
+    let xb = 0.5 * (xw[1] + xw[2]);
+    // (mass, x, z) of every mass, heights above the contact plane.
+    let rocker = (cfg.rocker_mass_kg, 0.5 * xw[0], 0.5 * (hp + r));
+    let body = (cfg.body_mass_kg, cfg.body_com_x_m, cfg.body_com_height_m);
+    let bogie = (cfg.bogie_mass_kg, xb, hb);
+    let wheel = |i: usize| (cfg.wheel_mass_kg, xw[i], r);
+    let all = [body, rocker, bogie, wheel(0), wheel(1), wheel(2)];
+    let on_bogie = [bogie, wheel(1), wheel(2)];
+    // Moment (counter-clockwise) about (px, pz) of a force (fx, fz) at (x, z).
+    let moment = |px: f64, pz: f64, x: f64, z: f64, fx: f64, fz: f64| (x - px) * fz - (z - pz) * fx;
+    let gravity_moment = |px: f64, pz: f64, masses: &[(f64, f64, f64)]| -> f64 {
+        masses
+            .iter()
+            .map(|&(m, x, z)| moment(px, pz, x, z, -m * g * alpha.sin(), -m * g * alpha.cos()))
+            .sum()
+    };
+    // Coefficient of Nᵢ in a moment about (px, pz): the contact force (μ Nᵢ, Nᵢ) at (xᵢ, 0).
+    let coef = |px: f64, pz: f64, i: usize| moment(px, pz, xw[i], 0.0, mu, 1.0);
+    let total_mass: f64 = all.iter().map(|m| m.0).sum();
+    // Rows: [N1 N2 N3 | rhs].
+    let rows = [
+        [1.0, 1.0, 1.0, total_mass * g * alpha.cos()],
+        [
+            coef(0.0, hp, 0),
+            coef(0.0, hp, 1),
+            coef(0.0, hp, 2),
+            -gravity_moment(0.0, hp, &all),
+        ],
+        [
+            0.0,
+            coef(xb, hb, 1),
+            coef(xb, hb, 2),
+            -gravity_moment(xb, hb, &on_bogie),
+        ],
+    ];
+    let a = nalgebra::Matrix3::from_fn(|i, j| rows[i][j]);
+    let b = nalgebra::Vector3::new(rows[0][3], rows[1][3], rows[2][3]);
+    let n = a.lu().solve(&b).unwrap();
+    [n[0], n[1], n[2]]
+}
+
+#[test]
+fn hand_statics_reduce_to_equal_loads_on_flat_ground() {
+    let cfg = RoverConfig::default();
+    let n = hand_statics(&cfg, 0.0);
+    let third = cfg.side_mass_kg() * cfg.gravity_m_s2 / 3.0;
+    for v in n {
+        assert!((v - third).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn parked_on_a_slope_the_loads_match_the_rocker_bogie_statics() {
+    let cfg = RoverConfig::default();
+    let alpha_deg = 8.0f64;
+    let t = terrain(&format!(
+        r#"{{"profile": {{"family": "slope", "run_in_m": -20.0, "angle_deg": {alpha_deg}}}}}"#
+    ));
+    let mut rover = Rover::new(cfg, t, 0.0).unwrap();
+    rover.set_brakes([true; NUM_WHEELS]);
+    // The locked wheels hold it by a slow creep (|v| below v_eps): the loads settle within ~20 s.
+    run(&mut rover, 30.0, DT, |_| [0.0; 3]);
+    let expected = hand_statics(&cfg, alpha_deg.to_radians());
+    let got: Vec<f64> = rover
+        .outputs()
+        .wheels
+        .iter()
+        .map(|w| w.normal_load_n)
+        .collect();
+    for i in 0..3 {
+        assert!(
+            (got[i] - expected[i]).abs() < 0.02 * expected[i],
+            "wheel {i}: {got:?} vs {expected:?}"
+        );
+    }
+    assert!(
+        got[0] < got[1] && got[0] < got[2],
+        "front wheel lightest uphill: {got:?}"
+    );
+    // Parked: it creeps less than a centimetre in 30 s.
+    assert!(
+        rover.state().pose.x_m.abs() < 0.01,
+        "x = {}",
+        rover.state().pose.x_m
+    );
+}
+
+fn slope_terrain() -> Arc<Terrain> {
+    terrain(r#"{"profile": {"family": "slope", "run_in_m": 1.0, "angle_deg": 8.0}}"#)
+}
+
+/// A ditch the default rover can cross: 0.1 m deep, 0.6 m wide at the top, 30° walls, from x = 1 m.
+fn ditch_terrain() -> Arc<Terrain> {
+    terrain(
+        r#"{"profile": {"family": "ditch", "start_m": 1.0, "depth_m": 0.1, "top_width_m": 0.6,
+            "wall_angle_deg": 30.0}}"#,
+    )
+}
+
+/// Final pivot x and positive energy of a 70 s run under the paper-speed hold.
+fn speed_hold_run(terrain: &Arc<Terrain>, cfg: RoverConfig, dt: f64) -> (f64, f64, Rover) {
+    let mut rover = Rover::new(cfg, terrain.clone(), 0.0).unwrap();
+    let mut hold = SpeedHold::paper(cfg.motor_torque_limit_nm);
+    run(&mut rover, 70.0, dt, |r| hold.torques(r.outputs(), dt));
+    let s = *rover.state();
+    (s.pose.x_m, s.energy.positive_j, rover)
+}
+
+#[test]
+fn halving_the_physics_step_changes_position_and_energy_by_less_than_one_percent() {
+    // SPEC.md §5: from the default 5 ms to 2.5 ms, for a 70 s slope climb and a ditch crossing.
+    for (name, t) in [("slope", slope_terrain()), ("ditch", ditch_terrain())] {
+        let (x1, e1, _) = speed_hold_run(&t, RoverConfig::default(), DT);
+        let (x2, e2, _) = speed_hold_run(&t, RoverConfig::default(), DT / 2.0);
+        assert!(((x1 - x2) / x2).abs() < 0.01, "{name}: x {x1} vs {x2}");
+        assert!(((e1 - e2) / e2).abs() < 0.01, "{name}: E+ {e1} vs {e2}");
+        // And the runs did something: about 3.9 m at 0.0556 m/s for 70 s, with energy spent.
+        assert!(x1 > 3.5 && e1 > 50.0, "{name}: x {x1}, E+ {e1}");
+    }
+}
+
+#[test]
+fn a_wheel_drops_into_the_ditch_and_enough_torque_climbs_out() {
+    let t = ditch_terrain();
+    let mut rover = Rover::new(RoverConfig::default(), t, 0.0).unwrap();
+    let start_z = rover.axle_positions()[0][1];
+    let mut hold = SpeedHold::paper(5.0);
+    let mut lowest = f64::INFINITY;
+    for _ in 0..(70.0 / DT) as usize {
+        let u = hold.torques(rover.outputs(), DT);
+        rover.step(&u, DT).unwrap();
+        lowest = lowest.min(rover.axle_positions()[0][1]);
+    }
+    // The front axle falls by the ditch depth (0.1 m) to within the sinkage.
+    assert!(
+        start_z - lowest > 0.09,
+        "front axle fell only {} m",
+        start_z - lowest
+    );
+    // All three wheels are beyond the far edge (x = 1.6 m) at the end.
+    let rear_x = rover.axle_positions()[2][0];
+    assert!(rear_x > 1.6 + 0.15, "rear axle at {rear_x}");
+}
+
+#[test]
+fn too_little_torque_stalls_at_high_slip_without_tunnelling() {
+    // At 2 N·m the front wheel reaches the far wall and the rover stops there, wheels spinning.
+    let cfg = RoverConfig {
+        motor_torque_limit_nm: 2.0,
+        ..RoverConfig::default()
+    };
+    let t = ditch_terrain();
+    let mut rover = Rover::new(cfg, t, 0.0).unwrap();
+    let mut hold = SpeedHold::paper(2.0);
+    let mut deepest: f64 = 0.0;
+    for _ in 0..(70.0 / DT) as usize {
+        let u = hold.torques(rover.outputs(), DT);
+        rover.step(&u, DT).unwrap();
+        for w in &rover.outputs().wheels {
+            deepest = deepest.max(w.sinkage_m);
+        }
+    }
+    let front_x = rover.axle_positions()[0][0];
+    assert!(
+        front_x < 1.6,
+        "front axle got to {front_x}: it should be stuck at the far wall"
+    );
+    assert!(
+        rover.state().velocity[0].abs() < 0.005,
+        "still moving at {}",
+        rover.state().velocity[0]
+    );
+    let max_slip = rover
+        .outputs()
+        .wheels
+        .iter()
+        .map(|w| w.slip)
+        .fold(0.0, f64::max);
+    assert!(
+        max_slip > 0.9,
+        "stalled wheels should spin at high slip, got {max_slip}"
+    );
+    // No tunnelling: no wheel sinks into the wall by more than a fifth of its radius.
+    assert!(deepest < 0.2 * cfg.wheel.radius_m, "penetration {deepest}");
+}
+
+fn any_terrain() -> impl Strategy<Value = String> {
+    prop_oneof![
+        Just(r#"{"profile": {"family": "flat"}}"#.to_string()),
+        (-20.0f64..20.0).prop_map(|a| format!(
+            r#"{{"profile": {{"family": "slope", "run_in_m": 0.8, "angle_deg": {a}}}}}"#
+        )),
+        (0.02f64..0.2, 0.0f64..1.0, 20.0f64..=90.0).prop_map(|(d, bottom, a)| format!(
+            r#"{{"profile": {{"family": "ditch", "start_m": 0.9, "depth_m": {d},
+                "top_width_m": {}, "wall_angle_deg": {a}}}}}"#,
+            bottom + 2.0 * d / a.to_radians().tan() + 1e-9
+        )),
+        (0.0f64..0.05, 0.2f64..1.0, 0.0f64..2.0, 0.0f64..0.1).prop_map(|(a, l, n, h)| format!(
+            r#"{{"profile": {{"family": "rough", "amplitude_m": {a}, "wavelength_m": {l},
+                "rocks_per_m": {n}, "rock_height_m": {h}, "flat_start_m": 0.8, "length_m": 10.0}}}}"#
+        )),
+        prop::collection::vec(-0.15f64..0.15, 3..8).prop_map(|hs| {
+            let mut pts = vec!["[-5.0, 0.0]".to_string(), "[0.8, 0.0]".to_string()];
+            pts.extend(hs.iter().enumerate().map(|(i, h)| format!("[{}, {h}]", 1.2 + 0.4 * i as f64)));
+            format!(r#"{{"profile": {{"family": "profile", "points": [{}]}}}}"#, pts.join(","))
+        }),
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    /// Random terrains × random torque sequences × 2 000 steps: the state stays finite (no error
+    /// is raised either) and the positive energy never decreases.
+    #[test]
+    fn random_terrains_and_torques_never_break_the_state(
+        terrain_json in any_terrain(),
+        seed in 0u64..1000,
+        torques in prop::collection::vec(prop::array::uniform3(-5.0f64..=5.0), 20),
+    ) {
+        let cfg: TerrainConfig = serde_json::from_str(&terrain_json).unwrap();
+        let t = Arc::new(cfg.build(seed).unwrap());
+        let mut rover = Rover::new(RoverConfig::default(), t, 0.0).unwrap();
+        let mut energy = 0.0;
+        for k in 0..2000 {
+            let u = torques[k / 100];
+            rover.step(&u, DT).map_err(|e| TestCaseError::fail(format!("{terrain_json}: {e}")))?;
+            let s = rover.state();
+            let p = s.pose;
+            prop_assert!([p.x_m, p.z_m, p.pitch_rad, p.bogie_rad].iter().all(|v| v.is_finite()));
+            prop_assert!(s.velocity.iter().all(|v| v.is_finite()));
+            prop_assert!(s.energy.positive_j >= energy);
+            energy = s.energy.positive_j;
+        }
+    }
+}
+
+#[test]
+fn bad_step_inputs_are_errors_that_leave_the_state_unchanged() {
+    let mut rover = Rover::new(RoverConfig::default(), Arc::new(Terrain::flat()), 0.0).unwrap();
+    rover.step(&[1.0; 3], DT).unwrap();
+    let before = *rover.state();
+    assert!(rover.step(&[f64::NAN, 0.0, 0.0], DT).is_err());
+    assert!(rover.step(&[0.0; 3], 0.0).is_err());
+    assert!(rover.step(&[0.0; 3], f64::INFINITY).is_err());
+    assert_eq!(*rover.state(), before);
+}
+
+#[test]
+fn invalid_rover_config_names_the_field() {
+    let cfg = RoverConfig {
+        body_mass_kg: -1.0,
+        ..RoverConfig::default()
+    };
+    let err = Rover::new(cfg, Arc::new(Terrain::flat()), 0.0)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("rover.body_mass_kg"), "{err}");
+}

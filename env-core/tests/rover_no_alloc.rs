@@ -1,0 +1,60 @@
+//! A rover step allocates nothing (STYLE.md rule 7): counted with a wrapping global allocator.
+//! Kept in its own test binary so no other test allocates concurrently.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test panics
+#![allow(unsafe_code)] // a GlobalAlloc impl is unsafe by definition; it only forwards to System
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use bekker_env_core::drive::SpeedHold;
+use bekker_env_core::rover::{Rover, RoverConfig};
+use bekker_env_core::terrain::TerrainConfig;
+
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards every call to the system allocator unchanged; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn stepping_the_rover_allocates_nothing() {
+    for json in [
+        r#"{"profile": {"family": "slope", "angle_deg": 8.0}}"#,
+        r#"{"profile": {"family": "ditch", "start_m": 0.8, "depth_m": 0.1, "top_width_m": 0.6, "wall_angle_deg": 30}}"#,
+        r#"{"profile": {"family": "rough", "length_m": 10.0}}"#,
+    ] {
+        let cfg: TerrainConfig = serde_json::from_str(json).unwrap();
+        let mut rover =
+            Rover::new(RoverConfig::default(), Arc::new(cfg.build(3).unwrap()), 0.0).unwrap();
+        let mut hold = SpeedHold::paper(5.0);
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for _ in 0..4000 {
+            let u = hold.torques(rover.outputs(), 0.005);
+            rover.step(&u, 0.005).unwrap();
+        }
+        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        assert_eq!(
+            after - before,
+            0,
+            "{json}: {} allocations in 4000 steps",
+            after - before
+        );
+        assert!(rover.state().pose.x_m > 0.1, "it drove");
+    }
+}
