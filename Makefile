@@ -48,7 +48,7 @@ demo: build ## the main job: the wheel–soil table for the default wheel and so
 	$(PY) -m bekker wheel-table
 
 bench: build ## criterion benchmarks of the Rust kernels, then the Python batch benchmark
-	cargo bench -p bekker-env-core --bench wheel_soil
+	cargo bench -p bekker-env-core
 	$(PY) scripts/bench_python.py
 
 clean: ## remove build products and the venv

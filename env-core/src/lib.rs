@@ -10,18 +10,24 @@
 //! - [`quadrature`]: Gauss–Legendre rules;
 //! - [`terrain`]: height profiles with soil patches, and wheel–terrain contact;
 //! - [`rover`]: the planar rocker-bogie half-rover, its integrator and energy accounting;
+//! - [`scenario`]: the scenario config (JSON) and the built-in scenarios;
+//! - [`mod@env`]: the single environment: observation, action, reward, episode ends;
+//! - [`vec_env`]: N sub-envs stepped in parallel with Gymnasium's autoreset modes;
 //! - [`drive`]: scripted drivers (speed hold) for examples and tests;
 //! - [`error`]: the crate's one error type.
 //!
 //! All quantities are SI; angles are radians except config fields named `*_deg`.
 
 pub mod drive;
+pub mod env;
 pub mod error;
 pub mod quadrature;
 pub mod rover;
+pub mod scenario;
 pub mod soil;
 pub mod terrain;
 pub mod terramechanics;
+pub mod vec_env;
 pub mod wheel;
 
 pub use error::{CoreError, Result};

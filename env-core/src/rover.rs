@@ -559,6 +559,16 @@ impl Rover {
         Ok(())
     }
 
+    /// The dynamic state and outputs, to put back with [`Self::restore`] (cheap: both are `Copy`).
+    pub fn snapshot(&self) -> (RoverState, RoverOutputs) {
+        (self.state, self.outputs)
+    }
+
+    /// Puts back a [`Self::snapshot`] taken from this rover.
+    pub fn restore(&mut self, snapshot: (RoverState, RoverOutputs)) {
+        (self.state, self.outputs) = snapshot;
+    }
+
     /// Locks (true) or releases the wheels; a locked wheel's spin is held at zero.
     pub fn set_brakes(&mut self, brakes: [bool; NUM_WHEELS]) {
         self.brakes = brakes;

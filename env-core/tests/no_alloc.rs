@@ -1,5 +1,6 @@
-//! A rover step allocates nothing (STYLE.md rule 7): counted with a wrapping global allocator.
-//! Kept in its own test binary so no other test allocates concurrently.
+//! Hot paths allocate nothing (STYLE.md rule 7): a rover step and a vector-env step, counted with
+//! a wrapping global allocator. Built with `harness = false` (see Cargo.toml): a plain `main`, so
+//! no test-harness thread allocates while it counts.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test panics
 #![allow(unsafe_code)] // a GlobalAlloc impl is unsafe by definition; it only forwards to System
@@ -10,7 +11,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use bekker_env_core::drive::SpeedHold;
 use bekker_env_core::rover::{Rover, RoverConfig};
+use bekker_env_core::scenario::ScenarioConfig;
 use bekker_env_core::terrain::TerrainConfig;
+use bekker_env_core::vec_env::{AutoresetMode, VecEnv};
 
 struct Counting;
 
@@ -32,7 +35,13 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-#[test]
+fn main() {
+    stepping_the_rover_allocates_nothing();
+    println!("test stepping_the_rover_allocates_nothing ... ok");
+    a_vector_step_of_256_sub_envs_allocates_nothing();
+    println!("test a_vector_step_of_256_sub_envs_allocates_nothing ... ok");
+}
+
 fn stepping_the_rover_allocates_nothing() {
     for json in [
         r#"{"profile": {"family": "slope", "angle_deg": 8.0}}"#,
@@ -56,5 +65,37 @@ fn stepping_the_rover_allocates_nothing() {
             after - before
         );
         assert!(rover.state().pose.x_m > 0.1, "it drove");
+    }
+}
+
+fn a_vector_step_of_256_sub_envs_allocates_nothing() {
+    // Short episodes so autoresets happen inside the counted steps, in every mode.
+    let sc = ScenarioConfig::builtin("paper-ditch")
+        .unwrap()
+        .with_overrides(r#"{"episode": {"time_limit_s": 1.0}}"#)
+        .unwrap();
+    for mode in [AutoresetMode::NextStep, AutoresetMode::SameStep] {
+        let mut v = VecEnv::new(sc.clone(), 256, 2, mode).unwrap();
+        v.reset(Some(0), None).unwrap();
+        let actions: Vec<f64> = (0..256 * 3).map(|k| (k % 7) as f64 / 7.0).collect();
+        v.step(&actions).unwrap(); // warm the pool's threads
+        let mut episode_ends = 0;
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for _ in 0..60 {
+            v.step(&actions).unwrap();
+            episode_ends += v.truncated().iter().filter(|&&t| t).count();
+        }
+        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        // 1 s episodes of 20 steps: the 60 steps cross two or three ends of every sub-env.
+        assert!(
+            episode_ends >= 2 * 256,
+            "{mode:?}: only {episode_ends} ends"
+        );
+        assert_eq!(
+            after - before,
+            0,
+            "{mode:?}: {} allocations in 60 steps",
+            after - before
+        );
     }
 }

@@ -1,0 +1,756 @@
+//! The single environment (SPEC.md §7): `reset(seed)` / `step(action)` over the rover simulator,
+//! with the observation, reward and episode ends of a [`ScenarioConfig`].
+//!
+//! # Observation
+//! A flat `f32` vector; [`Env::observation_spec`] names every component with its unit and bounds
+//! (the Python spaces and the docs are built from it). Always present, in order: wheel spin rates
+//! (3), applied motor torques (3), body pitch and pitch rate, bogie angle, estimated body speed,
+//! slip ratios from that estimate (3), the commanded speed. Then the privileged terms selected by
+//! [`PrivilegedConfig`](crate::scenario::PrivilegedConfig). Sensor noise (seeded) is added to the
+//! measured terms; the estimated slip uses the noisy speed and spin rates.
+//!
+//! # Action
+//! Three values in [−1, 1] (one per wheel; finite values outside are clipped), scaled by the motor
+//! torque limit; in `residual` mode added to the base controller's torque. The torque is held over
+//! the env step's substeps; the motor envelope applies at every substep.
+//!
+//! # Reward (each term O(1) per step, weights in [`RewardConfig`](crate::scenario::RewardConfig))
+//! - `progress` = w_p · clip(Δx / (v* Δt), −1, 1): +w_p per step at the commanded speed v*;
+//! - `slip_excess` = −w_e · mean max(|λᵢ| − λ_tol, 0)/(1 − λ_tol);
+//! - `slip_spread` = −w_s · mean |λᵢ − λ̄| / 0.5;
+//! - `energy` = −w_E · ΔE⁺ / (3 T_max (v*/r) Δt): the step's motor energy over what three motors
+//!   at full torque and the commanded wheel rate would spend;
+//! - `termination` = −w_t once when the episode ends by tip-over or immobilisation.
+//!
+//! The slips in the reward are the true ones (the simulator's).
+//!
+//! # Episode ends
+//! Terminated: goal distance reached, tip-over (|pitch| beyond the limit), or immobilised (less
+//! than `immobile_distance_m` of progress over the last `immobile_time_s`). Truncated: the time
+//! limit. A rover that stands still with zero torque is therefore terminated as immobilised after
+//! `immobile_time_s` (10 s by default), unless the time limit comes first.
+
+use std::sync::Arc;
+
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CoreError, Result};
+use crate::rover::{NUM_WHEELS, Rover, RoverOutputs};
+use crate::scenario::{ActionMode, ScenarioConfig};
+use crate::terrain::Terrain;
+
+/// One component of an observation or action vector.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Component {
+    /// Name, e.g. `spin_rate_front`.
+    pub name: String,
+    /// Unit, e.g. `rad/s` (`1` for dimensionless).
+    pub unit: String,
+    /// Lower bound (may be −∞).
+    pub low: f64,
+    /// Upper bound (may be +∞).
+    pub high: f64,
+    /// One-line description.
+    pub description: String,
+}
+
+/// The layout of a vector: its components in order.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct VectorSpec {
+    /// Components, in vector order.
+    pub components: Vec<Component>,
+}
+
+impl VectorSpec {
+    /// Number of components.
+    pub fn len(&self) -> usize {
+        self.components.len()
+    }
+
+    /// True when there are no components.
+    pub fn is_empty(&self) -> bool {
+        self.components.is_empty()
+    }
+
+    fn push(&mut self, name: &str, unit: &str, low: f64, high: f64, description: &str) {
+        self.components.push(Component {
+            name: name.into(),
+            unit: unit.into(),
+            low,
+            high,
+            description: description.into(),
+        });
+    }
+}
+
+/// Why an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EndReason {
+    /// Not ended.
+    #[default]
+    Running,
+    /// Goal distance reached (terminated).
+    Goal,
+    /// Pitch beyond the tip-over limit (terminated).
+    TipOver,
+    /// No progress over the immobilised window (terminated).
+    Immobilised,
+    /// Time limit (truncated).
+    TimeLimit,
+}
+
+impl EndReason {
+    /// The reason's name as in configs and infos.
+    pub fn name(self) -> &'static str {
+        match self {
+            EndReason::Running => "running",
+            EndReason::Goal => "goal",
+            EndReason::TipOver => "tip-over",
+            EndReason::Immobilised => "immobilised",
+            EndReason::TimeLimit => "time-limit",
+        }
+    }
+
+    /// Terminated (a true end of the task), as opposed to truncated or running.
+    pub fn is_terminal(self) -> bool {
+        matches!(
+            self,
+            EndReason::Goal | EndReason::TipOver | EndReason::Immobilised
+        )
+    }
+}
+
+/// The reward's terms; they add up to the reward.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct RewardTerms {
+    /// Progress at the commanded speed.
+    pub progress: f64,
+    /// Excess-slip penalty (≤ 0).
+    pub slip_excess: f64,
+    /// Slip-spread penalty (≤ 0).
+    pub slip_spread: f64,
+    /// Energy penalty (≤ 0).
+    pub energy: f64,
+    /// End-of-episode penalty (≤ 0).
+    pub termination: f64,
+}
+
+impl RewardTerms {
+    /// The reward: the sum of the terms.
+    pub fn total(&self) -> f64 {
+        self.progress + self.slip_excess + self.slip_spread + self.energy + self.termination
+    }
+}
+
+/// Per-step information (Gymnasium's `info`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct StepInfo {
+    /// The reward's terms.
+    pub reward_terms: RewardTerms,
+    /// True slip ratio of each wheel.
+    pub slips: [f64; NUM_WHEELS],
+    /// Normal load of each wheel, N.
+    pub normal_loads_n: [f64; NUM_WHEELS],
+    /// Motor torque applied to each wheel, N·m.
+    pub torques_nm: [f64; NUM_WHEELS],
+    /// Positive motor energy E⁺ since reset, J.
+    pub energy_j: f64,
+    /// ∫ Σ |T ω| dt since reset, J.
+    pub energy_absolute_j: f64,
+    /// Distance along x since reset, m.
+    pub distance_m: f64,
+    /// Simulated time since reset, s.
+    pub time_s: f64,
+    /// Body speed, m/s.
+    pub body_speed_m_s: f64,
+    /// Why the episode ended (or `Running`).
+    pub end_reason: EndReason,
+}
+
+/// A torque source the `residual` action mode adds to (the paper's SMC once the baselines attach
+/// it). Called once per env step with the rover's outputs; must be deterministic.
+pub trait BaseController: Send + Sync + std::fmt::Debug {
+    /// Forgets any internal state (integrators) at the start of an episode.
+    fn reset(&mut self);
+    /// Torques (N·m) for the next env step of `dt_s` seconds at commanded speed `v_cmd`.
+    fn torques(&mut self, outputs: &RoverOutputs, v_cmd_m_s: f64, dt_s: f64) -> [f64; NUM_WHEELS];
+    /// A fresh copy (for vector envs).
+    fn boxed_clone(&self) -> Box<dyn BaseController>;
+}
+
+/// The base controller of `residual` mode until another is attached: zero torque.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ZeroBase;
+
+impl BaseController for ZeroBase {
+    fn reset(&mut self) {}
+    fn torques(&mut self, _: &RoverOutputs, _: f64, _: f64) -> [f64; NUM_WHEELS] {
+        [0.0; NUM_WHEELS]
+    }
+    fn boxed_clone(&self) -> Box<dyn BaseController> {
+        Box::new(*self)
+    }
+}
+
+/// Number of always-present observation components.
+const BASE_OBS: usize = 14;
+
+/// The single environment.
+#[derive(Debug)]
+pub struct Env {
+    scenario: Arc<ScenarioConfig>,
+    /// The terrain built at construction (used when the randomisation draws nothing terrain-wise).
+    base_terrain: Arc<Terrain>,
+    rover: Rover,
+    rng: ChaCha8Rng,
+    base: Box<dyn BaseController>,
+    obs_spec: Arc<VectorSpec>,
+    action_spec: Arc<VectorSpec>,
+    start_x_m: f64,
+    /// Ring buffer of x at each step for the immobilised check; fixed capacity.
+    progress_ring: Vec<f64>,
+    ring_head: usize,
+    ring_len: usize,
+    steps: u64,
+    last_torques: [f64; NUM_WHEELS],
+    last_info: StepInfo,
+    ended: EndReason,
+    has_reset: bool,
+    /// Per-episode scenario (differs from `scenario` when randomised).
+    episode_scenario: Arc<ScenarioConfig>,
+}
+
+impl Env {
+    /// Builds the env of a validated scenario. Call [`Env::reset`] before stepping.
+    pub fn new(scenario: ScenarioConfig) -> Result<Self> {
+        scenario.validate()?;
+        let scenario = Arc::new(scenario);
+        let base_terrain = Arc::new(scenario.terrain.build(0)?);
+        Self::with_terrain(scenario, base_terrain)
+    }
+
+    /// Builds an env sharing an already-built terrain (vector envs build it once).
+    pub fn with_terrain(scenario: Arc<ScenarioConfig>, base_terrain: Arc<Terrain>) -> Result<Self> {
+        let rover = Rover::new(scenario.rover, base_terrain.clone(), scenario.start_x_m)?;
+        let ring = (scenario.episode.immobile_time_s / scenario.control_dt_s()).ceil() as usize + 1;
+        Ok(Self {
+            obs_spec: Arc::new(observation_spec(&scenario)),
+            action_spec: Arc::new(action_spec(&scenario)),
+            episode_scenario: scenario.clone(),
+            scenario,
+            base_terrain,
+            rover,
+            rng: ChaCha8Rng::seed_from_u64(0),
+            base: Box::new(ZeroBase),
+            start_x_m: 0.0,
+            progress_ring: vec![0.0; ring.max(2)],
+            ring_head: 0,
+            ring_len: 0,
+            steps: 0,
+            last_torques: [0.0; NUM_WHEELS],
+            last_info: StepInfo::default(),
+            ended: EndReason::Running,
+            has_reset: false,
+        })
+    }
+
+    /// Attaches the base controller of `residual` mode.
+    pub fn set_base_controller(&mut self, base: Box<dyn BaseController>) {
+        self.base = base;
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &ScenarioConfig {
+        &self.scenario
+    }
+
+    /// The scenario of the current episode (with its randomised fields drawn).
+    pub fn episode_scenario(&self) -> &ScenarioConfig {
+        &self.episode_scenario
+    }
+
+    /// The observation layout.
+    pub fn observation_spec(&self) -> &VectorSpec {
+        &self.obs_spec
+    }
+
+    /// The action layout.
+    pub fn action_spec(&self) -> &VectorSpec {
+        &self.action_spec
+    }
+
+    /// The simulator (read-only).
+    pub fn rover(&self) -> &Rover {
+        &self.rover
+    }
+
+    /// The last step's info (or the reset's).
+    pub fn info(&self) -> &StepInfo {
+        &self.last_info
+    }
+
+    /// Why the current episode ended, or `Running`.
+    pub fn end_reason(&self) -> EndReason {
+        self.ended
+    }
+
+    /// Starts an episode. With `Some(seed)` the env's generator is re-seeded (Gymnasium
+    /// semantics); with `None` it continues its stream. Draws the randomised scenario fields and
+    /// the terrain seed, places the rover at rest and writes the first observation into `obs`
+    /// (length [`VectorSpec::len`] of the observation spec).
+    pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<()> {
+        self.check_obs_len(obs)?;
+        let mut rng = match seed {
+            Some(s) => ChaCha8Rng::seed_from_u64(s),
+            None => self.rng.clone(),
+        };
+        let randomization = &self.scenario.randomization;
+        let (episode, terrain) = if randomization.is_active() {
+            let episode = Arc::new(self.scenario.sample(|lo, hi| {
+                if hi > lo {
+                    rng.random_range(lo..hi)
+                } else {
+                    lo
+                }
+            })?);
+            let terrain_seed = if randomization.terrain_seed {
+                rng.random::<u64>()
+            } else {
+                0
+            };
+            let terrain = if randomization
+                .ranges
+                .keys()
+                .any(|k| k.starts_with("terrain"))
+                || randomization.terrain_seed
+            {
+                Arc::new(episode.terrain.build(terrain_seed)?)
+            } else {
+                self.base_terrain.clone()
+            };
+            (episode, terrain)
+        } else {
+            (self.scenario.clone(), self.base_terrain.clone())
+        };
+        if randomization.is_active() {
+            // A new terrain or rover: rebuild (allocates; fixed scenarios never come here).
+            self.rover = Rover::new(episode.rover, terrain, episode.start_x_m)?;
+        } else {
+            let snapshot = self.rover.snapshot();
+            if let Err(e) = self.rover.reset(episode.start_x_m) {
+                self.rover.restore(snapshot);
+                return Err(e);
+            }
+        }
+        self.rover.set_brakes([false; NUM_WHEELS]);
+        // Commit the rest: nothing above touched the episode state.
+        self.rng = rng;
+        self.episode_scenario = episode;
+        self.base.reset();
+        self.start_x_m = self.rover.state().pose.x_m;
+        self.ring_head = 0;
+        self.ring_len = 0;
+        self.push_progress(self.start_x_m);
+        self.steps = 0;
+        self.last_torques = [0.0; NUM_WHEELS];
+        self.ended = EndReason::Running;
+        self.has_reset = true;
+        self.last_info = self.info_now(RewardTerms::default());
+        self.write_observation(obs);
+        Ok(())
+    }
+
+    fn check_obs_len(&self, obs: &[f32]) -> Result<()> {
+        if obs.len() == self.obs_spec.len() {
+            Ok(())
+        } else {
+            Err(CoreError::input(
+                "obs",
+                format!(
+                    "buffer has {} elements, the observation has {}",
+                    obs.len(),
+                    self.obs_spec.len()
+                ),
+            ))
+        }
+    }
+
+    /// Checks an action: three finite values.
+    pub fn check_action(action: &[f64]) -> Result<()> {
+        if action.len() != NUM_WHEELS {
+            return Err(CoreError::input(
+                "action",
+                format!(
+                    "has {} elements, expected {NUM_WHEELS} (one per wheel)",
+                    action.len()
+                ),
+            ));
+        }
+        if let Some(i) = action.iter().position(|a| !a.is_finite()) {
+            return Err(CoreError::input(
+                "action",
+                format!("element {i} is {} (must be finite)", action[i]),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Advances one env step. Writes the observation into `obs` and returns (reward, terminated,
+    /// truncated). Errors (a bad action, a step before reset or after the episode ended, a
+    /// diverged simulation) leave the env unchanged.
+    pub fn step(&mut self, action: &[f64], obs: &mut [f32]) -> Result<(f64, bool, bool)> {
+        Self::check_action(action)?;
+        self.check_obs_len(obs)?;
+        if !self.has_reset {
+            return Err(CoreError::input("step", "call reset before the first step"));
+        }
+        if self.ended != EndReason::Running {
+            return Err(CoreError::input(
+                "step",
+                format!("the episode has ended ({}); call reset", self.ended.name()),
+            ));
+        }
+        let sc = Arc::clone(&self.episode_scenario);
+        let limit = sc.rover.motor_torque_limit_nm;
+        let dt = sc.control_dt_s();
+        let v_cmd = sc.control.commanded_speed_m_s;
+        let base = match sc.control.action_mode {
+            ActionMode::Torque => [0.0; NUM_WHEELS],
+            ActionMode::Residual => self.base.torques(self.rover.outputs(), v_cmd, dt),
+        };
+        let mut torques = [0.0; NUM_WHEELS];
+        for i in 0..NUM_WHEELS {
+            torques[i] = (base[i] + action[i].clamp(-1.0, 1.0) * limit).clamp(-limit, limit);
+        }
+        // On a simulation error, put the rover back so the env is unchanged.
+        let snapshot = self.rover.snapshot();
+        let x_before = snapshot.0.pose.x_m;
+        let e_before = snapshot.0.energy.positive_j;
+        for _ in 0..sc.control.substeps {
+            if let Err(e) = self.rover.step(&torques, sc.control.physics_dt_s) {
+                self.rover.restore(snapshot);
+                return Err(e);
+            }
+        }
+        self.steps += 1;
+        self.last_torques = [0, 1, 2].map(|i| self.rover.outputs().wheels[i].motor_torque_nm);
+        let state = *self.rover.state();
+        self.push_progress(state.pose.x_m);
+
+        let ep = &sc.episode;
+        let reason = if state.pose.x_m - self.start_x_m >= ep.goal_distance_m {
+            EndReason::Goal
+        } else if state.pose.pitch_rad.abs() > ep.tipover_pitch_deg.to_radians() {
+            EndReason::TipOver
+        } else if self.immobilised() {
+            EndReason::Immobilised
+        } else if state.time_s >= ep.time_limit_s - 1e-9 {
+            EndReason::TimeLimit
+        } else {
+            EndReason::Running
+        };
+
+        let rw = &sc.reward;
+        let slips = self.rover.outputs().wheels.map(|w| w.slip);
+        let mean_slip = slips.iter().sum::<f64>() / NUM_WHEELS as f64;
+        let tol = rw.slip_tolerance;
+        let excess = slips
+            .iter()
+            .map(|s| (s.abs() - tol).max(0.0) / (1.0 - tol))
+            .sum::<f64>()
+            / NUM_WHEELS as f64;
+        let spread =
+            slips.iter().map(|s| (s - mean_slip).abs()).sum::<f64>() / NUM_WHEELS as f64 / 0.5;
+        let r = sc.rover.wheel.radius_m;
+        let reference_energy = NUM_WHEELS as f64 * limit * (v_cmd / r) * dt;
+        let terms = RewardTerms {
+            progress: rw.progress * ((state.pose.x_m - x_before) / (v_cmd * dt)).clamp(-1.0, 1.0),
+            slip_excess: -rw.slip_excess * excess,
+            slip_spread: -rw.slip_spread * spread,
+            energy: -rw.energy * (state.energy.positive_j - e_before) / reference_energy,
+            termination: if matches!(reason, EndReason::TipOver | EndReason::Immobilised) {
+                -rw.termination
+            } else {
+                0.0
+            },
+        };
+        self.ended = reason;
+        self.last_info = self.info_now(terms);
+        self.write_observation(obs);
+        Ok((
+            terms.total(),
+            reason.is_terminal(),
+            reason == EndReason::TimeLimit,
+        ))
+    }
+
+    fn push_progress(&mut self, x: f64) {
+        let cap = self.progress_ring.len();
+        self.progress_ring[self.ring_head] = x;
+        self.ring_head = (self.ring_head + 1) % cap;
+        self.ring_len = (self.ring_len + 1).min(cap);
+    }
+
+    /// True when the ring is full (the window has elapsed) and the rover advanced less than the
+    /// immobile distance over it.
+    fn immobilised(&self) -> bool {
+        let cap = self.progress_ring.len();
+        if self.ring_len < cap {
+            return false;
+        }
+        let newest = self.progress_ring[(self.ring_head + cap - 1) % cap];
+        let oldest = self.progress_ring[self.ring_head % cap];
+        newest - oldest < self.episode_scenario.episode.immobile_distance_m
+    }
+
+    fn info_now(&self, terms: RewardTerms) -> StepInfo {
+        let s = self.rover.state();
+        let o = self.rover.outputs();
+        StepInfo {
+            reward_terms: terms,
+            slips: o.wheels.map(|w| w.slip),
+            normal_loads_n: o.wheels.map(|w| w.normal_load_n),
+            torques_nm: self.last_torques,
+            energy_j: s.energy.positive_j,
+            energy_absolute_j: s.energy.absolute_j,
+            distance_m: s.pose.x_m - self.start_x_m,
+            time_s: s.time_s,
+            body_speed_m_s: o.body_speed_m_s,
+            end_reason: self.ended,
+        }
+    }
+
+    fn write_observation(&mut self, obs: &mut [f32]) {
+        let sc = &self.episode_scenario;
+        let noise = sc.observation.noise;
+        let o = *self.rover.outputs();
+        let r = sc.rover.wheel.radius_m;
+        let eps = sc.rover.slip_velocity_epsilon_m_s;
+        let rng = &mut self.rng;
+        let mut gauss = |sd: f64| {
+            if sd > 0.0 {
+                sd * standard_normal(rng)
+            } else {
+                0.0
+            }
+        };
+        let spin = o.wheels.map(|w| w.spin_rate_rad_s);
+        let spin_meas = spin.map(|w| w + gauss(noise.spin_rate_rad_s));
+        let speed = o.body_speed_m_s + gauss(noise.speed_m_s);
+        let pitch = o.pitch_rad + gauss(noise.angle_rad);
+        let pitch_rate = o.pitch_rate_rad_s + gauss(noise.pitch_rate_rad_s);
+        let bogie = o.bogie_rad + gauss(noise.angle_rad);
+        let mut v = [0.0f64; BASE_OBS];
+        v[0..3].copy_from_slice(&spin_meas);
+        v[3..6].copy_from_slice(&self.last_torques);
+        v[6] = pitch;
+        v[7] = pitch_rate;
+        v[8] = bogie;
+        v[9] = speed;
+        for i in 0..NUM_WHEELS {
+            // The link's own rotation is not known to this estimate: rω with the motor-side rate.
+            let rim = r * spin_meas[i];
+            v[10 + i] = ((rim - speed) / rim.abs().max(speed.abs()).max(eps)).clamp(-1.0, 1.0);
+        }
+        v[13] = sc.control.commanded_speed_m_s;
+        for (o, x) in obs.iter_mut().zip(v) {
+            *o = x as f32;
+        }
+        let mut k = BASE_OBS;
+        let p = sc.observation.privileged;
+        let mut put = |x: f64| {
+            obs[k] = x as f32;
+            k += 1;
+        };
+        if p.normal_loads {
+            o.wheels.iter().for_each(|w| put(w.normal_load_n));
+        }
+        if p.true_slips {
+            o.wheels.iter().for_each(|w| put(w.slip));
+        }
+        if p.sinkages {
+            o.wheels.iter().for_each(|w| put(w.sinkage_m));
+        }
+        if p.terrain_slopes {
+            o.wheels.iter().for_each(|w| put(w.contact_angle_rad));
+        }
+        if p.soil {
+            let axle_x = self.rover.axle_positions()[1][0];
+            let terrain = self.rover.terrain();
+            let soil = terrain.soils()[terrain.soil_index(axle_x)];
+            put(soil.cohesion_pa);
+            put(soil.friction_angle_rad());
+            put(soil.shear_modulus_m);
+        }
+    }
+}
+
+/// A standard normal draw (Box–Muller on the env's generator: deterministic and allocation-free).
+fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
+    let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]
+    let u2: f64 = rng.random::<f64>();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// The observation layout of a scenario.
+pub fn observation_spec(sc: &ScenarioConfig) -> VectorSpec {
+    let inf = f64::INFINITY;
+    let limit = sc.rover.motor_torque_limit_nm;
+    let mut s = VectorSpec::default();
+    for w in ["front", "middle", "rear"] {
+        s.push(
+            &format!("spin_rate_{w}"),
+            "rad/s",
+            -inf,
+            inf,
+            "wheel spin rate relative to its link, forward positive (measured)",
+        );
+    }
+    for w in ["front", "middle", "rear"] {
+        s.push(
+            &format!("torque_{w}"),
+            "N·m",
+            -limit,
+            limit,
+            "motor torque applied over the last step",
+        );
+    }
+    s.push(
+        "pitch",
+        "rad",
+        -inf,
+        inf,
+        "body pitch, nose-up positive (measured)",
+    );
+    s.push(
+        "pitch_rate",
+        "rad/s",
+        -inf,
+        inf,
+        "body pitch rate (measured)",
+    );
+    s.push(
+        "bogie_angle",
+        "rad",
+        -inf,
+        inf,
+        "bogie angle relative to the rocker (measured)",
+    );
+    s.push(
+        "speed_estimate",
+        "m/s",
+        -inf,
+        inf,
+        "estimated body speed along the body's axis",
+    );
+    for w in ["front", "middle", "rear"] {
+        s.push(
+            &format!("slip_estimate_{w}"),
+            "1",
+            -1.0,
+            1.0,
+            "slip ratio from the speed estimate and the wheel's spin rate",
+        );
+    }
+    s.push(
+        "commanded_speed",
+        "m/s",
+        0.0,
+        1.0,
+        "the commanded body speed",
+    );
+    let p = sc.observation.privileged;
+    if p.normal_loads {
+        for w in ["front", "middle", "rear"] {
+            s.push(
+                &format!("normal_load_{w}"),
+                "N",
+                0.0,
+                inf,
+                "true normal load (privileged)",
+            );
+        }
+    }
+    if p.true_slips {
+        for w in ["front", "middle", "rear"] {
+            s.push(
+                &format!("slip_{w}"),
+                "1",
+                -1.0,
+                1.0,
+                "true slip ratio (privileged)",
+            );
+        }
+    }
+    if p.sinkages {
+        for w in ["front", "middle", "rear"] {
+            s.push(
+                &format!("sinkage_{w}"),
+                "m",
+                0.0,
+                inf,
+                "sinkage (privileged)",
+            );
+        }
+    }
+    if p.terrain_slopes {
+        for w in ["front", "middle", "rear"] {
+            s.push(
+                &format!("terrain_slope_{w}"),
+                "rad",
+                -inf,
+                inf,
+                "contact angle of the terrain under the wheel (privileged)",
+            );
+        }
+    }
+    if p.soil {
+        s.push(
+            "soil_cohesion",
+            "Pa",
+            0.0,
+            inf,
+            "cohesion of the soil under the middle wheel (privileged)",
+        );
+        s.push(
+            "soil_friction_angle",
+            "rad",
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+            "friction angle of the soil under the middle wheel (privileged)",
+        );
+        s.push(
+            "soil_shear_modulus",
+            "m",
+            0.0,
+            inf,
+            "shear deformation modulus K under the middle wheel (privileged)",
+        );
+    }
+    s
+}
+
+/// The action layout of a scenario.
+pub fn action_spec(sc: &ScenarioConfig) -> VectorSpec {
+    let what = match sc.control.action_mode {
+        ActionMode::Torque => "motor torque",
+        ActionMode::Residual => "residual added to the base controller's torque",
+    };
+    let mut s = VectorSpec::default();
+    for w in ["front", "middle", "rear"] {
+        s.push(
+            &format!("torque_{w}"),
+            "1",
+            -1.0,
+            1.0,
+            &format!(
+                "{what}, as a fraction of the {} N·m limit",
+                sc.rover.motor_torque_limit_nm
+            ),
+        );
+    }
+    s
+}

@@ -1,0 +1,601 @@
+//! Scenario configuration (SPEC.md §7): everything that defines an environment, as one serde/JSON
+//! document, with the built-in scenarios `flat`, `paper-slope`, `paper-ditch` and `rough`.
+//!
+//! Parsing rejects unknown fields with their path (`episode.time_limt_s`: unknown field) and
+//! [`ScenarioConfig::validate`] names an out-of-range field and its allowed range.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{CoreError, Result, check_range};
+use crate::rover::{MAX_PHYSICS_DT_S, RoverConfig};
+use crate::terrain::{TerrainConfig, TerrainFamily};
+
+/// The paper's commanded speed, 200 m/h, in m/s.
+pub const PAPER_SPEED_M_S: f64 = 200.0 / 3600.0;
+
+/// How actions become motor torques.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ActionMode {
+    /// The action in [−1, 1]³ times the motor torque limit is the torque of each wheel.
+    #[default]
+    Torque,
+    /// The action times the torque limit is added to a base controller's torque (the paper's SMC
+    /// once the baselines provide it; zero until a base controller is attached), then clamped.
+    Residual,
+}
+
+/// Control timing and the command.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    /// Commanded body speed, m/s. Default 200 m/h = 0.0556 m/s (the paper's). Allowed (0, 1].
+    pub commanded_speed_m_s: f64,
+    /// Physics step, s. Default 0.005. Allowed (0, 0.05] (the integrator is accurate to 0.5% up to
+    /// 50 ms, see README's dt sweep).
+    pub physics_dt_s: f64,
+    /// Physics substeps per env step; control_dt = substeps × physics_dt. Default 10 (0.05 s).
+    /// Allowed [1, 10 000].
+    pub substeps: usize,
+    /// How actions map to torques. Default `torque`.
+    pub action_mode: ActionMode,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            commanded_speed_m_s: PAPER_SPEED_M_S,
+            physics_dt_s: 0.005,
+            substeps: 10,
+            action_mode: ActionMode::Torque,
+        }
+    }
+}
+
+/// Optional privileged observation terms (true quantities a real rover cannot measure directly).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PrivilegedConfig {
+    /// True normal load of each wheel, N. Default off.
+    pub normal_loads: bool,
+    /// True slip ratio of each wheel (from the wheel's own speed along its contact). Default off.
+    pub true_slips: bool,
+    /// Sinkage of each wheel, m. Default off.
+    pub sinkages: bool,
+    /// Local terrain slope under each wheel (its contact angle), rad. Default off.
+    pub terrain_slopes: bool,
+    /// Soil under the middle wheel: cohesion (Pa), friction angle (rad), shear modulus K (m).
+    /// Default off.
+    pub soil: bool,
+}
+
+/// Standard deviations of the seeded Gaussian sensor noise. All default to 0 (noise off).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NoiseConfig {
+    /// On the wheel spin rates, rad/s.
+    pub spin_rate_rad_s: f64,
+    /// On the estimated body speed, m/s.
+    pub speed_m_s: f64,
+    /// On the pitch and bogie angles, rad.
+    pub angle_rad: f64,
+    /// On the pitch rate, rad/s.
+    pub pitch_rate_rad_s: f64,
+}
+
+/// What the observation contains beyond the always-present sensor terms.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ObservationConfig {
+    /// Privileged terms to append.
+    pub privileged: PrivilegedConfig,
+    /// Sensor noise.
+    pub noise: NoiseConfig,
+}
+
+/// Reward weights and scales (SPEC.md §7). Each term is O(1) per step; see `env` for formulas.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RewardConfig {
+    /// Weight of progress: +1 per step at the commanded speed (clipped to [−1, 1]). Default 1.0.
+    pub progress: f64,
+    /// Weight of the excess-slip penalty: mean over wheels of max(|λ| − tolerance, 0)/(1 −
+    /// tolerance), in [0, 1]. Default 0.5.
+    pub slip_excess: f64,
+    /// Weight of the slip-spread penalty: mean |λᵢ − λ̄| / 0.5, in [0, ~1]. Default 0.5.
+    pub slip_spread: f64,
+    /// Weight of the energy penalty: motor energy E⁺ spent in the step over the energy of all three
+    /// motors at full torque and the commanded speed's wheel rate, about [0, 1]. Default 0.2.
+    pub energy: f64,
+    /// Penalty on a tip-over or an immobilised end (once, at the end). Default 1.0.
+    pub termination: f64,
+    /// Slip magnitude tolerated before the excess penalty starts (dimensionless). Default 0.3
+    /// (about what an 8° slope needs with this soil and wheel). Allowed [0, 1).
+    pub slip_tolerance: f64,
+}
+
+impl Default for RewardConfig {
+    fn default() -> Self {
+        Self {
+            progress: 1.0,
+            slip_excess: 0.5,
+            slip_spread: 0.5,
+            energy: 0.2,
+            termination: 1.0,
+            slip_tolerance: 0.3,
+        }
+    }
+}
+
+/// When an episode ends.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpisodeConfig {
+    /// Distance along x from the start that ends the episode (terminated, `goal`), m. Default 5.
+    /// Allowed (0, 1e6].
+    pub goal_distance_m: f64,
+    /// Time limit (truncated, `time-limit`), s. Default 120. Allowed (0, 1e6].
+    pub time_limit_s: f64,
+    /// |pitch| beyond which the rover has tipped over (terminated, `tip-over`), degrees. Default 45.
+    /// Allowed (0, 180].
+    pub tipover_pitch_deg: f64,
+    /// Window of the immobilised check, s: if the rover advanced less than
+    /// `immobile_distance_m` over the last `immobile_time_s`, it is immobilised (terminated).
+    /// Default 10. Allowed (0, 1e6].
+    pub immobile_time_s: f64,
+    /// Distance of the immobilised check, m. Default 0.02. Allowed [0, 1e3].
+    pub immobile_distance_m: f64,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        Self {
+            goal_distance_m: 5.0,
+            time_limit_s: 120.0,
+            tipover_pitch_deg: 45.0,
+            immobile_time_s: 10.0,
+            immobile_distance_m: 0.02,
+        }
+    }
+}
+
+/// Per-reset randomisation.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RandomizationConfig {
+    /// Draw the terrain's build seed (the `rough` family's shape) from the env's generator at every
+    /// reset. Default false (the terrain is built once with seed 0).
+    pub terrain_seed: bool,
+    /// Uniform ranges [lo, hi] for numeric scenario fields, keyed by their path in this config,
+    /// e.g. `"terrain.soil.cohesion_pa": [100, 800]` or `"terrain.profile.angle_deg": [4, 12]`.
+    /// Each is drawn at every reset. Default none.
+    pub ranges: BTreeMap<String, [f64; 2]>,
+}
+
+impl RandomizationConfig {
+    /// True when a reset draws anything.
+    pub fn is_active(&self) -> bool {
+        self.terrain_seed || !self.ranges.is_empty()
+    }
+}
+
+/// A whole scenario: rover, terrain (with its soil), control, observation, reward, episode and
+/// randomisation. Every section and field has a documented default.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScenarioConfig {
+    /// A name for the scenario (informational). Default `"custom"`.
+    pub name: String,
+    /// The rover.
+    pub rover: RoverConfig,
+    /// The terrain and its soil.
+    pub terrain: TerrainConfig,
+    /// Rocker pivot x at reset, m. Default 0.
+    pub start_x_m: f64,
+    /// Control timing, command and action mode.
+    pub control: ControlConfig,
+    /// Observation contents and noise.
+    pub observation: ObservationConfig,
+    /// Reward weights.
+    pub reward: RewardConfig,
+    /// Episode ends.
+    pub episode: EpisodeConfig,
+    /// Per-reset randomisation.
+    pub randomization: RandomizationConfig,
+}
+
+impl Default for ScenarioConfig {
+    fn default() -> Self {
+        Self {
+            name: "custom".into(),
+            rover: RoverConfig::default(),
+            terrain: TerrainConfig::default(),
+            start_x_m: 0.0,
+            control: ControlConfig::default(),
+            observation: ObservationConfig::default(),
+            reward: RewardConfig::default(),
+            episode: EpisodeConfig::default(),
+            randomization: RandomizationConfig::default(),
+        }
+    }
+}
+
+/// The names of the built-in scenarios.
+pub const BUILTIN_SCENARIOS: [&str; 4] = ["flat", "paper-slope", "paper-ditch", "rough"];
+
+impl ScenarioConfig {
+    /// A built-in scenario by name (see [`BUILTIN_SCENARIOS`]):
+    /// - `flat`: level lunar-nominal ground, goal 5 m, 120 s;
+    /// - `paper-slope`: the paper's slope experiment (SPEC.md §9): the whole rover on an 8° incline
+    ///   from the start (an 8° slope needs about 35% slip with this soil and wheel), 70 s at
+    ///   200 m/h, goal 5 m (beyond reach in 70 s, so the run lasts the paper's 70 s);
+    /// - `paper-ditch`: the paper's ditch experiment: a trapezoidal ditch 0.10 m deep, 0.60 m wide
+    ///   at the top, with 30° walls, its near edge 1.0 m ahead of the rocker pivot (the front wheel
+    ///   reaches it after about 9 s); the default rover climbs out at the 5 N·m limit; 70 s;
+    /// - `rough`: seeded rough terrain with rocks over 30 m, the terrain's shape and the soil's
+    ///   cohesion, friction angle and shear modulus drawn at every reset; goal 10 m, 300 s.
+    pub fn builtin(name: &str) -> Result<Self> {
+        let mut s = Self {
+            name: name.to_string(),
+            ..Self::default()
+        };
+        match name {
+            "flat" => {}
+            "paper-slope" => {
+                s.terrain.profile = TerrainFamily::Slope {
+                    run_in_m: -1.0,
+                    angle_deg: 8.0,
+                };
+                s.episode.time_limit_s = 70.0;
+            }
+            "paper-ditch" => {
+                s.terrain.profile = TerrainFamily::Ditch {
+                    start_m: 1.0,
+                    depth_m: 0.10,
+                    top_width_m: 0.60,
+                    wall_angle_deg: 30.0,
+                };
+                s.episode.time_limit_s = 70.0;
+            }
+            "rough" => {
+                s.terrain.profile = TerrainFamily::Rough {
+                    amplitude_m: 0.015,
+                    wavelength_m: 0.5,
+                    rocks_per_m: 0.3,
+                    rock_height_m: 0.05,
+                    flat_start_m: 1.0,
+                    length_m: 30.0,
+                };
+                s.episode.goal_distance_m = 10.0;
+                s.episode.time_limit_s = 300.0;
+                s.randomization.terrain_seed = true;
+                s.randomization.ranges = [
+                    ("terrain.soil.cohesion_pa".to_string(), [100.0, 800.0]),
+                    ("terrain.soil.friction_angle_deg".to_string(), [30.0, 40.0]),
+                    ("terrain.soil.shear_modulus_m".to_string(), [0.012, 0.036]),
+                ]
+                .into_iter()
+                .collect();
+            }
+            other => {
+                return Err(CoreError::config(
+                    "scenario",
+                    format!(
+                        "unknown scenario {other:?}; built-in scenarios: {}",
+                        BUILTIN_SCENARIOS.join(", ")
+                    ),
+                ));
+            }
+        }
+        Ok(s)
+    }
+
+    /// Parses a JSON scenario; unknown fields and type errors are reported with their path.
+    /// A `"base"` key naming a built-in scenario is not supported: merge in the caller instead
+    /// (see [`ScenarioConfig::with_overrides`]).
+    pub fn from_json(text: &str) -> Result<Self> {
+        let de = &mut serde_json::Deserializer::from_str(text);
+        let cfg: Self = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            CoreError::ConfigParse(format!("at `{path}`: {}", e.into_inner()))
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// This scenario with a JSON object of overrides merged in (objects merge key by key, other
+    /// values replace), then parsed and validated as a whole, so bad keys are named by path.
+    pub fn with_overrides(&self, overrides_json: &str) -> Result<Self> {
+        let mut base = serde_json::to_value(self)
+            .map_err(|e| CoreError::ConfigParse(format!("cannot serialise the scenario: {e}")))?;
+        let patch: serde_json::Value = serde_json::from_str(overrides_json)
+            .map_err(|e| CoreError::ConfigParse(format!("overrides: {e}")))?;
+        if !patch.is_object() {
+            return Err(CoreError::ConfigParse(
+                "overrides must be a JSON object".into(),
+            ));
+        }
+        merge(&mut base, &patch);
+        Self::from_json(&base.to_string())
+    }
+
+    /// Checks every section, naming the bad field and its allowed range.
+    pub fn validate(&self) -> Result<()> {
+        self.rover.validate("rover")?;
+        self.terrain.validate("terrain")?;
+        check_range("start_x_m", self.start_x_m, -1e6, true, 1e6, true)?;
+        let c = &self.control;
+        check_range(
+            "control.commanded_speed_m_s",
+            c.commanded_speed_m_s,
+            0.0,
+            false,
+            1.0,
+            true,
+        )?;
+        check_range(
+            "control.physics_dt_s",
+            c.physics_dt_s,
+            0.0,
+            false,
+            MAX_PHYSICS_DT_S.min(0.05),
+            true,
+        )?;
+        check_range(
+            "control.substeps",
+            c.substeps as f64,
+            1.0,
+            true,
+            10_000.0,
+            true,
+        )?;
+        let n = &self.observation.noise;
+        for (name, v) in [
+            ("observation.noise.spin_rate_rad_s", n.spin_rate_rad_s),
+            ("observation.noise.speed_m_s", n.speed_m_s),
+            ("observation.noise.angle_rad", n.angle_rad),
+            ("observation.noise.pitch_rate_rad_s", n.pitch_rate_rad_s),
+        ] {
+            check_range(name, v, 0.0, true, 1e3, true)?;
+        }
+        let r = &self.reward;
+        for (name, v) in [
+            ("reward.progress", r.progress),
+            ("reward.slip_excess", r.slip_excess),
+            ("reward.slip_spread", r.slip_spread),
+            ("reward.energy", r.energy),
+            ("reward.termination", r.termination),
+        ] {
+            check_range(name, v, -1e6, true, 1e6, true)?;
+        }
+        check_range(
+            "reward.slip_tolerance",
+            r.slip_tolerance,
+            0.0,
+            true,
+            1.0,
+            false,
+        )?;
+        let e = &self.episode;
+        check_range(
+            "episode.goal_distance_m",
+            e.goal_distance_m,
+            0.0,
+            false,
+            1e6,
+            true,
+        )?;
+        check_range(
+            "episode.time_limit_s",
+            e.time_limit_s,
+            0.0,
+            false,
+            1e6,
+            true,
+        )?;
+        check_range(
+            "episode.tipover_pitch_deg",
+            e.tipover_pitch_deg,
+            0.0,
+            false,
+            180.0,
+            true,
+        )?;
+        check_range(
+            "episode.immobile_time_s",
+            e.immobile_time_s,
+            0.0,
+            false,
+            1e6,
+            true,
+        )?;
+        check_range(
+            "episode.immobile_distance_m",
+            e.immobile_distance_m,
+            0.0,
+            true,
+            1e3,
+            true,
+        )?;
+        self.check_ranges()
+    }
+
+    /// Each randomisation key must name a numeric field, and lo ≤ hi with both finite; the scenario
+    /// with every field at lo and at hi must validate (so a reset can never fail).
+    fn check_ranges(&self) -> Result<()> {
+        if self.randomization.ranges.is_empty() {
+            return Ok(());
+        }
+        let base = serde_json::to_value(self)
+            .map_err(|e| CoreError::ConfigParse(format!("cannot serialise the scenario: {e}")))?;
+        for (key, [lo, hi]) in &self.randomization.ranges {
+            let field = format!("randomization.ranges.{key:?}");
+            if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                return Err(CoreError::config(
+                    field,
+                    format!("range [{lo}, {hi}] must be finite with lo <= hi"),
+                ));
+            }
+            if key.starts_with("randomization") {
+                return Err(CoreError::config(
+                    field,
+                    "cannot randomise the randomisation",
+                ));
+            }
+            let mut probe = base.clone();
+            match lookup_mut(&mut probe, key) {
+                Some(v) if v.is_number() || v.is_null() => {}
+                _ => {
+                    return Err(CoreError::config(
+                        field,
+                        format!("`{key}` is not a numeric field of this scenario"),
+                    ));
+                }
+            }
+        }
+        for pick_hi in [false, true] {
+            let mut probe = base.clone();
+            for (key, [lo, hi]) in &self.randomization.ranges {
+                if let Some(v) = lookup_mut(&mut probe, key) {
+                    *v = serde_json::json!(if pick_hi { *hi } else { *lo });
+                }
+            }
+            if let Some(r) = probe.get_mut("randomization") {
+                *r = serde_json::json!({});
+            }
+            let cfg: Self = serde_json::from_value(probe).map_err(|e| {
+                CoreError::config(
+                    "randomization.ranges",
+                    format!("gives an invalid scenario: {e}"),
+                )
+            })?;
+            cfg.validate().map_err(|e| {
+                CoreError::config(
+                    "randomization.ranges",
+                    format!(
+                        "the {} end of the ranges gives an invalid scenario: {e}",
+                        if pick_hi { "upper" } else { "lower" }
+                    ),
+                )
+            })?;
+        }
+        Ok(())
+    }
+
+    /// control_dt = substeps × physics_dt, s.
+    pub fn control_dt_s(&self) -> f64 {
+        self.control.substeps as f64 * self.control.physics_dt_s
+    }
+
+    /// A copy with every randomisation range drawn through `draw(lo, hi)`; the ranges were
+    /// checked by [`Self::validate`], so the result is valid.
+    pub(crate) fn sample(&self, mut draw: impl FnMut(f64, f64) -> f64) -> Result<Self> {
+        let mut value = serde_json::to_value(self)
+            .map_err(|e| CoreError::ConfigParse(format!("cannot serialise the scenario: {e}")))?;
+        for (key, [lo, hi]) in &self.randomization.ranges {
+            if let Some(v) = lookup_mut(&mut value, key) {
+                *v = serde_json::json!(draw(*lo, *hi));
+            }
+        }
+        serde_json::from_value(value)
+            .map_err(|e| CoreError::ConfigParse(format!("randomised scenario: {e}")))
+    }
+}
+
+/// The value at a dotted path (`terrain.soil.cohesion_pa`) in a JSON document.
+fn lookup_mut<'a>(
+    value: &'a mut serde_json::Value,
+    path: &str,
+) -> Option<&'a mut serde_json::Value> {
+    path.split('.')
+        .try_fold(value, |v, key| v.as_object_mut()?.get_mut(key))
+}
+
+/// Merges `patch` into `base`: objects key by key, everything else replaced.
+fn merge(base: &mut serde_json::Value, patch: &serde_json::Value) {
+    match (base, patch) {
+        (serde_json::Value::Object(b), serde_json::Value::Object(p)) => {
+            for (k, v) in p {
+                match b.get_mut(k) {
+                    Some(slot) if slot.is_object() && v.is_object() => merge(slot, v),
+                    _ => {
+                        b.insert(k.clone(), v.clone());
+                    }
+                }
+            }
+        }
+        (b, p) => *b = p.clone(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtins_validate_and_unknown_names_are_listed() {
+        for name in BUILTIN_SCENARIOS {
+            ScenarioConfig::builtin(name).unwrap().validate().unwrap();
+        }
+        let err = ScenarioConfig::builtin("moon").unwrap_err().to_string();
+        assert!(err.contains("paper-slope"), "{err}");
+    }
+
+    #[test]
+    fn unknown_fields_are_rejected_with_their_path() {
+        let err = ScenarioConfig::from_json(r#"{"episode": {"time_limt_s": 3}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("episode.time_limt_s"), "{err}");
+        let err = ScenarioConfig::from_json(r#"{"rover": {"wheel": {"radius": 0.2}}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("rover.wheel.radius"), "{err}");
+    }
+
+    #[test]
+    fn out_of_range_values_name_the_field_and_range() {
+        let err = ScenarioConfig::from_json(r#"{"control": {"physics_dt_s": 0.2}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("control.physics_dt_s") && err.contains("(0, 0.05]"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn overrides_merge_into_a_builtin() {
+        let base = ScenarioConfig::builtin("paper-slope").unwrap();
+        let s = base
+            .with_overrides(
+                r#"{"episode": {"time_limit_s": 10}, "terrain": {"soil": {"cohesion_pa": 300}}}"#,
+            )
+            .unwrap();
+        assert_eq!(s.episode.time_limit_s, 10.0);
+        assert_eq!(s.terrain.soil.cohesion_pa, Some(300.0));
+        assert_eq!(s.terrain.profile, base.terrain.profile);
+    }
+
+    #[test]
+    fn randomisation_keys_must_name_numeric_fields_and_keep_the_scenario_valid() {
+        let bad = r#"{"randomization": {"ranges": {"terrain.soil.cohesion": [1, 2]}}}"#;
+        let err = ScenarioConfig::from_json(bad).unwrap_err().to_string();
+        assert!(err.contains("terrain.soil.cohesion"), "{err}");
+        let bad = r#"{"randomization": {"ranges": {"terrain.soil.friction_angle_deg": [30, 95]}}}"#;
+        let err = ScenarioConfig::from_json(bad).unwrap_err().to_string();
+        assert!(err.contains("friction_angle_deg"), "{err}");
+        let ok = ScenarioConfig::builtin("rough").unwrap();
+        let mut k = 0.0;
+        let drawn = ok
+            .sample(|lo, hi| {
+                k += 0.5;
+                lo + (hi - lo) * (k % 1.0)
+            })
+            .unwrap();
+        drawn.validate().unwrap();
+        assert_eq!(drawn.terrain.soil.cohesion_pa, Some(450.0));
+    }
+}
