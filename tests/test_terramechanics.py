@@ -147,7 +147,7 @@ def test_zero_load_gives_zero_sinkage() -> None:
             ["finite"],
         ),
         (
-            lambda: tm.wheel_forces(0.01, 0.1, quadrature_points=0),
+            lambda: tm.wheel_forces(0.01, 0.1, quadrature_points=2000),
             bekker.ConfigError,
             ["quadrature_points"],
         ),

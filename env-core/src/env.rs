@@ -7,7 +7,8 @@
 //! (3), applied motor torques (3), body pitch and pitch rate, bogie angle, estimated body speed,
 //! slip ratios from that estimate (3), the commanded speed. Then the privileged terms selected by
 //! [`PrivilegedConfig`](crate::scenario::PrivilegedConfig). Sensor noise (seeded) is added to the
-//! measured terms; the estimated slip uses the noisy speed and spin rates.
+//! measured terms; the estimated slip uses the noisy speed and spin rates. Every component is
+//! clipped to its (finite, generous) bounds.
 //!
 //! # Action
 //! Three values in [−1, 1] (one per wheel; finite values outside are clipped), scaled by the motor
@@ -556,13 +557,14 @@ impl Env {
             v[10 + i] = ((rim - speed) / rim.abs().max(speed.abs()).max(eps)).clamp(-1.0, 1.0);
         }
         v[13] = sc.control.commanded_speed_m_s;
-        for (o, x) in obs.iter_mut().zip(v) {
-            *o = x as f32;
+        let spec = &self.obs_spec.components;
+        for ((o, x), c) in obs.iter_mut().zip(v).zip(spec) {
+            *o = x.clamp(c.low, c.high) as f32;
         }
         let mut k = BASE_OBS;
         let p = sc.observation.privileged;
         let mut put = |x: f64| {
-            obs[k] = x as f32;
+            obs[k] = x.clamp(spec[k].low, spec[k].high) as f32;
             k += 1;
         };
         if p.normal_loads {
@@ -595,21 +597,25 @@ fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
-/// The observation layout of a scenario.
+/// The observation layout of a scenario. Bounds are finite (Gymnasium's checker expects them) and
+/// generous: a value beyond them is clipped to them (documented per component).
 pub fn observation_spec(sc: &ScenarioConfig) -> VectorSpec {
-    let inf = f64::INFINITY;
+    use std::f64::consts::{FRAC_PI_2, PI};
     let limit = sc.rover.motor_torque_limit_nm;
+    let r = sc.rover.wheel.radius_m;
+    let weight = sc.rover.side_mass_kg() * sc.rover.gravity_m_s2;
+    let wheels = ["front", "middle", "rear"];
     let mut s = VectorSpec::default();
-    for w in ["front", "middle", "rear"] {
+    for w in wheels {
         s.push(
             &format!("spin_rate_{w}"),
             "rad/s",
-            -inf,
-            inf,
-            "wheel spin rate relative to its link, forward positive (measured)",
+            -100.0,
+            100.0,
+            "wheel spin rate relative to its link, forward positive (measured; clipped to ±100)",
         );
     }
-    for w in ["front", "middle", "rear"] {
+    for w in wheels {
         s.push(
             &format!("torque_{w}"),
             "N·m",
@@ -621,32 +627,32 @@ pub fn observation_spec(sc: &ScenarioConfig) -> VectorSpec {
     s.push(
         "pitch",
         "rad",
-        -inf,
-        inf,
+        -PI,
+        PI,
         "body pitch, nose-up positive (measured)",
     );
     s.push(
         "pitch_rate",
         "rad/s",
-        -inf,
-        inf,
-        "body pitch rate (measured)",
+        -10.0,
+        10.0,
+        "body pitch rate (measured; clipped to ±10)",
     );
     s.push(
         "bogie_angle",
         "rad",
-        -inf,
-        inf,
+        -FRAC_PI_2,
+        FRAC_PI_2,
         "bogie angle relative to the rocker (measured)",
     );
     s.push(
         "speed_estimate",
         "m/s",
-        -inf,
-        inf,
-        "estimated body speed along the body's axis",
+        -5.0,
+        5.0,
+        "estimated body speed along the body's axis (clipped to ±5)",
     );
-    for w in ["front", "middle", "rear"] {
+    for w in wheels {
         s.push(
             &format!("slip_estimate_{w}"),
             "1",
@@ -664,18 +670,18 @@ pub fn observation_spec(sc: &ScenarioConfig) -> VectorSpec {
     );
     let p = sc.observation.privileged;
     if p.normal_loads {
-        for w in ["front", "middle", "rear"] {
+        for w in wheels {
             s.push(
                 &format!("normal_load_{w}"),
                 "N",
                 0.0,
-                inf,
-                "true normal load (privileged)",
+                10.0 * weight,
+                "true normal load (privileged; clipped to 10 m0 g)",
             );
         }
     }
     if p.true_slips {
-        for w in ["front", "middle", "rear"] {
+        for w in wheels {
             s.push(
                 &format!("slip_{w}"),
                 "1",
@@ -686,24 +692,24 @@ pub fn observation_spec(sc: &ScenarioConfig) -> VectorSpec {
         }
     }
     if p.sinkages {
-        for w in ["front", "middle", "rear"] {
+        for w in wheels {
             s.push(
                 &format!("sinkage_{w}"),
                 "m",
                 0.0,
-                inf,
-                "sinkage (privileged)",
+                2.0 * r,
+                "sinkage (privileged; clipped to 2 r)",
             );
         }
     }
     if p.terrain_slopes {
-        for w in ["front", "middle", "rear"] {
+        for w in wheels {
             s.push(
                 &format!("terrain_slope_{w}"),
                 "rad",
-                -inf,
-                inf,
-                "contact angle of the terrain under the wheel (privileged)",
+                -PI,
+                PI,
+                "contact angle of the terrain under the wheel, climbing positive (privileged)",
             );
         }
     }
@@ -712,22 +718,22 @@ pub fn observation_spec(sc: &ScenarioConfig) -> VectorSpec {
             "soil_cohesion",
             "Pa",
             0.0,
-            inf,
+            1e6,
             "cohesion of the soil under the middle wheel (privileged)",
         );
         s.push(
             "soil_friction_angle",
             "rad",
             0.0,
-            std::f64::consts::FRAC_PI_2,
+            FRAC_PI_2,
             "friction angle of the soil under the middle wheel (privileged)",
         );
         s.push(
             "soil_shear_modulus",
             "m",
             0.0,
-            inf,
-            "shear deformation modulus K under the middle wheel (privileged)",
+            1.0,
+            "shear deformation modulus K under the middle wheel (privileged; clipped to 1 m)",
         );
     }
     s

@@ -197,10 +197,17 @@ impl RoverConfig {
             ("bogie_mass_kg", self.bogie_mass_kg),
             ("bogie_pitch_inertia_kg_m2", self.bogie_pitch_inertia_kg_m2),
             ("motor_torque_limit_nm", self.motor_torque_limit_nm),
-            ("motor_no_load_speed_rad_s", self.motor_no_load_speed_rad_s),
         ] {
             check_range(&f(name), v, 0.0, false, 1e4, true)?;
         }
+        check_range(
+            &f("motor_no_load_speed_rad_s"),
+            self.motor_no_load_speed_rad_s,
+            0.0,
+            false,
+            1000.0,
+            true,
+        )?;
         for (name, v) in [
             ("body_com_x_m", self.body_com_x_m),
             ("front_axle_x_m", self.front_axle_x_m),
@@ -475,6 +482,8 @@ struct ContactWrench {
     torque_nm: f64,
     slip: f64,
     entry_angle_rad: f64,
+    /// The damping is unloading the contact (0 < N < W): DP and T scale with N.
+    unloading: bool,
 }
 
 /// The simulated half-rover on a terrain.
@@ -547,8 +556,10 @@ impl Rover {
     /// Replaces the state (e.g. to restore a snapshot). Checks that it is finite.
     pub fn set_state(&mut self, state: RoverState) -> Result<()> {
         let p = state.pose;
+        let e = state.energy;
         let finite = [p.x_m, p.z_m, p.pitch_rad, p.bogie_rad, state.time_s]
             .iter()
+            .chain(&[e.positive_j, e.absolute_j, e.net_j])
             .chain(state.velocity.iter())
             .all(|v| v.is_finite());
         if !finite {
@@ -583,8 +594,12 @@ impl Rover {
     /// sinkage of a third of the side's weight into the terrain under it (Newton on z, θ, β).
     /// Time and energy restart from zero.
     pub fn reset(&mut self, x0_m: f64) -> Result<()> {
-        if !x0_m.is_finite() {
-            return Err(CoreError::input("x0", format!("{x0_m} must be finite")));
+        let limit = crate::terrain::COORDINATE_LIMIT_M;
+        if !(x0_m.is_finite() && x0_m.abs() <= limit) {
+            return Err(CoreError::input(
+                "x0",
+                format!("{x0_m} m must be finite and within ±{limit} m"),
+            ));
         }
         let h0 = self.terrain.height(x0_m);
         let mut pose = Pose {
@@ -684,7 +699,7 @@ impl Rover {
         }
         let mut u = [0.0; NUM_WHEELS];
         for i in 0..NUM_WHEELS {
-            let (lo, hi) = self.torque_bounds(i);
+            let (lo, hi) = self.torque_bounds(i).unwrap_or((0.0, 0.0));
             u[i] = if self.brakes[i] {
                 0.0
             } else {
@@ -697,17 +712,22 @@ impl Rover {
         Ok(())
     }
 
-    /// The motor torque envelope [lo, hi] of wheel `i` at its current spin rate ω, N·m:
+    /// The motor torque envelope [lo, hi] of wheel `wheel` (0 front, 1 middle, 2 rear; `None`
+    /// beyond) at its current spin rate ω, N·m:
     /// hi = T_s clamp(1 − ω/ω0, 0, 1), lo = −T_s clamp(1 + ω/ω0, 0, 1) with the stall torque T_s
     /// and the no-load speed ω0 (evaluated at the start of the step).
-    pub fn torque_bounds(&self, i: usize) -> (f64, f64) {
+    pub fn torque_bounds(&self, wheel: usize) -> Option<(f64, f64)> {
         let stall = self.config.motor_torque_limit_nm;
-        let ratio = self.state.velocity[IOMEGA + i.min(NUM_WHEELS - 1)]
-            / self.config.motor_no_load_speed_rad_s;
-        (
+        let spin = *self
+            .state
+            .velocity
+            .get(IOMEGA + wheel)
+            .filter(|_| wheel < NUM_WHEELS)?;
+        let ratio = spin / self.config.motor_no_load_speed_rad_s;
+        Some((
             -stall * (1.0 + ratio).clamp(0.0, 1.0),
             stall * (1.0 - ratio).clamp(0.0, 1.0),
-        )
+        ))
     }
 
     /// Kinematics of every mass and force point at `pose` with velocity `v` (for J̇ v).
@@ -775,12 +795,17 @@ impl Rover {
         }
         let m_eff = self.config.side_mass_kg() / NUM_WHEELS as f64;
         let damping = 2.0 * self.config.contact_damping_ratio * (stiffness.max(0.0) * m_eff).sqrt();
+        let normal = (w - damping * v_n).max(0.0);
+        // A wheel lifting off faster than the damping allows unloads the soil: the shear stresses
+        // (DP and T) fall with the normal force instead of acting with no load.
+        let unload = if w > 0.0 { (normal / w).min(1.0) } else { 0.0 };
         ContactWrench {
-            normal_n: (w - damping * v_n).max(0.0),
-            tangential_n: dp,
-            torque_nm: t,
+            normal_n: normal,
+            tangential_n: dp * unload,
+            torque_nm: t * unload,
             slip: slip_fwd,
             entry_angle_rad: fwd.entry_angle_rad,
+            unloading: normal > 0.0 && unload < 1.0,
         }
     }
 
@@ -823,9 +848,11 @@ impl Rover {
         // Bogie end stop.
         let limit = c.bogie_angle_limit_deg.to_radians();
         let excess = pose.bogie_rad - pose.bogie_rad.clamp(-limit, limit);
-        if excess != 0.0 {
-            q[IBETA] -=
-                BOGIE_LIMIT_STIFFNESS_NM_RAD * excess + BOGIE_LIMIT_DAMPING_NMS_RAD * v[IBETA];
+        let stop =
+            -(BOGIE_LIMIT_STIFFNESS_NM_RAD * excess + BOGIE_LIMIT_DAMPING_NMS_RAD * v[IBETA]);
+        // The stop only pushes back into range; leaving it fast must not pull (no adhesion).
+        if excess != 0.0 && stop * excess < 0.0 {
+            q[IBETA] += stop;
             if let Some((d, k)) = jac.as_mut() {
                 d[(IBETA, IBETA)] -= BOGIE_LIMIT_DAMPING_NMS_RAD;
                 k[(IBETA, IBETA)] -= BOGIE_LIMIT_STIFFNESS_NM_RAD;
@@ -909,8 +936,17 @@ impl Rover {
                     let prim = partial(&drim, hv);
                     // ∂(wrench)/∂v as rows, then Q = A·wrench with A = [Jᵀn, Jᵀt, −spin_row].
                     let dn_dv = pvt.0 * row_t + prim.0 * r * spin_row - damping * row_n;
-                    let dt_dv = pvt.1 * row_t + prim.1 * r * spin_row;
-                    let dtq_dv = pvt.2 * row_t + prim.2 * r * spin_row;
+                    // While unloading, DP and T scale with N = W − c vₙ: ∂/∂vₙ = −(DP, T) c / N.
+                    let (dtan_dvn, dtq_dvn) = if w.unloading {
+                        (
+                            -w.tangential_n * damping / w.normal_n,
+                            -w.torque_nm * damping / w.normal_n,
+                        )
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    let dt_dv = pvt.1 * row_t + prim.1 * r * spin_row + dtan_dvn * row_n;
+                    let dtq_dv = pvt.2 * row_t + prim.2 * r * spin_row + dtq_dvn * row_n;
                     // Penetration falls as the axle moves along n: ∂z/∂q = −nᵀJ.
                     let dz_dq = -row_n;
                     let col_n = row_n;
@@ -1033,4 +1069,93 @@ struct Kinematics {
     main_com: PointKin,
     bogie_com: PointKin,
     axles: [PointKin; NUM_WHEELS],
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::terrain::TerrainConfig;
+
+    fn rover_on(json: &str) -> Rover {
+        let cfg: TerrainConfig = serde_json::from_str(json).unwrap();
+        Rover::new(RoverConfig::default(), Arc::new(cfg.build(0).unwrap()), 0.0).unwrap()
+    }
+
+    /// D = ∂Q/∂v of the implicit system against a central finite difference of Q in v, at states
+    /// that exercise driving, braking, the |v_t| < v_eps blend, backward rolling and two contacts.
+    #[test]
+    fn velocity_jacobian_matches_finite_differences() {
+        let flat = r#"{"profile": {"family": "flat"}}"#;
+        let ditch = r#"{"profile": {"family": "ditch", "start_m": 0.3, "depth_m": 0.1,
+            "top_width_m": 0.6, "wall_angle_deg": 60}}"#;
+        let states: [(&str, [f64; 7]); 5] = [
+            // (vₙ = 0 is the kink of the no-adhesion unloading: the states press in or lift off.)
+            (flat, [0.05, -0.001, 0.0, 0.0, 0.6, 0.6, 0.6]), // driving, slip ≈ 0.3
+            (flat, [0.05, 0.0005, 0.0, 0.0, 0.2, 0.2, 0.2]), // braking, lifting off
+            (flat, [0.0004, -0.001, 0.0, 0.0, 0.0, 0.0, 0.0]), // inside the blend
+            (flat, [-0.05, -0.001, 0.01, 0.0, -0.6, -0.5, -0.6]), // backward
+            (ditch, [0.03, -0.001, 0.0, 0.0, 1.0, 0.5, 0.5]), // front wheel against a wall
+        ];
+        for (k, (terrain, vel)) in states.iter().enumerate() {
+            let mut rover = rover_on(terrain);
+            if k == 4 {
+                // Put the front wheel into the ditch corner.
+                let mut s = *rover.state();
+                s.pose.x_m = 0.3 + 0.6 - 0.5 - 0.1;
+                s.pose.z_m -= 0.09;
+                rover.set_state(s).unwrap();
+            }
+            let pose = rover.state().pose;
+            let v = Vec7::from_column_slice(vel);
+            let u = [1.0, 1.0, 1.0];
+            let kin = rover.kinematics(&pose, &v);
+            let (mut d, mut kq) = (Mat7::zeros(), Mat7::zeros());
+            rover.forces(&kin, &pose, &v, &u, Some((&mut d, &mut kq)));
+            let q_at = |v: &Vec7| {
+                let kin = rover.kinematics(&pose, v);
+                rover.forces(&kin, &pose, v, &u, None).0
+            };
+            // The velocity-product terms are not part of D (they are explicit): remove them by
+            // differencing with the J̇v part evaluated at the base velocity.
+            for j in 0..NUM_DOF {
+                let h = 1e-7;
+                let mut vp = v;
+                let mut vm = v;
+                vp[j] += h;
+                vm[j] -= h;
+                let col = (q_at(&vp) - q_at(&vm)) / (2.0 * h);
+                // Subtract ∂(−m Jᵀ J̇ v)/∂v, which D leaves out on purpose (not stiff).
+                let gyro = |v: &Vec7| {
+                    let kin = rover.kinematics(&pose, v);
+                    let mut g = Vec7::zeros();
+                    let c = &rover.config;
+                    for (point, mass) in [
+                        (&kin.main_com, rover.geometry.main_mass),
+                        (&kin.bogie_com, rover.geometry.bogie_mass),
+                        (&kin.axles[0], c.wheel_mass_kg),
+                        (&kin.axles[1], c.wheel_mass_kg),
+                        (&kin.axles[2], c.wheel_mass_kg),
+                    ] {
+                        point.add_force(-mass * point.jdot_v, &mut g);
+                    }
+                    g
+                };
+                let col = col - (gyro(&vp) - gyro(&vm)) / (2.0 * h);
+                let scale = d.column(j).norm().max(col.norm()).max(1e-3);
+                let err = (d.column(j) - col).norm() / scale;
+                assert!(err < 1e-3, "state {k}, column {j}: relative error {err}");
+            }
+        }
+    }
+
+    #[test]
+    fn set_state_rejects_a_non_finite_energy_and_torque_bounds_reject_a_bad_wheel() {
+        let mut rover = rover_on(r#"{"profile": {"family": "flat"}}"#);
+        let mut s = *rover.state();
+        s.energy.positive_j = f64::NAN;
+        assert!(rover.set_state(s).is_err());
+        assert!(rover.torque_bounds(3).is_none());
+        assert_eq!(rover.torque_bounds(0), Some((-5.0, 5.0)));
+        assert!(rover.reset(1e300).is_err());
+    }
 }

@@ -59,11 +59,16 @@ fn at_rest_on_flat_ground_the_three_loads_are_equal_and_carry_the_weight() {
     );
 }
 
-/// Rocker-bogie statics on an incline of angle α (slope frame: x up the slope, z normal to it,
-/// contact points on z = 0 under the axles). Unknowns N1..N3; the tangential forces are assumed to
-/// share the load as the normal forces do, Fᵢ = μ Nᵢ with μ = tan α (a locked wheel's drawbar pull
-/// grows with its load). Equations: Σ N = m g cos α; moments of the whole rover about the rocker
-/// pivot; moments of the bogie with its two wheels about the bogie pivot.
+/// Rocker-bogie statics on an incline of angle α (slope frame: x up the slope, z normal to it).
+/// Unknowns N1..N3. Equations: Σ N = m g cos α; moments of the whole rover about the rocker pivot;
+/// moments of the bogie with its two wheels about the bogie pivot. Two assumptions close it, both
+/// of the rigid-wheel textbook kind: (1) each wheel's soil force acts at a contact point on z = 0
+/// under its axle (equivalent to a soil torque T = r F_t); (2) the tangential forces share the
+/// load like the normal ones, Fᵢ = μ Nᵢ with μ = tan α. The simulator satisfies neither exactly
+/// (its braked wheels sit at DP/N = 0.137, 0.137, 0.146 against tan 8° = 0.1405, and its soil
+/// torque is about 0.86 r DP), which is why its loads differ from these by +0.4%, +0.8%, −0.9%:
+/// inside the 2% the test allows. (With the simulator's own DP/N and T/N these equations give its
+/// loads to 0.1–0.3%.)
 fn hand_statics(cfg: &RoverConfig, alpha: f64) -> [f64; 3] {
     let g = cfg.gravity_m_s2;
     let r = cfg.wheel.radius_m;
@@ -130,7 +135,9 @@ fn parked_on_a_slope_the_loads_match_the_rocker_bogie_statics() {
     ));
     let mut rover = Rover::new(cfg, t, 0.0).unwrap();
     rover.set_brakes([true; NUM_WHEELS]);
-    // The locked wheels hold it by a slow creep (|v| below v_eps): the loads settle within ~20 s.
+    // The locked wheels hold it through the v_eps regularisation of the slip: the rover creeps
+    // downhill at a steady ~1.1e-4 m/s (proportional to v_eps; a regularisation artefact, not
+    // stiction), and the loads settle within ~20 s.
     run(&mut rover, 30.0, DT, |_| [0.0; 3]);
     let expected = hand_statics(&cfg, alpha_deg.to_radians());
     let got: Vec<f64> = rover
@@ -149,7 +156,7 @@ fn parked_on_a_slope_the_loads_match_the_rocker_bogie_statics() {
         got[0] < got[1] && got[0] < got[2],
         "front wheel lightest uphill: {got:?}"
     );
-    // Parked: it creeps less than a centimetre in 30 s.
+    // Parked: it creeps less than a centimetre in 30 s (3.3 mm at 1.1e-4 m/s).
     assert!(
         rover.state().pose.x_m.abs() < 0.01,
         "x = {}",
@@ -282,8 +289,11 @@ fn any_terrain() -> impl Strategy<Value = String> {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
 
-    /// Random terrains × random torque sequences × 2 000 steps: the state stays finite (no error
-    /// is raised either) and the positive energy never decreases.
+    /// Random terrains × random torque sequences × 2 000 steps: no step fails (the integrator
+    /// rejects non-finite and runaway states, so this is the finiteness check), the positive
+    /// energy never decreases, and the mechanism stays physical: no wheel sinks a full radius
+    /// into the ground (no tunnelling), every axle stays above the ground's surface minus r, and
+    /// the bogie stays within a few degrees of its end stop.
     #[test]
     fn random_terrains_and_torques_never_break_the_state(
         terrain_json in any_terrain(),
@@ -292,7 +302,10 @@ proptest! {
     ) {
         let cfg: TerrainConfig = serde_json::from_str(&terrain_json).unwrap();
         let t = Arc::new(cfg.build(seed).unwrap());
-        let mut rover = Rover::new(RoverConfig::default(), t, 0.0).unwrap();
+        let rcfg = RoverConfig::default();
+        let r = rcfg.wheel.radius_m;
+        let bogie_limit = (rcfg.bogie_angle_limit_deg + 5.0).to_radians();
+        let mut rover = Rover::new(rcfg, t.clone(), 0.0).unwrap();
         let mut energy = 0.0;
         for k in 0..2000 {
             let u = torques[k / 100];
@@ -303,6 +316,11 @@ proptest! {
             prop_assert!(s.velocity.iter().all(|v| v.is_finite()));
             prop_assert!(s.energy.positive_j >= energy);
             energy = s.energy.positive_j;
+            prop_assert!(p.bogie_rad.abs() < bogie_limit, "bogie {} rad", p.bogie_rad);
+            for (w, axle) in rover.outputs().wheels.iter().zip(rover.axle_positions()) {
+                prop_assert!(w.sinkage_m < r, "{terrain_json}: sinkage {} at step {k}", w.sinkage_m);
+                prop_assert!(axle[1] > t.height(axle[0]) - r, "{terrain_json}: axle {axle:?}");
+            }
         }
     }
 }
