@@ -6,6 +6,7 @@
 
 use pyo3::prelude::*;
 
+mod env;
 mod errors;
 mod terramechanics;
 
@@ -20,5 +21,6 @@ pub(crate) fn detach<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> T
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     terramechanics::register(m)?;
+    env::register(m)?;
     Ok(())
 }

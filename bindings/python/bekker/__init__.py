@@ -2,14 +2,21 @@
 
 The physics lives in a Rust core (``bekker._native``); this package is its Python face.
 
+- :class:`RoverEnv` / :class:`RoverVectorEnv`: the Gymnasium environments; importing bekker
+  registers one id per built-in scenario (``bekker/Flat-v0``, ``bekker/PaperSlope-v0``,
+  ``bekker/PaperDitch-v0``, ``bekker/Rough-v0``) for ``gymnasium.make`` and ``gymnasium.make_vec``.
 - :mod:`bekker.terramechanics`: the Wong–Reece wheel–soil model, vectorised over numpy arrays.
+- :mod:`bekker.sb3`: an adapter to Stable-Baselines3's ``VecEnv`` (needs the ``sb3`` extra).
 - :mod:`bekker.errors`: the exception classes.
 """
 
 from __future__ import annotations
 
+import gymnasium as gym
+
 from bekker import terramechanics
 from bekker._native import __version__
+from bekker.envs import RoverEnv, RoverVectorEnv, resolve_scenario, scenario_names
 from bekker.errors import (
     BekkerError,
     ConfigError,
@@ -19,13 +26,35 @@ from bekker.errors import (
     SimulationError,
 )
 
+#: Gymnasium id of each built-in scenario.
+ENV_IDS: dict[str, str] = {
+    "flat": "bekker/Flat-v0",
+    "paper-slope": "bekker/PaperSlope-v0",
+    "paper-ditch": "bekker/PaperDitch-v0",
+    "rough": "bekker/Rough-v0",
+}
+
+for _scenario, _env_id in ENV_IDS.items():
+    if _env_id not in gym.registry:
+        gym.register(
+            id=_env_id,
+            entry_point="bekker.envs:RoverEnv",
+            vector_entry_point="bekker.envs:RoverVectorEnv",
+            kwargs={"scenario": _scenario},
+        )
+
 __all__ = [
+    "ENV_IDS",
     "BekkerError",
     "ConfigError",
     "ConvergenceError",
     "InputError",
     "NoSolutionError",
+    "RoverEnv",
+    "RoverVectorEnv",
     "SimulationError",
     "__version__",
+    "resolve_scenario",
+    "scenario_names",
     "terramechanics",
 ]

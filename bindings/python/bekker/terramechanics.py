@@ -239,7 +239,11 @@ def _float(name: str, value: float) -> float:
 
 
 def _points(value: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= 4096:
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int, np.integer))
+        or not 1 <= value <= 4096
+    ):
         raise InputError(f"`quadrature_points` must be an integer in [1, 4096], got {value!r}")
     return int(value)
 

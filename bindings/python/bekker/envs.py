@@ -1,0 +1,396 @@
+"""Gymnasium environments over the Rust core: :class:`RoverEnv` and :class:`RoverVectorEnv`.
+
+Both take a scenario — a built-in name (``"flat"``, ``"paper-slope"``, ``"paper-ditch"``,
+``"rough"``), a path to a JSON file, or a mapping — plus keyword overrides of its sections, merged
+in key by key::
+
+    env = RoverEnv("paper-slope", episode={"time_limit_s": 30}, control={"substeps": 5})
+
+A mapping may name a built-in to start from under ``"base"``; everything else in it overrides that
+built-in (without ``"base"`` it starts from the defaults). Unknown keys raise
+:class:`~bekker.errors.ConfigError` naming their path.
+
+Observation (float32, the names are ``env.observation_names``; privileged terms are appended when
+enabled under ``observation.privileged``):
+
+=========================  ========  ==========  ===================================================
+component                  unit      range       meaning
+=========================  ========  ==========  ===================================================
+spin_rate_{front,middle,   rad/s     (−∞, ∞)     wheel spin rate relative to its link, measured
+rear}
+torque_{front,middle,rear} N·m       [−5, 5]     motor torque applied over the last step
+pitch                      rad       (−∞, ∞)     body pitch, nose-up positive, measured
+pitch_rate                 rad/s     (−∞, ∞)     body pitch rate, measured
+bogie_angle                rad       (−∞, ∞)     bogie angle relative to the rocker, measured
+speed_estimate             m/s       (−∞, ∞)     estimated body speed along the body axis
+slip_estimate_{front,      1         [−1, 1]     slip ratio from the speed estimate and spin rate
+middle,rear}
+commanded_speed            m/s       [0, 1]      the commanded body speed (0.0556 by default)
+=========================  ========  ==========  ===================================================
+
+Action (float32 Box [−1, 1]³): the torque of the front, middle and rear wheel as a fraction of the
+motor torque limit (5 N·m by default); in ``control.action_mode = "residual"`` it is added to the
+base controller's torque. Finite values outside [−1, 1] are clipped; NaN or inf raise.
+
+Reward: the sum of the terms reported in ``info`` as ``reward_progress``, ``reward_slip_excess``,
+``reward_slip_spread``, ``reward_energy`` and ``reward_termination`` (weights under ``reward``).
+Episodes terminate at the goal distance, on a tip-over or when immobilised, and are truncated at
+the time limit; ``info["end_reason"]`` says which.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any, Union
+
+import gymnasium as gym
+import numpy as np
+import numpy.typing as npt
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from bekker import _native
+from bekker.errors import ConfigError, InputError
+
+__all__ = ["RoverEnv", "RoverVectorEnv", "resolve_scenario", "scenario_names"]
+
+ScenarioLike = Union[str, "os.PathLike[str]", Mapping[str, Any]]
+_RENDER_MODES = ["rgb_array"]
+
+
+def scenario_names() -> tuple[str, ...]:
+    """The built-in scenario names."""
+    return tuple(_native.builtin_scenarios())
+
+
+def resolve_scenario(scenario: ScenarioLike = "flat", **overrides: Any) -> dict[str, Any]:
+    """The full scenario (a dict) from a built-in name, a JSON file or a mapping, with overrides.
+
+    Raises:
+        ConfigError: an unknown scenario, an unreadable file, an unknown key (named by its path)
+            or a value out of range (named with its range).
+    """
+    base: str | None
+    patch: dict[str, Any]
+    if isinstance(scenario, Mapping):
+        patch = dict(scenario)
+        base = patch.pop("base", None)
+    elif isinstance(scenario, (str, os.PathLike)) and str(scenario) not in scenario_names():
+        path = os.fspath(scenario)
+        if not path.endswith(".json") and not os.path.exists(path):
+            names = ", ".join(scenario_names())
+            raise ConfigError(
+                f"unknown scenario {path!r}: expected one of {names}, a .json file or a mapping"
+            )
+        try:
+            with open(path, encoding="utf-8") as f:
+                patch = json.load(f)
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"cannot read scenario file {path!r}: {exc}") from None
+        if not isinstance(patch, dict):
+            raise ConfigError(f"scenario file {path!r} must hold a JSON object")
+        base = patch.pop("base", None)
+    else:
+        patch, base = {}, str(scenario)
+    _merge(patch, overrides)
+    try:
+        text = json.dumps(patch, allow_nan=False)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(
+            f"scenario overrides must be JSON numbers, strings, lists, dicts: {exc}"
+        ) from None
+    if base is None:
+        resolved = _native.validate_scenario_json(text)
+    else:
+        resolved = _native.scenario_json(str(base), text)
+    result: dict[str, Any] = json.loads(resolved)
+    return result
+
+
+def _merge(base: dict[str, Any], patch: Mapping[str, Any]) -> None:
+    for key, value in patch.items():
+        if isinstance(value, Mapping) and isinstance(base.get(key), dict):
+            _merge(base[key], value)
+        else:
+            base[key] = dict(value) if isinstance(value, Mapping) else value
+
+
+def _spaces(specs: list[dict[str, Any]]) -> tuple[gym.spaces.Box, tuple[str, ...], tuple[str, ...]]:
+    low = np.array([c["low"] for c in specs], dtype=np.float32)
+    high = np.array([c["high"] for c in specs], dtype=np.float32)
+    box = gym.spaces.Box(low=low, high=high, dtype=np.float32)
+    return box, tuple(c["name"] for c in specs), tuple(c["unit"] for c in specs)
+
+
+def _check_render_mode(render_mode: str | None) -> None:
+    if render_mode is not None and render_mode not in _RENDER_MODES:
+        raise InputError(f"render_mode {render_mode!r} is not one of {_RENDER_MODES} or None")
+
+
+class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
+    """One side of the rocker-bogie rover on deformable soil (see the module docstring for the
+    observation and action tables).
+
+    Args:
+        scenario: a built-in name, a JSON file path or a mapping (default ``"flat"``).
+        render_mode: ``None`` or ``"rgb_array"`` (a side view as an H × W × 3 uint8 array).
+        **overrides: scenario sections to merge in (``episode={"time_limit_s": 30}``).
+    """
+
+    # Gymnasium declares metadata as a per-class dict that instances may replace.
+    metadata: dict[str, Any] = {"render_modes": _RENDER_MODES, "render_fps": 20}  # noqa: RUF012
+
+    def __init__(
+        self, scenario: ScenarioLike = "flat", *, render_mode: str | None = None, **overrides: Any
+    ) -> None:
+        _check_render_mode(render_mode)
+        self.scenario: dict[str, Any] = resolve_scenario(scenario, **overrides)
+        self._native: _native.Env | None = _native.Env(json.dumps(self.scenario))
+        obs_space, self.observation_names, self.observation_units = _spaces(
+            self._native.observation_spec()
+        )
+        self.observation_space = obs_space  # type: ignore[assignment]
+        self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self.action_names: tuple[str, ...] = tuple(c["name"] for c in self._native.action_spec())
+        self.render_mode = render_mode
+        self.control_dt: float = self._native.control_dt
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.control_dt)}
+        self._needs_reset = True
+        self._seeded = False
+
+    def _env(self) -> _native.Env:
+        if self._native is None:
+            raise InputError("the env is closed")
+        return self._native
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+        """Starts an episode. ``seed`` re-seeds the env (its native generator gets ``seed``
+        itself, so sub-env i of a vector env seeded ``s`` matches this env seeded ``s + i``);
+        ``None`` continues the stream. ``options`` is not used."""
+        env = self._env()
+        super().reset(seed=seed)
+        if seed is not None:
+            native_seed: int | None = _check_seed(seed)
+        elif not self._seeded:
+            native_seed = int(self.np_random.integers(0, 2**63))
+        else:
+            native_seed = None
+        obs, info = env.reset(native_seed)
+        self._seeded = True
+        self._needs_reset = False
+        return obs, info
+
+    def step(
+        self, action: npt.ArrayLike
+    ) -> tuple[npt.NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """Advances one control step (``control_dt`` seconds)."""
+        env = self._env()
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        a = _as_actions(action, (3,), "action")
+        obs, reward, terminated, truncated, info = env.step(a)
+        return obs, float(reward), bool(terminated), bool(truncated), info
+
+    def render(self) -> npt.NDArray[np.uint8] | None:
+        """A side view (``rgb_array``): terrain, wheels and links, 200 × 400 pixels."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called with render_mode=None")
+            return None
+        return _render_side_view(self._env())
+
+    def close(self) -> None:
+        """Releases the native env; calling it again does nothing."""
+        self._native = None
+
+    @property
+    def episode_scenario(self) -> dict[str, Any]:
+        """The scenario of the current episode, with its randomised fields drawn."""
+        result: dict[str, Any] = json.loads(self._env().episode_scenario_json())
+        return result
+
+
+class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[Any]]):
+    """``num_envs`` rovers stepped in parallel in Rust (one batch call per step).
+
+    Args:
+        scenario: as for :class:`RoverEnv`.
+        num_envs: number of sub-envs.
+        num_threads: threads of the Rust pool (0, the default: one per core).
+        autoreset_mode: a :class:`gymnasium.vector.AutoresetMode` or its name; default NEXT_STEP.
+        render_mode: ``None`` (vector rendering is not provided).
+        **overrides: scenario sections to merge in.
+
+    Sub-env i is seeded ``seed + i``. With SAME_STEP, ``infos["final_obs"]`` and
+    ``infos["final_info"]`` (masks ``_final_obs`` / ``_final_info``) hold the ended episodes' last
+    observation and info.
+    """
+
+    metadata: dict[str, Any] = {  # noqa: RUF012 (as in Gymnasium)
+        "render_modes": [],
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        scenario: ScenarioLike = "flat",
+        num_envs: int = 1,
+        *,
+        num_threads: int = 0,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **overrides: Any,
+    ) -> None:
+        if render_mode is not None:
+            raise InputError("RoverVectorEnv does not render; use render_mode=None")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
+            raise InputError(f"num_envs must be an integer, got {num_envs!r}")
+        mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
+        if not isinstance(mode, AutoresetMode):
+            raise InputError(f"autoreset_mode must be an AutoresetMode, got {autoreset_mode!r}")
+        self.scenario: dict[str, Any] = resolve_scenario(scenario, **overrides)
+        self._native: _native.VecEnv | None = _native.VecEnv(
+            json.dumps(self.scenario), int(num_envs), int(num_threads), mode.value.replace("_", "-")
+        )
+        self.num_envs = int(num_envs)
+        self.single_observation_space, self.observation_names, self.observation_units = _spaces(
+            self._native.observation_spec()
+        )
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.metadata = {**self.metadata, "autoreset_mode": mode}
+        self.render_mode = None
+        self.control_dt: float = self._native.control_dt
+        self._needs_reset = True
+
+    def _env(self) -> _native.VecEnv:
+        if self._native is None:
+            raise InputError("the vector env is closed")
+        return self._native
+
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
+        """Resets every sub-env, or those in ``options["reset_mask"]`` (a bool array of length
+        ``num_envs``). An int seed gives sub-env i the seed ``seed + i``; a list of seeds must be
+        consecutive for the same reason."""
+        env = self._env()
+        base_seed: int | None
+        if seed is None:
+            base_seed = None
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            base_seed = _check_seed(int(seed))
+        elif isinstance(seed, Sequence):
+            seeds = [int(s) for s in seed]
+            if len(seeds) != self.num_envs or seeds != list(range(seeds[0], seeds[0] + len(seeds))):
+                raise InputError(
+                    "a list of seeds must hold num_envs consecutive integers (sub-env i gets "
+                    "seed + i); pass one int instead"
+                )
+            base_seed = _check_seed(seeds[0])
+        else:
+            raise InputError(f"seed must be an int, a list of ints or None, got {seed!r}")
+        if base_seed is not None:
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(base_seed)
+        mask = None
+        unknown = set(options or {}) - {"reset_mask"}
+        if unknown:
+            raise InputError(f"unknown reset options {sorted(unknown)}; supported: reset_mask")
+        if options and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+                raise InputError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
+                    f"got dtype {mask.dtype} shape {mask.shape}"
+                )
+        obs = env.reset(base_seed, mask)
+        self._needs_reset = False
+        return obs, self._infos()
+
+    def step(
+        self, actions: npt.ArrayLike
+    ) -> tuple[
+        npt.NDArray[np.float32],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        dict[str, Any],
+    ]:
+        """Steps every sub-env with its row of ``actions`` (shape ``(num_envs, 3)``)."""
+        env = self._env()
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        a = _as_actions(actions, (self.num_envs, 3), "actions")
+        obs, rewards, terminated, truncated = env.step(a)
+        return obs, rewards, terminated, truncated, self._infos()
+
+    def _infos(self) -> dict[str, Any]:
+        infos: dict[str, Any] = self._env().infos()
+        if "final_obs" in infos:
+            objects = np.full(self.num_envs, None, dtype=object)
+            for i, o in enumerate(infos["final_obs"]):
+                objects[i] = o
+            infos["final_obs"] = objects
+        return infos
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Releases the native vector env."""
+        self._native = None
+
+
+def _check_seed(seed: int) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
+        raise InputError(f"seed must be an integer in [0, 2**64), got {seed!r}")
+    return int(seed)
+
+
+def _as_actions(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> npt.NDArray[np.float64]:
+    if np.iscomplexobj(value):
+        raise InputError(f"`{name}` must be real, got a complex value")
+    try:
+        array = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"`{name}` must be numbers convertible to float64: {exc}") from None
+    if array.shape != shape:
+        raise InputError(f"`{name}` must have shape {shape}, got {array.shape}")
+    if not np.isfinite(array).all():
+        bad = np.argwhere(~np.isfinite(array))[0].tolist()
+        raise InputError(f"`{name}` must be finite: element {bad} is {array[tuple(bad)]}")
+    return np.ascontiguousarray(array)
+
+
+def _render_side_view(env: _native.Env) -> npt.NDArray[np.uint8]:
+    """A 200 × 400 side view centred on the rover: the soil, the wheels and the links."""
+    height, width, scale = 200, 400, 160.0  # pixels per metre
+    image = np.full((height, width, 3), 255, dtype=np.uint8)
+    axles = np.asarray(env.axle_positions())
+    centre = axles.mean(axis=0)
+    radius = json.loads(env.scenario_json())["rover"]["wheel"]["radius_m"]
+
+    def to_px(x: npt.NDArray[np.float64], z: npt.NDArray[np.float64]) -> tuple[Any, Any]:
+        col = ((x - centre[0]) * scale + width / 2).astype(int)
+        row = (height / 2 - (z - centre[1]) * scale).astype(int)
+        return row, col
+
+    yy, xx = np.mgrid[0:height, 0:width]
+    xs = centre[0] + (np.arange(width) - width / 2) / scale
+    ground_rows, _ = to_px(xs, np.asarray(env.terrain_heights(xs.tolist())))
+    image[yy >= ground_rows[None, :]] = (194, 178, 128)
+    for ax, az in axles:
+        r_px, c_px = to_px(np.array([ax]), np.array([az]))
+        inside = (yy - r_px[0]) ** 2 + (xx - c_px[0]) ** 2 <= (radius * scale) ** 2
+        image[inside] = (90, 90, 90)
+    for a, b in ((0, 1), (1, 2)):
+        t = np.linspace(0.0, 1.0, 200)
+        pts = axles[a][None, :] * (1 - t[:, None]) + axles[b][None, :] * t[:, None]
+        r_px, c_px = to_px(pts[:, 0], pts[:, 1] + 0.15)
+        ok = (r_px >= 0) & (r_px < height) & (c_px >= 0) & (c_px < width)
+        image[r_px[ok], c_px[ok]] = (200, 40, 40)
+    return image

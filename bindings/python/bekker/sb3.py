@@ -1,0 +1,114 @@
+"""An adapter to Stable-Baselines3's ``VecEnv`` interface over bekker's Rust vector env.
+
+Stable-Baselines3 is optional (``pip install 'bekker[sb3]'``) and imported only when
+:func:`make_sb3_vec_env` is called. The adapter uses same-step autoreset, as SB3 expects: when a
+sub-env's episode ends, ``dones[i]`` is true, the returned observation is already the next
+episode's first one, and ``infos[i]`` holds ``"terminal_observation"`` (the final observation) and
+``"TimeLimit.truncated"`` (true when the episode was cut by the time limit, not terminated).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+from bekker import _native
+from bekker.envs import ScenarioLike, _as_actions, _spaces, resolve_scenario
+from bekker.errors import InputError
+
+__all__ = ["make_sb3_vec_env"]
+
+
+def make_sb3_vec_env(
+    scenario: ScenarioLike = "flat", num_envs: int = 8, *, num_threads: int = 0, **overrides: Any
+) -> Any:
+    """A Stable-Baselines3 ``VecEnv`` of ``num_envs`` rovers stepped in one Rust batch.
+
+    Raises:
+        ImportError: Stable-Baselines3 is not installed.
+    """
+    try:
+        from stable_baselines3.common.vec_env.base_vec_env import (  # type: ignore[import-not-found]
+            VecEnv,
+        )
+    except ImportError as exc:  # pragma: no cover - exercised only without SB3
+        raise ImportError("bekker.sb3 needs Stable-Baselines3: pip install 'bekker[sb3]'") from exc
+    import gymnasium as gym
+
+    class RoverSB3VecEnv(VecEnv):  # type: ignore[misc]
+        """bekker's vector env behind SB3's ``VecEnv`` interface."""
+
+        def __init__(self) -> None:
+            self.scenario = resolve_scenario(scenario, **overrides)
+            self._native: _native.VecEnv | None = _native.VecEnv(
+                json.dumps(self.scenario), int(num_envs), int(num_threads), "same-step"
+            )
+            obs_space, self.observation_names, _ = _spaces(self._env().observation_spec())
+            act_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+            super().__init__(int(num_envs), obs_space, act_space)
+            self._base_seed: int | None = None
+            self._actions = np.zeros((self.num_envs, 3))
+
+        def _env(self) -> _native.VecEnv:
+            if self._native is None:
+                raise InputError("the vector env is closed")
+            return self._native
+
+        def seed(self, seed: int | None = None) -> Sequence[int | None]:
+            self._base_seed = seed
+            return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+        def reset(self) -> np.ndarray:
+            obs = self._env().reset(self._base_seed)
+            self._base_seed = None
+            self.reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+            return obs
+
+        def step_async(self, actions: np.ndarray) -> None:
+            self._actions = _as_actions(actions, (self.num_envs, 3), "actions")
+
+        def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+            obs, rewards, terminated, truncated = self._env().step(self._actions)
+            vector_infos = self._env().infos()
+            infos: list[dict[str, Any]] = [
+                {"end_reason": str(vector_infos["end_reason"][i])} for i in range(self.num_envs)
+            ]
+            dones = terminated | truncated
+            if dones.any():
+                final_obs = vector_infos["final_obs"]
+                for i in np.flatnonzero(dones):
+                    infos[i]["terminal_observation"] = np.asarray(final_obs[i])
+                    infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                    infos[i]["end_reason"] = str(vector_infos["final_info"]["end_reason"][i])
+            return obs, rewards.astype(np.float32), dones, infos
+
+        def close(self) -> None:
+            self._native = None
+
+        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+            return [getattr(self, attr_name) for _ in self._indices(indices)]
+
+        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+            setattr(self, attr_name, value)
+
+        def env_method(
+            self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+        ) -> list[Any]:
+            raise NotImplementedError(
+                "the sub-envs live in one Rust batch and have no Python methods to call"
+            )
+
+        def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+            return [False for _ in self._indices(indices)]
+
+        def _indices(self, indices: Any) -> Iterable[int]:
+            if indices is None:
+                return range(self.num_envs)
+            if isinstance(indices, int):
+                return [indices]
+            return list(indices)
+
+    return RoverSB3VecEnv()

@@ -1,0 +1,423 @@
+//! `bekker._native.Env` and `bekker._native.VecEnv`: thin wrappers of the core's `Env` and
+//! `VecEnv` (the Gymnasium classes in `bekker/envs.py` wrap these).
+
+use bekker_env_core::env::{Env, StepInfo, VectorSpec};
+use bekker_env_core::scenario::{BUILTIN_SCENARIOS, ScenarioConfig};
+use bekker_env_core::vec_env::{AutoresetMode, VecEnv};
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::errors::{InputError, to_py};
+
+/// The resolved JSON of a built-in scenario with JSON overrides merged in.
+#[pyfunction]
+#[pyo3(signature = (name, overrides_json = "{}"))]
+fn scenario_json(name: &str, overrides_json: &str) -> PyResult<String> {
+    let sc = ScenarioConfig::builtin(name)
+        .and_then(|s| s.with_overrides(overrides_json))
+        .map_err(to_py)?;
+    serde_json::to_string(&sc).map_err(|e| InputError::new_err(e.to_string()))
+}
+
+/// A scenario JSON document, parsed and validated, returned in its resolved form.
+#[pyfunction]
+fn validate_scenario_json(text: &str) -> PyResult<String> {
+    let sc = ScenarioConfig::from_json(text).map_err(to_py)?;
+    serde_json::to_string(&sc).map_err(|e| InputError::new_err(e.to_string()))
+}
+
+/// The names of the built-in scenarios.
+#[pyfunction]
+fn builtin_scenarios() -> Vec<&'static str> {
+    BUILTIN_SCENARIOS.to_vec()
+}
+
+fn spec_list<'py>(py: Python<'py>, spec: &VectorSpec) -> PyResult<Bound<'py, PyList>> {
+    let list = PyList::empty(py);
+    for c in &spec.components {
+        let d = PyDict::new(py);
+        d.set_item("name", &c.name)?;
+        d.set_item("unit", &c.unit)?;
+        d.set_item("low", c.low)?;
+        d.set_item("high", c.high)?;
+        d.set_item("description", &c.description)?;
+        list.append(d)?;
+    }
+    Ok(list)
+}
+
+fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let t = &info.reward_terms;
+    d.set_item("reward_progress", t.progress)?;
+    d.set_item("reward_slip_excess", t.slip_excess)?;
+    d.set_item("reward_slip_spread", t.slip_spread)?;
+    d.set_item("reward_energy", t.energy)?;
+    d.set_item("reward_termination", t.termination)?;
+    d.set_item("slips", PyArray1::from_slice(py, &info.slips))?;
+    d.set_item(
+        "normal_loads_n",
+        PyArray1::from_slice(py, &info.normal_loads_n),
+    )?;
+    d.set_item("torques_nm", PyArray1::from_slice(py, &info.torques_nm))?;
+    d.set_item("energy_j", info.energy_j)?;
+    d.set_item("energy_absolute_j", info.energy_absolute_j)?;
+    d.set_item("distance_m", info.distance_m)?;
+    d.set_item("time_s", info.time_s)?;
+    d.set_item("body_speed_m_s", info.body_speed_m_s)?;
+    d.set_item("end_reason", info.end_reason.name())?;
+    Ok(d)
+}
+
+fn parse_scenario(scenario_json: &str) -> PyResult<ScenarioConfig> {
+    ScenarioConfig::from_json(scenario_json).map_err(to_py)
+}
+
+fn copy_action(action: &PyReadonlyArray1<'_, f64>, out: &mut [f64; 3]) -> PyResult<()> {
+    let view = action.as_array();
+    if view.len() != 3 {
+        return Err(InputError::new_err(format!(
+            "invalid argument `action`: has {} elements, expected 3 (one per wheel)",
+            view.len()
+        )));
+    }
+    for (o, a) in out.iter_mut().zip(view.iter()) {
+        *o = *a;
+    }
+    Ok(())
+}
+
+/// One environment of a scenario (JSON).
+#[pyclass(module = "bekker._native", name = "Env")]
+pub struct PyEnv {
+    inner: Env,
+    obs: Vec<f32>,
+}
+
+#[pymethods]
+impl PyEnv {
+    #[new]
+    fn new(scenario_json: &str) -> PyResult<Self> {
+        let inner = Env::new(parse_scenario(scenario_json)?).map_err(to_py)?;
+        let obs = vec![0.0; inner.observation_spec().len()];
+        Ok(Self { inner, obs })
+    }
+
+    /// Resets; returns (observation float32 array, info dict).
+    #[pyo3(signature = (seed = None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<u64>,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
+        let (env, obs) = (&mut self.inner, &mut self.obs);
+        crate::detach(py, || env.reset(seed, obs)).map_err(to_py)?;
+        Ok((
+            PyArray1::from_slice(py, &self.obs),
+            info_dict(py, self.inner.info())?,
+        ))
+    }
+
+    /// Steps with a float64 action of 3 elements; returns (obs, reward, terminated, truncated,
+    /// info).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        action: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<f32>>,
+        f64,
+        bool,
+        bool,
+        Bound<'py, PyDict>,
+    )> {
+        let mut a = [0.0; 3];
+        copy_action(&action, &mut a)?;
+        drop(action);
+        let (env, obs) = (&mut self.inner, &mut self.obs);
+        let (reward, terminated, truncated) =
+            crate::detach(py, || env.step(&a, obs)).map_err(to_py)?;
+        Ok((
+            PyArray1::from_slice(py, &self.obs),
+            reward,
+            terminated,
+            truncated,
+            info_dict(py, self.inner.info())?,
+        ))
+    }
+
+    /// The observation components (name, unit, low, high, description).
+    fn observation_spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        spec_list(py, self.inner.observation_spec())
+    }
+
+    /// The action components.
+    fn action_spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        spec_list(py, self.inner.action_spec())
+    }
+
+    /// The scenario, as JSON.
+    fn scenario_json(&self) -> PyResult<String> {
+        serde_json::to_string(self.inner.scenario()).map_err(|e| InputError::new_err(e.to_string()))
+    }
+
+    /// The current episode's scenario (randomised fields drawn), as JSON.
+    fn episode_scenario_json(&self) -> PyResult<String> {
+        serde_json::to_string(self.inner.episode_scenario())
+            .map_err(|e| InputError::new_err(e.to_string()))
+    }
+
+    /// Control step (substeps × physics_dt), s.
+    #[getter]
+    fn control_dt(&self) -> f64 {
+        self.inner.scenario().control_dt_s()
+    }
+
+    /// Terrain heights h(x), m, at the given x (for rendering).
+    fn terrain_heights(&self, xs: Vec<f64>) -> Vec<f64> {
+        let terrain = self.inner.rover().terrain();
+        xs.iter().map(|&x| terrain.height(x)).collect()
+    }
+
+    /// World positions of the front, middle and rear axles, m (for rendering).
+    fn axle_positions(&self) -> Vec<[f64; 2]> {
+        self.inner.rover().axle_positions().to_vec()
+    }
+}
+
+fn parse_mode(mode: &str) -> PyResult<AutoresetMode> {
+    match mode {
+        "next-step" | "NextStep" | "next_step" => Ok(AutoresetMode::NextStep),
+        "same-step" | "SameStep" | "same_step" => Ok(AutoresetMode::SameStep),
+        "disabled" | "Disabled" => Ok(AutoresetMode::Disabled),
+        other => Err(InputError::new_err(format!(
+            "invalid argument `autoreset_mode`: {other:?}; expected next-step, same-step or disabled"
+        ))),
+    }
+}
+
+/// N sub-envs stepped in parallel in Rust.
+#[pyclass(module = "bekker._native", name = "VecEnv")]
+pub struct PyVecEnv {
+    inner: VecEnv,
+    actions: Vec<f64>,
+    mask: Vec<bool>,
+}
+
+#[pymethods]
+impl PyVecEnv {
+    #[new]
+    #[pyo3(signature = (scenario_json, num_envs, num_threads = 0, autoreset_mode = "next-step"))]
+    fn new(
+        py: Python<'_>,
+        scenario_json: &str,
+        num_envs: usize,
+        num_threads: usize,
+        autoreset_mode: &str,
+    ) -> PyResult<Self> {
+        let scenario = parse_scenario(scenario_json)?;
+        let mode = parse_mode(autoreset_mode)?;
+        let inner = crate::detach(py, || VecEnv::new(scenario, num_envs, num_threads, mode))
+            .map_err(to_py)?;
+        Ok(Self {
+            actions: vec![0.0; num_envs * 3],
+            mask: vec![true; num_envs],
+            inner,
+        })
+    }
+
+    /// Number of sub-envs.
+    #[getter]
+    fn num_envs(&self) -> usize {
+        self.inner.num_envs()
+    }
+
+    /// Threads of the pool.
+    #[getter]
+    fn num_threads(&self) -> usize {
+        self.inner.num_threads()
+    }
+
+    /// Resets the sub-envs in `mask` (all when None), sub-env i seeded seed + i; returns the
+    /// observations (N × D float32).
+    #[pyo3(signature = (seed = None, mask = None))]
+    fn reset<'py>(
+        &mut self,
+        py: Python<'py>,
+        seed: Option<u64>,
+        mask: Option<PyReadonlyArray1<'py, bool>>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let use_mask = match mask {
+            Some(m) => {
+                let view = m.as_array();
+                if view.len() != self.mask.len() {
+                    return Err(InputError::new_err(format!(
+                        "invalid argument `mask`: has {} elements, expected num_envs = {}",
+                        view.len(),
+                        self.mask.len()
+                    )));
+                }
+                for (o, v) in self.mask.iter_mut().zip(view.iter()) {
+                    *o = *v;
+                }
+                true
+            }
+            None => false,
+        };
+        let (env, mask) = (&mut self.inner, &self.mask);
+        crate::detach(py, || env.reset(seed, use_mask.then_some(mask.as_slice())))
+            .map_err(to_py)?;
+        self.observations(py)
+    }
+
+    /// Steps with actions of shape (N, 3) float64; returns (obs, rewards, terminated, truncated).
+    #[allow(clippy::type_complexity)]
+    fn step<'py>(
+        &mut self,
+        py: Python<'py>,
+        actions: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+    )> {
+        let view = actions.as_array();
+        let n = self.inner.num_envs();
+        if view.shape() != [n, 3] {
+            return Err(InputError::new_err(format!(
+                "invalid argument `actions`: shape {:?}, expected ({n}, 3)",
+                view.shape()
+            )));
+        }
+        for (o, a) in self.actions.iter_mut().zip(view.iter()) {
+            *o = *a;
+        }
+        drop(actions);
+        let (env, a) = (&mut self.inner, &self.actions);
+        crate::detach(py, || env.step(a)).map_err(to_py)?;
+        Ok((
+            self.observations(py)?,
+            PyArray1::from_slice(py, self.inner.rewards()),
+            PyArray1::from_slice(py, self.inner.terminated()),
+            PyArray1::from_slice(py, self.inner.truncated()),
+        ))
+    }
+
+    /// The current observations (N × D float32, a fresh array).
+    fn observations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let d = self.inner.observation_spec().len();
+        let flat = PyArray1::from_slice(py, self.inner.observations());
+        flat.reshape([self.inner.num_envs(), d])
+    }
+
+    /// Per-sub-env infos as a dict of arrays (Gymnasium's vector convention, every key present
+    /// for every sub-env). With SAME_STEP autoreset, sub-envs that ended this step also have
+    /// `final_obs` and `final_info` (with their `_final_obs` / `_final_info` masks).
+    fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.inner.num_envs();
+        let rows: Vec<StepInfo> = (0..n).filter_map(|i| self.inner.info(i).copied()).collect();
+        let d = infos_of(py, &rows)?;
+        let finals: Vec<usize> = (0..n).filter(|&i| self.inner.has_final(i)).collect();
+        if !finals.is_empty() {
+            let obs_dim = self.inner.observation_spec().len();
+            let final_obs = PyList::empty(py);
+            let mask: Vec<bool> = (0..n).map(|i| self.inner.has_final(i)).collect();
+            let final_rows: Vec<StepInfo> = (0..n)
+                .filter_map(|i| self.inner.final_info(i).copied())
+                .collect();
+            let rows_of = self.inner.final_observations().chunks(obs_dim);
+            for (has, row) in mask.iter().zip(rows_of) {
+                if *has {
+                    final_obs.append(PyArray1::from_slice(py, row))?;
+                } else {
+                    final_obs.append(py.None())?;
+                }
+            }
+            d.set_item("final_obs", final_obs)?;
+            d.set_item("_final_obs", PyArray1::from_slice(py, &mask))?;
+            let fi = infos_of(py, &final_rows)?;
+            // Mask every final-info key to the sub-envs that have one.
+            let keys: Vec<String> = fi.keys().extract()?;
+            for k in keys {
+                if !k.starts_with('_') {
+                    fi.set_item(format!("_{k}"), PyArray1::from_slice(py, &mask))?;
+                }
+            }
+            d.set_item("final_info", fi)?;
+            d.set_item("_final_info", PyArray1::from_slice(py, &mask))?;
+        }
+        Ok(d)
+    }
+
+    /// The observation components.
+    fn observation_spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        spec_list(py, self.inner.observation_spec())
+    }
+
+    /// The action components.
+    fn action_spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        spec_list(py, self.inner.action_spec())
+    }
+
+    /// Control step, s.
+    #[getter]
+    fn control_dt(&self) -> f64 {
+        self.inner.scenario().control_dt_s()
+    }
+}
+
+/// Gymnasium-style dict of arrays (with all-true `_key` masks) from per-sub-env infos.
+fn infos_of<'py>(py: Python<'py>, rows: &[StepInfo]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let n = rows.len();
+    let col = |f: fn(&StepInfo) -> f64| PyArray1::from_iter(py, rows.iter().map(f));
+    let triple = |f: fn(&StepInfo) -> [f64; 3]| -> PyResult<Bound<'py, PyArray2<f64>>> {
+        PyArray1::from_iter(py, rows.iter().flat_map(f)).reshape([n, 3])
+    };
+    let mask = PyArray1::from_vec(py, vec![true; n]);
+    let put = |key: &str, value: Bound<'py, PyAny>| -> PyResult<()> {
+        d.set_item(key, value)?;
+        d.set_item(format!("_{key}"), mask.clone())
+    };
+    put(
+        "reward_progress",
+        col(|i| i.reward_terms.progress).into_any(),
+    )?;
+    put(
+        "reward_slip_excess",
+        col(|i| i.reward_terms.slip_excess).into_any(),
+    )?;
+    put(
+        "reward_slip_spread",
+        col(|i| i.reward_terms.slip_spread).into_any(),
+    )?;
+    put("reward_energy", col(|i| i.reward_terms.energy).into_any())?;
+    put(
+        "reward_termination",
+        col(|i| i.reward_terms.termination).into_any(),
+    )?;
+    put("slips", triple(|i| i.slips)?.into_any())?;
+    put("normal_loads_n", triple(|i| i.normal_loads_n)?.into_any())?;
+    put("torques_nm", triple(|i| i.torques_nm)?.into_any())?;
+    put("energy_j", col(|i| i.energy_j).into_any())?;
+    put("energy_absolute_j", col(|i| i.energy_absolute_j).into_any())?;
+    put("distance_m", col(|i| i.distance_m).into_any())?;
+    put("time_s", col(|i| i.time_s).into_any())?;
+    put("body_speed_m_s", col(|i| i.body_speed_m_s).into_any())?;
+    let reasons = PyList::new(py, rows.iter().map(|i| i.end_reason.name()))?;
+    let np = py.import("numpy")?;
+    put("end_reason", np.call_method1("array", (reasons,))?)?;
+    Ok(d)
+}
+
+pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyEnv>()?;
+    m.add_class::<PyVecEnv>()?;
+    m.add_function(wrap_pyfunction!(scenario_json, m)?)?;
+    m.add_function(wrap_pyfunction!(validate_scenario_json, m)?)?;
+    m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,287 @@
+"""The Gymnasium face (issue 5): checker, registration, vector equivalence, wrappers, bad inputs,
+multiprocessing, and the Stable-Baselines3 adapter."""
+
+from __future__ import annotations
+
+import functools
+import json
+import math
+import multiprocessing
+import pathlib
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from gymnasium.vector import AutoresetMode
+
+import bekker
+
+SHORT = {"episode": {"time_limit_s": 0.5}}  # 10 steps of 0.05 s
+
+
+@pytest.mark.parametrize("env_id", sorted(bekker.ENV_IDS.values()))
+def test_check_env_passes_without_warnings(env_id: str) -> None:
+    # pytest runs with warnings as errors (pyproject), so any checker warning fails here.
+    env = gym.make(env_id)
+    check_env(env.unwrapped)
+    env.close()
+
+
+def test_spaces_names_and_fresh_arrays() -> None:
+    env = bekker.RoverEnv("paper-slope")
+    assert env.observation_space.shape == (14,)
+    assert env.observation_space.dtype == np.float32
+    assert env.observation_names[9] == "speed_estimate"
+    assert env.observation_units[0] == "rad/s"
+    assert env.action_names == ("torque_front", "torque_middle", "torque_rear")
+    obs0, info = env.reset(seed=0)
+    obs1, reward, terminated, truncated, info = env.step(np.full(3, 0.5, dtype=np.float32))
+    assert type(terminated) is bool
+    assert type(truncated) is bool
+    assert type(reward) is float
+    assert not np.shares_memory(obs0, obs1)
+    assert env.observation_space.contains(obs1)
+    terms = [v for k, v in info.items() if k.startswith("reward_")]
+    assert math.isclose(sum(terms), reward, rel_tol=1e-12, abs_tol=1e-12)
+    assert info["end_reason"] == "running"
+
+
+def test_same_seed_same_trajectory_and_privileged_terms() -> None:
+    def run(seed: int) -> list[np.ndarray]:
+        env = bekker.RoverEnv("rough", observation={"privileged": {"normal_loads": True}})
+        out = [env.reset(seed=seed)[0]]
+        for t in range(30):
+            out.append(env.step(np.array([0.4, 0.5, 0.6]) * (t % 3))[0])
+        return out
+
+    a, b, c = run(5), run(5), run(6)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not all(np.array_equal(x, y) for x, y in zip(a, c, strict=True))
+    assert a[0].shape == (17,)
+
+
+def test_make_vec_matches_single_envs_stepped_one_by_one() -> None:
+    n, seed = 3, 11
+    vec = gym.make_vec(
+        "bekker/PaperDitch-v0", num_envs=n, vectorization_mode="vector_entry_point", **SHORT
+    )
+    assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    singles = [gym.make("bekker/PaperDitch-v0", **SHORT) for _ in range(n)]
+    obs_v, _ = vec.reset(seed=seed)
+    obs_s = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
+    np.testing.assert_array_equal(obs_v, np.stack(obs_s))
+    rng = np.random.default_rng(0)
+    done = [False] * n
+    for _ in range(25):  # crosses two episode ends (autoreset at the step after each)
+        actions = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
+        obs_v, rew_v, term_v, trunc_v, _ = vec.step(actions)
+        for i, env in enumerate(singles):
+            if done[i]:
+                o, _ = env.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, _ = env.step(actions[i])
+            done[i] = te or tr
+            np.testing.assert_array_equal(obs_v[i], o)
+            assert (rew_v[i], term_v[i], trunc_v[i]) == (r, te, tr)
+    vec.close()
+
+
+def test_vector_wrappers_work() -> None:
+    vec = gym.make_vec("bekker/Flat-v0", num_envs=4, **SHORT)
+    vec = gym.wrappers.vector.ClipAction(vec)
+    vec = gym.wrappers.vector.NormalizeObservation(vec)
+    vec = gym.wrappers.vector.RecordEpisodeStatistics(vec)
+    vec.reset(seed=0)
+    seen_episode = False
+    for _ in range(12):
+        _, _, _, _, infos = vec.step(np.full((4, 3), 3.0))  # clipped to 1
+        seen_episode |= "episode" in infos
+    assert seen_episode
+    assert len(vec.return_queue) >= 4
+    vec.close()
+    vec.close()  # idempotent
+
+
+def test_same_step_autoreset_keeps_final_obs_and_info() -> None:
+    vec = bekker.RoverVectorEnv("flat", 2, autoreset_mode=AutoresetMode.SAME_STEP, **SHORT)
+    vec.reset(seed=0)
+    for _ in range(10):
+        obs, _, _, trunc, infos = vec.step(np.zeros((2, 3)))
+    assert trunc.all()
+    assert infos["_final_obs"].all()
+    assert infos["final_obs"].dtype == object
+    assert infos["final_info"]["end_reason"][0] == "time-limit"
+    assert infos["end_reason"][0] == "running"  # the reset episode's info
+    assert not np.array_equal(infos["final_obs"][0], obs[0])
+
+
+def test_disabled_autoreset_with_reset_mask() -> None:
+    vec = bekker.RoverVectorEnv("flat", 2, autoreset_mode="Disabled", **SHORT)
+    vec.reset(seed=0)
+    for _ in range(10):
+        vec.step(np.zeros((2, 3)))
+    with pytest.raises(bekker.InputError, match="sub-env 0 has ended"):
+        vec.step(np.zeros((2, 3)))
+    vec.reset(options={"reset_mask": np.array([True, True])})
+    vec.step(np.zeros((2, 3)))
+
+
+def test_scenario_from_a_dict_and_a_json_file(tmp_path: pathlib.Path) -> None:
+    env = bekker.RoverEnv({"base": "paper-slope", "episode": {"goal_distance_m": 2.0}})
+    assert env.scenario["episode"]["goal_distance_m"] == 2.0
+    assert env.scenario["terrain"]["profile"]["family"] == "slope"
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps({"terrain": {"profile": {"family": "ditch", "depth_m": 0.05}}}))
+    env = bekker.RoverEnv(path, control={"substeps": 4})
+    assert env.scenario["terrain"]["profile"]["depth_m"] == 0.05
+    assert math.isclose(env.control_dt, 0.02)
+    env = gym.make("bekker/Flat-v0", reward={"energy": 0.0})
+    assert env.unwrapped.scenario["reward"]["energy"] == 0.0
+
+
+def _valid_step_still_works(env: gym.Env) -> None:
+    env.reset(seed=0)
+    env.step(np.zeros(3, dtype=np.float32))
+
+
+@pytest.mark.parametrize(
+    ("action", "exc", "words"),
+    [
+        (np.zeros(4), bekker.InputError, "shape (3,)"),
+        (np.zeros((1, 3)), bekker.InputError, "shape (3,)"),
+        (np.array(["a", "b", "c"]), bekker.InputError, "float64"),
+        (np.array([0.0, np.nan, 0.0]), bekker.InputError, "finite"),
+        (np.array([0.0, 0.0, np.inf]), bekker.InputError, "finite"),
+        (np.array([1j, 0, 0]), bekker.InputError, "complex"),
+    ],
+)
+def test_bad_actions_raise_precisely_and_nothing_breaks(action, exc, words) -> None:  # type: ignore[no-untyped-def]
+    env = bekker.RoverEnv("flat")
+    env.reset(seed=0)
+    before = env.step(np.zeros(3))[0]
+    with pytest.raises(exc, match=words.replace("(", r"\(").replace(")", r"\)")):
+        env.step(action)
+    _valid_step_still_works(env)
+    assert before.shape == (14,)
+
+
+def test_a_list_action_is_accepted_like_an_array() -> None:
+    # Documented: any array-like of three real numbers works; the checks are on shape and value.
+    env = bekker.RoverEnv("flat")
+    env.reset(seed=1)
+    a = env.step([0.2, 0.3, 0.4])
+    env.reset(seed=1)
+    b = env.step(np.array([0.2, 0.3, 0.4], dtype=np.float32))
+    np.testing.assert_allclose(a[0], b[0], rtol=1e-6)
+
+
+def test_lifecycle_errors() -> None:
+    env = bekker.RoverEnv("flat")
+    with pytest.raises(gym.error.ResetNeeded):
+        env.step(np.zeros(3))
+    env.reset(seed=0)
+    env.close()
+    env.close()
+    with pytest.raises(bekker.InputError, match="closed"):
+        env.step(np.zeros(3))
+    with pytest.raises(bekker.InputError, match="closed"):
+        env.reset()
+
+
+@pytest.mark.parametrize(
+    ("make", "exc", "words"),
+    [
+        (
+            lambda: gym.make("bekker/Flat-v0", episode={"time_limt_s": 1}),
+            bekker.ConfigError,
+            "episode.time_limt_s",
+        ),
+        (
+            lambda: gym.make("bekker/Flat-v0", rover={"wheel": {"width_m": -1}}),
+            bekker.ConfigError,
+            "rover.wheel.width_m",
+        ),
+        (
+            lambda: gym.make("bekker/Flat-v0", control={"physics_dt_s": 0.5}),
+            bekker.ConfigError,
+            "(0, 0.05]",
+        ),
+        (lambda: gym.make("bekker/Flat-v0", colour="red"), bekker.ConfigError, "colour"),
+        (lambda: bekker.RoverEnv("moon"), bekker.ConfigError, "unknown scenario"),
+        (lambda: gym.make("bekker/Moon-v0"), gym.error.NameNotFound, "Moon"),
+        (lambda: bekker.RoverEnv("flat", render_mode="human"), bekker.InputError, "render_mode"),
+        (lambda: bekker.RoverVectorEnv("flat", 0), bekker.ConfigError, "num_envs"),
+    ],
+)
+def test_bad_configs_raise_precisely(make, exc, words) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(exc) as info:
+        make()
+    assert words in str(info.value), str(info.value)
+    if isinstance(info.value, bekker.ConfigError):
+        assert isinstance(info.value, ValueError)
+    _valid_step_still_works(gym.make("bekker/Flat-v0").unwrapped)
+
+
+def test_vector_bad_inputs() -> None:
+    vec = bekker.RoverVectorEnv("flat", 3)
+    with pytest.raises(gym.error.ResetNeeded):
+        vec.step(np.zeros((3, 3)))
+    vec.reset(seed=0)
+    with pytest.raises(bekker.InputError, match=r"shape \(3, 3\)"):
+        vec.step(np.zeros(9))
+    bad = np.zeros((3, 3))
+    bad[1, 2] = np.nan
+    with pytest.raises(bekker.InputError, match=r"element \[1, 2\]"):
+        vec.step(bad)
+    with pytest.raises(bekker.InputError, match="reset_mask"):
+        vec.reset(options={"reset_mask": [1, 0, 1]})
+    with pytest.raises(bekker.InputError, match="consecutive"):
+        vec.reset(seed=[1, 5, 9])
+    vec.step(np.zeros((3, 3)))
+    vec.close()
+    with pytest.raises(bekker.InputError, match="closed"):
+        vec.step(np.zeros((3, 3)))
+
+
+def test_render_rgb_array() -> None:
+    env = bekker.RoverEnv("paper-ditch", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame is not None
+    assert frame.shape == (200, 400, 3)
+    assert frame.dtype == np.uint8
+    assert (frame == 255).any()  # sky
+    assert (frame != 255).any()  # soil, wheels, links
+
+
+@pytest.mark.parametrize("context", ["fork", "spawn"])
+def test_async_vector_env_over_the_single_env(context: str) -> None:
+    if context not in multiprocessing.get_all_start_methods():
+        pytest.skip(f"{context} is not available on this platform")
+    fns = [functools.partial(bekker.RoverEnv, "flat", **SHORT) for _ in range(2)]
+    vec = gym.vector.AsyncVectorEnv(fns, context=context)
+    obs, _ = vec.reset(seed=3)
+    single = bekker.RoverEnv("flat", **SHORT)
+    np.testing.assert_array_equal(obs[1], single.reset(seed=4)[0])
+    for _ in range(3):
+        obs, *_ = vec.step(np.full((2, 3), 0.5, dtype=np.float32))
+    assert obs.shape == (2, 14)
+    vec.close()
+
+
+def test_sb3_adapter() -> None:
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed")
+    from bekker.sb3 import make_sb3_vec_env
+
+    venv = make_sb3_vec_env("flat", num_envs=2, **SHORT)
+    venv.seed(0)
+    obs = venv.reset()
+    assert obs.shape == (2, 14)
+    for _ in range(10):
+        obs, _, dones, infos = venv.step(np.zeros((2, 3)))
+    assert dones.all()
+    assert infos[0]["TimeLimit.truncated"] is True
+    assert infos[0]["terminal_observation"].shape == (14,)
+    venv.close()
