@@ -285,3 +285,17 @@ def test_sb3_adapter() -> None:
     assert infos[0]["TimeLimit.truncated"] is True
     assert infos[0]["terminal_observation"].shape == (14,)
     venv.close()
+
+
+def test_sb3_ppo_learns_on_the_adapter() -> None:
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is not installed")
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from bekker.sb3 import make_sb3_vec_env
+
+    venv = VecMonitor(make_sb3_vec_env("flat", num_envs=4, **SHORT))
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0)
+    model.learn(256)
+    assert model.num_timesteps >= 256
+    venv.close()

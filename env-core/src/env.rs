@@ -75,6 +75,13 @@ impl VectorSpec {
         self.components.is_empty()
     }
 
+    /// One component per wheel, named `{prefix}_front`, `{prefix}_middle`, `{prefix}_rear`.
+    fn push_per_wheel(&mut self, prefix: &str, unit: &str, low: f64, high: f64, description: &str) {
+        for wheel in ["front", "middle", "rear"] {
+            self.push(&format!("{prefix}_{wheel}"), unit, low, high, description);
+        }
+    }
+
     fn push(&mut self, name: &str, unit: &str, low: f64, high: f64, description: &str) {
         self.components.push(Component {
             name: name.into(),
@@ -604,26 +611,21 @@ pub fn observation_spec(sc: &ScenarioConfig) -> VectorSpec {
     let limit = sc.rover.motor_torque_limit_nm;
     let r = sc.rover.wheel.radius_m;
     let weight = sc.rover.side_mass_kg() * sc.rover.gravity_m_s2;
-    let wheels = ["front", "middle", "rear"];
     let mut s = VectorSpec::default();
-    for w in wheels {
-        s.push(
-            &format!("spin_rate_{w}"),
-            "rad/s",
-            -100.0,
-            100.0,
-            "wheel spin rate relative to its link, forward positive (measured; clipped to ±100)",
-        );
-    }
-    for w in wheels {
-        s.push(
-            &format!("torque_{w}"),
-            "N·m",
-            -limit,
-            limit,
-            "motor torque applied over the last step",
-        );
-    }
+    s.push_per_wheel(
+        "spin_rate",
+        "rad/s",
+        -100.0,
+        100.0,
+        "wheel spin rate relative to its link, forward positive (measured; clipped to ±100)",
+    );
+    s.push_per_wheel(
+        "torque",
+        "N·m",
+        -limit,
+        limit,
+        "motor torque applied over the last step",
+    );
     s.push(
         "pitch",
         "rad",
@@ -652,15 +654,13 @@ pub fn observation_spec(sc: &ScenarioConfig) -> VectorSpec {
         5.0,
         "estimated body speed along the body's axis (clipped to ±5)",
     );
-    for w in wheels {
-        s.push(
-            &format!("slip_estimate_{w}"),
-            "1",
-            -1.0,
-            1.0,
-            "slip ratio from the speed estimate and the wheel's spin rate",
-        );
-    }
+    s.push_per_wheel(
+        "slip_estimate",
+        "1",
+        -1.0,
+        1.0,
+        "slip ratio from the speed estimate and the wheel's spin rate",
+    );
     s.push(
         "commanded_speed",
         "m/s",
@@ -670,48 +670,34 @@ pub fn observation_spec(sc: &ScenarioConfig) -> VectorSpec {
     );
     let p = sc.observation.privileged;
     if p.normal_loads {
-        for w in wheels {
-            s.push(
-                &format!("normal_load_{w}"),
-                "N",
-                0.0,
-                10.0 * weight,
-                "true normal load (privileged; clipped to 10 m0 g)",
-            );
-        }
+        s.push_per_wheel(
+            "normal_load",
+            "N",
+            0.0,
+            10.0 * weight,
+            "true normal load (privileged; clipped to 10 m0 g)",
+        );
     }
     if p.true_slips {
-        for w in wheels {
-            s.push(
-                &format!("slip_{w}"),
-                "1",
-                -1.0,
-                1.0,
-                "true slip ratio (privileged)",
-            );
-        }
+        s.push_per_wheel("slip", "1", -1.0, 1.0, "true slip ratio (privileged)");
     }
     if p.sinkages {
-        for w in wheels {
-            s.push(
-                &format!("sinkage_{w}"),
-                "m",
-                0.0,
-                2.0 * r,
-                "sinkage (privileged; clipped to 2 r)",
-            );
-        }
+        s.push_per_wheel(
+            "sinkage",
+            "m",
+            0.0,
+            2.0 * r,
+            "sinkage (privileged; clipped to 2 r)",
+        );
     }
     if p.terrain_slopes {
-        for w in wheels {
-            s.push(
-                &format!("terrain_slope_{w}"),
-                "rad",
-                -PI,
-                PI,
-                "contact angle of the terrain under the wheel, climbing positive (privileged)",
-            );
-        }
+        s.push_per_wheel(
+            "terrain_slope",
+            "rad",
+            -PI,
+            PI,
+            "contact angle of the terrain under the wheel, climbing positive (privileged)",
+        );
     }
     if p.soil {
         s.push(
@@ -746,17 +732,10 @@ pub fn action_spec(sc: &ScenarioConfig) -> VectorSpec {
         ActionMode::Residual => "residual added to the base controller's torque",
     };
     let mut s = VectorSpec::default();
-    for w in ["front", "middle", "rear"] {
-        s.push(
-            &format!("torque_{w}"),
-            "1",
-            -1.0,
-            1.0,
-            &format!(
-                "{what}, as a fraction of the {} N·m limit",
-                sc.rover.motor_torque_limit_nm
-            ),
-        );
-    }
+    let description = format!(
+        "{what}, as a fraction of the {} N·m limit",
+        sc.rover.motor_torque_limit_nm
+    );
+    s.push_per_wheel("torque", "1", -1.0, 1.0, &description);
     s
 }

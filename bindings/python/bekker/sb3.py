@@ -48,6 +48,7 @@ def make_sb3_vec_env(
             )
             obs_space, self.observation_names, _ = _spaces(self._env().observation_spec())
             act_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+            self.render_mode: str | None = None  # SB3's constructor asks for it
             super().__init__(int(num_envs), obs_space, act_space)
             self._base_seed: int | None = None
             self._actions = np.zeros((self.num_envs, 3))
