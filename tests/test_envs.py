@@ -206,7 +206,7 @@ def test_lifecycle_errors() -> None:
         (
             lambda: gym.make("bekker/Flat-v0", control={"physics_dt_s": 0.5}),
             bekker.ConfigError,
-            "(0, 0.05]",
+            "0.05]",
         ),
         (lambda: gym.make("bekker/Flat-v0", colour="red"), bekker.ConfigError, "colour"),
         (lambda: bekker.RoverEnv("moon"), bekker.ConfigError, "unknown scenario"),

@@ -203,6 +203,9 @@ impl BaseController for ZeroBase {
     }
 }
 
+/// Draws a randomised reset may make before it reports the last draw's error.
+pub const MAX_DRAWS: usize = 32;
+
 /// Number of always-present observation components.
 const BASE_OBS: usize = 14;
 
@@ -315,40 +318,15 @@ impl Env {
             Some(s) => ChaCha8Rng::seed_from_u64(s),
             None => self.rng.clone(),
         };
-        let randomization = &self.scenario.randomization;
-        let (episode, terrain) = if randomization.is_active() {
-            let episode = Arc::new(self.scenario.sample(|lo, hi| {
-                if hi > lo {
-                    rng.random_range(lo..hi)
-                } else {
-                    lo
-                }
-            })?);
-            let terrain_seed = if randomization.terrain_seed {
-                rng.random::<u64>()
-            } else {
-                0
-            };
-            let terrain = if randomization
-                .ranges
-                .keys()
-                .any(|k| k.starts_with("terrain"))
-                || randomization.terrain_seed
-            {
-                Arc::new(episode.terrain.build(terrain_seed)?)
-            } else {
-                self.base_terrain.clone()
-            };
-            (episode, terrain)
-        } else {
-            (self.scenario.clone(), self.base_terrain.clone())
-        };
-        if randomization.is_active() {
-            // A new terrain or rover: rebuild (allocates; fixed scenarios never come here).
-            self.rover = Rover::new(episode.rover, terrain, episode.start_x_m)?;
+        if self.scenario.randomization.is_active() {
+            // A new terrain or rover: rebuild (allocates; fixed scenarios never come here). A draw
+            // whose fields clash (e.g. a ditch too deep for its drawn width) is redrawn.
+            let (episode, rover) = self.draw_episode(&mut rng)?;
+            self.rover = rover;
+            self.episode_scenario = episode;
         } else {
             let snapshot = self.rover.snapshot();
-            if let Err(e) = self.rover.reset(episode.start_x_m) {
+            if let Err(e) = self.rover.reset(self.scenario.start_x_m) {
                 self.rover.restore(snapshot);
                 return Err(e);
             }
@@ -356,7 +334,6 @@ impl Env {
         self.rover.set_brakes([false; NUM_WHEELS]);
         // Commit the rest: nothing above touched the episode state.
         self.rng = rng;
-        self.episode_scenario = episode;
         self.base.reset();
         self.start_x_m = self.rover.state().pose.x_m;
         self.ring_head = 0;
@@ -369,6 +346,43 @@ impl Env {
         self.last_info = self.info_now(RewardTerms::default());
         self.write_observation(obs);
         Ok(())
+    }
+
+    /// Draws a randomised episode: the scenario's ranges (uniform, lo + u (hi − lo)), the terrain
+    /// seed, the terrain and the rover placed at rest. Up to [`MAX_DRAWS`] draws, for ranges whose
+    /// fields constrain each other; the last error if none builds.
+    fn draw_episode(&self, rng: &mut ChaCha8Rng) -> Result<(Arc<ScenarioConfig>, Rover)> {
+        let randomization = &self.scenario.randomization;
+        let mut last_error = None;
+        for _ in 0..MAX_DRAWS {
+            let attempt = self
+                .scenario
+                .sample(|lo, hi| lo + rng.random::<f64>() * (hi - lo))
+                .and_then(|episode| {
+                    let terrain_seed = if randomization.terrain_seed {
+                        rng.random::<u64>()
+                    } else {
+                        0
+                    };
+                    let new_terrain = randomization.terrain_seed
+                        || randomization
+                            .ranges
+                            .keys()
+                            .any(|k| k.starts_with("terrain"));
+                    let terrain = if new_terrain {
+                        Arc::new(episode.terrain.build(terrain_seed)?)
+                    } else {
+                        self.base_terrain.clone()
+                    };
+                    let rover = Rover::new(episode.rover, terrain, episode.start_x_m)?;
+                    Ok((Arc::new(episode), rover))
+                });
+            match attempt {
+                Ok(done) => return Ok(done),
+                Err(e) => last_error = Some(e),
+            }
+        }
+        Err(last_error.unwrap_or_else(|| CoreError::config("randomization", "no draw")))
     }
 
     fn check_obs_len(&self, obs: &[f32]) -> Result<()> {

@@ -33,8 +33,8 @@ pub enum ActionMode {
 pub struct ControlConfig {
     /// Commanded body speed, m/s. Default 200 m/h = 0.0556 m/s (the paper's). Allowed (0, 1].
     pub commanded_speed_m_s: f64,
-    /// Physics step, s. Default 0.005. Allowed (0, 0.05] (the integrator is accurate to 0.5% up to
-    /// 50 ms, see README's dt sweep).
+    /// Physics step, s. Default 0.005. Allowed [1e-5, 0.05] (the integrator is accurate to 0.6% up
+    /// to 50 ms, see README's dt sweep).
     pub physics_dt_s: f64,
     /// Physics substeps per env step; control_dt = substeps × physics_dt. Default 10 (0.05 s).
     /// Allowed [1, 10 000].
@@ -222,6 +222,20 @@ impl Default for ScenarioConfig {
     }
 }
 
+/// Longest immobilised window, in env steps.
+pub const MAX_WINDOW_STEPS: f64 = 1e6;
+
+/// Config paths that fix the sizes of the observation space or the env's buffers, and so cannot be
+/// randomised per reset.
+const FIXED_PER_ENV: [&str; 6] = [
+    "control.",
+    "observation.",
+    "randomization",
+    "episode.immobile_time_s",
+    "rover.motor_torque_limit_nm",
+    "rover.quadrature_points",
+];
+
 /// The names of the built-in scenarios.
 pub const BUILTIN_SCENARIOS: [&str; 4] = ["flat", "paper-slope", "paper-ditch", "rough"];
 
@@ -321,8 +335,14 @@ impl ScenarioConfig {
         Self::from_json(&base.to_string())
     }
 
-    /// Checks every section, naming the bad field and its allowed range.
+    /// Checks every section, naming the bad field and its allowed range, and the randomisation.
     pub fn validate(&self) -> Result<()> {
+        self.validate_fields()?;
+        self.check_ranges()
+    }
+
+    /// [`Self::validate`] without the randomisation's own checks.
+    fn validate_fields(&self) -> Result<()> {
         self.rover.validate("rover")?;
         self.terrain.validate("terrain")?;
         check_range("start_x_m", self.start_x_m, -1e6, true, 1e6, true)?;
@@ -338,8 +358,8 @@ impl ScenarioConfig {
         check_range(
             "control.physics_dt_s",
             c.physics_dt_s,
-            0.0,
-            false,
+            1e-5,
+            true,
             MAX_PHYSICS_DT_S.min(0.05),
             true,
         )?;
@@ -419,11 +439,26 @@ impl ScenarioConfig {
             1e3,
             true,
         )?;
-        self.check_ranges()
+        // The immobilised check keeps one x per env step over its window.
+        let window_steps = e.immobile_time_s / self.control_dt_s();
+        if window_steps > MAX_WINDOW_STEPS {
+            return Err(CoreError::config(
+                "episode.immobile_time_s",
+                format!(
+                    "{} s spans {window_steps:.0} env steps of {} s; at most {MAX_WINDOW_STEPS} \
+                     (shorten it or lengthen control_dt)",
+                    e.immobile_time_s,
+                    self.control_dt_s()
+                ),
+            ));
+        }
+        Ok(())
     }
 
-    /// Each randomisation key must name a numeric field, and lo ≤ hi with both finite; the scenario
-    /// with every field at lo and at hi must validate (so a reset can never fail).
+    /// Each randomisation key must name a real-valued field that does not size the env's spaces or
+    /// buffers, with lo ≤ hi and hi − lo finite; the scenario with every field at lo and with every
+    /// field at hi must validate and build a rover. (Interior draws whose fields clash are redrawn
+    /// at reset, see `Env::reset`.)
     fn check_ranges(&self) -> Result<()> {
         if self.randomization.ranges.is_empty() {
             return Ok(());
@@ -438,14 +473,29 @@ impl ScenarioConfig {
                     format!("range [{lo}, {hi}] must be finite with lo <= hi"),
                 ));
             }
-            if key.starts_with("randomization") {
+            if !(hi - lo).is_finite() {
                 return Err(CoreError::config(
                     field,
-                    "cannot randomise the randomisation",
+                    format!("range [{lo}, {hi}] is too wide"),
+                ));
+            }
+            if let Some(prefix) = FIXED_PER_ENV.iter().find(|p| key.starts_with(*p)) {
+                return Err(CoreError::config(
+                    field,
+                    format!(
+                        "`{prefix}…` cannot be randomised: it sizes the observation space or the \
+                         env's buffers, which are fixed when the env is built"
+                    ),
                 ));
             }
             let mut probe = base.clone();
             match lookup_mut(&mut probe, key) {
+                Some(v) if v.is_u64() || v.is_i64() => {
+                    return Err(CoreError::config(
+                        field,
+                        format!("`{key}` is an integer field; only real-valued fields are drawn"),
+                    ));
+                }
                 Some(v) if v.is_number() || v.is_null() => {}
                 _ => {
                     return Err(CoreError::config(
@@ -471,15 +521,16 @@ impl ScenarioConfig {
                     format!("gives an invalid scenario: {e}"),
                 )
             })?;
-            cfg.validate().map_err(|e| {
+            let end = if pick_hi { "upper" } else { "lower" };
+            let invalid = |e: CoreError| {
                 CoreError::config(
                     "randomization.ranges",
-                    format!(
-                        "the {} end of the ranges gives an invalid scenario: {e}",
-                        if pick_hi { "upper" } else { "lower" }
-                    ),
+                    format!("the {end} end of the ranges gives an invalid scenario: {e}"),
                 )
-            })?;
+            };
+            cfg.validate().map_err(invalid)?;
+            let terrain = std::sync::Arc::new(cfg.terrain.build(0).map_err(invalid)?);
+            crate::rover::Rover::new(cfg.rover, terrain, cfg.start_x_m).map_err(invalid)?;
         }
         Ok(())
     }
@@ -489,8 +540,8 @@ impl ScenarioConfig {
         self.control.substeps as f64 * self.control.physics_dt_s
     }
 
-    /// A copy with every randomisation range drawn through `draw(lo, hi)`; the ranges were
-    /// checked by [`Self::validate`], so the result is valid.
+    /// A copy with every randomisation range drawn through `draw(lo, hi)`, validated (fields that
+    /// constrain each other can clash inside the ranges).
     pub(crate) fn sample(&self, mut draw: impl FnMut(f64, f64) -> f64) -> Result<Self> {
         let mut value = serde_json::to_value(self)
             .map_err(|e| CoreError::ConfigParse(format!("cannot serialise the scenario: {e}")))?;
@@ -499,8 +550,10 @@ impl ScenarioConfig {
                 *v = serde_json::json!(draw(*lo, *hi));
             }
         }
-        serde_json::from_value(value)
-            .map_err(|e| CoreError::ConfigParse(format!("randomised scenario: {e}")))
+        let drawn: Self = serde_json::from_value(value)
+            .map_err(|e| CoreError::ConfigParse(format!("randomised scenario: {e}")))?;
+        drawn.validate_fields()?;
+        Ok(drawn)
     }
 }
 
@@ -513,13 +566,19 @@ fn lookup_mut<'a>(
         .try_fold(value, |v, key| v.as_object_mut()?.get_mut(key))
 }
 
-/// Merges `patch` into `base`: objects key by key, everything else replaced.
+/// Merges `patch` into `base`: objects key by key, everything else replaced. Two kinds of object
+/// are replaced whole rather than merged: a tagged variant whose `family` changes (a slope's
+/// fields mean nothing to a ditch) and the randomisation `ranges` map (so ranges can be removed).
 fn merge(base: &mut serde_json::Value, patch: &serde_json::Value) {
     match (base, patch) {
         (serde_json::Value::Object(b), serde_json::Value::Object(p)) => {
             for (k, v) in p {
+                let new_family = v.get("family");
+                let replaces = k == "ranges"
+                    || (new_family.is_some()
+                        && b.get(k).and_then(|old| old.get("family")) != new_family);
                 match b.get_mut(k) {
-                    Some(slot) if slot.is_object() && v.is_object() => merge(slot, v),
+                    Some(slot) if slot.is_object() && v.is_object() && !replaces => merge(slot, v),
                     _ => {
                         b.insert(k.clone(), v.clone());
                     }
@@ -561,7 +620,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            err.contains("control.physics_dt_s") && err.contains("(0, 0.05]"),
+            err.contains("control.physics_dt_s") && err.contains("0.05]"),
             "{err}"
         );
     }

@@ -193,7 +193,10 @@ impl VecEnv {
     }
 
     /// Resets the sub-envs selected by `mask` (all when `None`); sub-env i is seeded with
-    /// `seed + i` when a seed is given. Rewards and flags of reset sub-envs are cleared.
+    /// `seed + i` when a seed is given. The first reset without a seed uses seed 0 (so the
+    /// sub-envs differ; callers wanting fresh entropy pass their own seed, as the Python class
+    /// does); later ones continue each sub-env's stream. Rewards and flags of reset sub-envs are
+    /// cleared, and so is every sub-env's final observation/info.
     pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>) -> Result<()> {
         let n = self.envs.len();
         if let Some(m) = mask
@@ -209,6 +212,22 @@ impl VecEnv {
                 "mask",
                 "the first reset must reset every sub-env",
             ));
+        }
+        let seed = if self.has_reset {
+            seed
+        } else {
+            Some(seed.unwrap_or(0))
+        };
+        if let Some(s) = seed
+            && s.checked_add(n as u64 - 1).is_none()
+        {
+            return Err(CoreError::input(
+                "seed",
+                format!("{s} + {} (the last sub-env's seed) overflows u64", n - 1),
+            ));
+        }
+        for slot in &mut self.slots {
+            slot.has_final = false;
         }
         let d = self.obs_dim;
         let errors = &mut self.errors;
@@ -228,7 +247,7 @@ impl VecEnv {
                             *err = None;
                             return;
                         }
-                        let sub_seed = seed.map(|s| s.wrapping_add(i as u64));
+                        let sub_seed = seed.map(|s| s + i as u64);
                         *err = env.reset(sub_seed, obs).err();
                         *slot = Slot {
                             info: *env.info(),

@@ -367,3 +367,117 @@ fn every_builtin_runs_an_episode_step() {
         env.step(&[0.5; 3], &mut obs).unwrap();
     }
 }
+
+#[test]
+fn randomised_fields_that_clash_are_redrawn_so_resets_succeed() {
+    // Depth and width drawn independently: about a third of the pairs make the bottom negative
+    // (measured by review); each such draw is redrawn, so every reset succeeds.
+    let sc = scenario(
+        "paper-ditch",
+        r#"{"randomization": {"ranges": {"terrain.profile.depth_m": [0.05, 0.2],
+            "terrain.profile.top_width_m": [0.3, 0.8]}}}"#,
+    );
+    let mut env = Env::new(sc).unwrap();
+    let mut obs = vec![0.0; env.observation_spec().len()];
+    env.reset(Some(0), &mut obs).unwrap();
+    let mut widths = Vec::new();
+    for _ in 0..100 {
+        env.reset(None, &mut obs).unwrap();
+        let s = env.episode_scenario();
+        if let bekker_env_core::terrain::TerrainFamily::Ditch {
+            depth_m,
+            top_width_m,
+            wall_angle_deg,
+            ..
+        } = s.terrain.profile
+        {
+            assert!(top_width_m - 2.0 * depth_m / wall_angle_deg.to_radians().tan() >= 0.0);
+            widths.push(top_width_m);
+        }
+    }
+    assert_eq!(widths.len(), 100);
+    assert!(widths.iter().any(|&w| w < 0.45) && widths.iter().any(|&w| w > 0.65));
+}
+
+#[test]
+fn bad_randomisation_is_refused_when_the_env_is_built() {
+    for (ranges, words) in [
+        (r#"{"terrain.soil.k_c": [-1e308, 1e308]}"#, "too wide"),
+        (r#"{"control.substeps": [5, 10]}"#, "cannot be randomised"),
+        (
+            r#"{"rover.motor_torque_limit_nm": [4, 6]}"#,
+            "cannot be randomised",
+        ),
+        (
+            r#"{"episode.immobile_time_s": [1, 20]}"#,
+            "cannot be randomised",
+        ),
+        (r#"{"rover.body_mass_kg": [5000, 9000]}"#, "no sinkage below the wheel radius"),
+        (r#"{"terrain.soil.k_phi": [0, 1]}"#, "lower end"),
+    ] {
+        let json = format!(r#"{{"randomization": {{"ranges": {ranges}}}}}"#);
+        let err = ScenarioConfig::from_json(&json).unwrap_err().to_string();
+        assert!(err.contains(words), "{ranges}: {err}");
+    }
+}
+
+#[test]
+fn overrides_replace_a_changed_family_and_the_ranges() {
+    let flat = scenario(
+        "paper-slope",
+        r#"{"terrain": {"profile": {"family": "flat"}}}"#,
+    );
+    assert_eq!(
+        flat.terrain.profile,
+        bekker_env_core::terrain::TerrainFamily::Flat
+    );
+    let fixed = scenario("rough", r#"{"randomization": {"ranges": {}}}"#);
+    assert!(fixed.randomization.ranges.is_empty());
+    // The same family still merges field by field.
+    let steeper = scenario(
+        "paper-slope",
+        r#"{"terrain": {"profile": {"family": "slope", "angle_deg": 12}}}"#,
+    );
+    assert_eq!(
+        steeper.terrain.profile,
+        bekker_env_core::terrain::TerrainFamily::Slope {
+            run_in_m: -1.0,
+            angle_deg: 12.0
+        }
+    );
+}
+
+#[test]
+fn a_tiny_physics_step_or_a_huge_window_is_a_config_error() {
+    let err = ScenarioConfig::from_json(r#"{"control": {"physics_dt_s": 1e-9, "substeps": 1}}"#)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("control.physics_dt_s"), "{err}");
+    let err = ScenarioConfig::from_json(
+        r#"{"control": {"physics_dt_s": 1e-5, "substeps": 1}, "episode": {"immobile_time_s": 100}}"#,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(err.contains("episode.immobile_time_s"), "{err}");
+}
+
+#[test]
+fn an_unseeded_first_vector_reset_still_gives_distinct_sub_envs() {
+    let sc = ScenarioConfig::builtin("rough").unwrap();
+    let mut v = VecEnv::new(sc.clone(), 2, 1, AutoresetMode::NextStep).unwrap();
+    v.reset(None, None).unwrap();
+    assert_ne!(
+        v.env(0).unwrap().episode_scenario(),
+        v.env(1).unwrap().episode_scenario()
+    );
+    // It is the seed-0 reset.
+    let mut w = VecEnv::new(sc, 2, 1, AutoresetMode::NextStep).unwrap();
+    w.reset(Some(0), None).unwrap();
+    assert_eq!(v.observations(), w.observations());
+    assert!(
+        w.reset(Some(u64::MAX), None)
+            .unwrap_err()
+            .to_string()
+            .contains("overflows")
+    );
+}
