@@ -151,20 +151,25 @@ def _valid_step_still_works(env: gym.Env) -> None:
     [
         (np.zeros(4), bekker.InputError, "shape (3,)"),
         (np.zeros((1, 3)), bekker.InputError, "shape (3,)"),
-        (np.array(["a", "b", "c"]), bekker.InputError, "float64"),
+        (np.array(["a", "b", "c"]), bekker.InputError, "real numbers"),
+        (np.array([True, False, True]), bekker.InputError, "real numbers"),
         (np.array([0.0, np.nan, 0.0]), bekker.InputError, "finite"),
         (np.array([0.0, 0.0, np.inf]), bekker.InputError, "finite"),
         (np.array([1j, 0, 0]), bekker.InputError, "complex"),
     ],
 )
 def test_bad_actions_raise_precisely_and_nothing_breaks(action, exc, words) -> None:  # type: ignore[no-untyped-def]
-    env = bekker.RoverEnv("flat")
+    env, twin = bekker.RoverEnv("flat"), bekker.RoverEnv("flat")
     env.reset(seed=0)
-    before = env.step(np.zeros(3))[0]
+    twin.reset(seed=0)
+    env.step(np.full(3, 0.3))
+    twin.step(np.full(3, 0.3))
     with pytest.raises(exc, match=words.replace("(", r"\(").replace(")", r"\)")):
         env.step(action)
-    _valid_step_still_works(env)
-    assert before.shape == (14,)
+    # Nothing changed: the next valid step is exactly the twin's.
+    a, b = env.step(np.full(3, 0.6)), twin.step(np.full(3, 0.6))
+    np.testing.assert_array_equal(a[0], b[0])
+    assert a[1:4] == b[1:4]
 
 
 def test_a_list_action_is_accepted_like_an_array() -> None:
@@ -212,7 +217,13 @@ def test_lifecycle_errors() -> None:
         (lambda: bekker.RoverEnv("moon"), bekker.ConfigError, "unknown scenario"),
         (lambda: gym.make("bekker/Moon-v0"), gym.error.NameNotFound, "Moon"),
         (lambda: bekker.RoverEnv("flat", render_mode="human"), bekker.InputError, "render_mode"),
-        (lambda: bekker.RoverVectorEnv("flat", 0), bekker.ConfigError, "num_envs"),
+        (lambda: bekker.RoverVectorEnv("flat", 0), bekker.InputError, "num_envs"),
+        (lambda: bekker.RoverVectorEnv("flat", -5), bekker.InputError, "num_envs"),
+        (
+            lambda: bekker.RoverVectorEnv("flat", 2, num_threads=None),
+            bekker.InputError,
+            "num_threads",
+        ),
     ],
 )
 def test_bad_configs_raise_precisely(make, exc, words) -> None:  # type: ignore[no-untyped-def]
@@ -299,3 +310,39 @@ def test_sb3_ppo_learns_on_the_adapter() -> None:
     model.learn(256)
     assert model.num_timesteps >= 256
     venv.close()
+
+
+def test_unseeded_vector_resets_differ_between_sub_envs_and_instances() -> None:
+    # A first reset without a seed draws one from fresh entropy (Gymnasium's convention).
+    a = gym.make_vec("bekker/Rough-v0", num_envs=2)
+    b = gym.make_vec("bekker/Rough-v0", num_envs=2)
+    obs_a, _ = a.reset()
+    obs_b, _ = b.reset()
+    act = np.full((2, 3), 0.5)
+    for _ in range(20):
+        obs_a = a.step(act)[0]
+        obs_b = b.step(act)[0]
+    assert not np.array_equal(obs_a[0], obs_a[1])
+    assert not np.array_equal(obs_a, obs_b)
+
+
+def test_a_rejected_seed_leaves_the_generator_alone() -> None:
+    env = bekker.RoverEnv("flat")
+    env.reset(seed=3)
+    state = env.np_random.bit_generator.state
+    with pytest.raises(bekker.InputError, match="seed"):
+        env.reset(seed=2**64)
+    assert env.np_random.bit_generator.state == state
+    vec = bekker.RoverVectorEnv("flat", 2)
+    vec.reset(seed=3)
+    state = vec.np_random.bit_generator.state
+    with pytest.raises(bekker.InputError, match="2\\*\\*64"):
+        vec.reset(seed=2**64 - 1)
+    assert vec.np_random.bit_generator.state == state
+
+
+def test_numpy_scalars_in_overrides() -> None:
+    env = bekker.RoverEnv(
+        "flat", control={"substeps": np.int64(4)}, reward={"energy": np.float32(0.5)}
+    )
+    assert env.scenario["control"]["substeps"] == 4

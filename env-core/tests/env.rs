@@ -412,7 +412,10 @@ fn bad_randomisation_is_refused_when_the_env_is_built() {
             r#"{"episode.immobile_time_s": [1, 20]}"#,
             "cannot be randomised",
         ),
-        (r#"{"rover.body_mass_kg": [5000, 9000]}"#, "no sinkage below the wheel radius"),
+        (
+            r#"{"rover.body_mass_kg": [5000, 9000]}"#,
+            "no sinkage below the wheel radius",
+        ),
         (r#"{"terrain.soil.k_phi": [0, 1]}"#, "lower end"),
     ] {
         let json = format!(r#"{{"randomization": {{"ranges": {ranges}}}}}"#);

@@ -16,17 +16,20 @@ enabled under ``observation.privileged``):
 =========================  ========  ==========  ===================================================
 component                  unit      range       meaning
 =========================  ========  ==========  ===================================================
-spin_rate_{front,middle,   rad/s     (−∞, ∞)     wheel spin rate relative to its link, measured
+spin_rate_{front,middle,   rad/s     [−100, 100] wheel spin rate relative to its link, measured
 rear}
 torque_{front,middle,rear} N·m       [−5, 5]     motor torque applied over the last step
-pitch                      rad       (−∞, ∞)     body pitch, nose-up positive, measured
-pitch_rate                 rad/s     (−∞, ∞)     body pitch rate, measured
-bogie_angle                rad       (−∞, ∞)     bogie angle relative to the rocker, measured
-speed_estimate             m/s       (−∞, ∞)     estimated body speed along the body axis
+pitch                      rad       [−π, π]     body pitch, nose-up positive, measured
+pitch_rate                 rad/s     [−10, 10]   body pitch rate, measured
+bogie_angle                rad       [−π/2, π/2] bogie angle relative to the rocker, measured
+speed_estimate             m/s       [−5, 5]     estimated body speed along the body axis
 slip_estimate_{front,      1         [−1, 1]     slip ratio from the speed estimate and spin rate
 middle,rear}
 commanded_speed            m/s       [0, 1]      the commanded body speed (0.0556 by default)
 =========================  ========  ==========  ===================================================
+
+Values beyond a bound are clipped to it (the bounds are generous; the torque bound is the
+scenario's motor torque limit).
 
 Action (float32 Box [−1, 1]³): the torque of the front, middle and rear wheel as a fraction of the
 motor torque limit (5 N·m by default); in ``control.action_mode = "residual"`` it is added to the
@@ -96,7 +99,7 @@ def resolve_scenario(scenario: ScenarioLike = "flat", **overrides: Any) -> dict[
         patch, base = {}, str(scenario)
     _merge(patch, overrides)
     try:
-        text = json.dumps(patch, allow_nan=False)
+        text = json.dumps(patch, allow_nan=False, default=_json_scalar)
     except (TypeError, ValueError) as exc:
         raise ConfigError(
             f"scenario overrides must be JSON numbers, strings, lists, dicts: {exc}"
@@ -107,6 +110,13 @@ def resolve_scenario(scenario: ScenarioLike = "flat", **overrides: Any) -> dict[
         resolved = _native.scenario_json(str(base), text)
     result: dict[str, Any] = json.loads(resolved)
     return result
+
+
+def _json_scalar(value: Any) -> Any:
+    """numpy scalars (np.int64, np.float32, np.bool_) as their Python values, for json.dumps."""
+    if isinstance(value, np.generic):
+        return value.item()
+    raise TypeError(f"{type(value).__name__} is not JSON serializable")
 
 
 def _merge(base: dict[str, Any], patch: Mapping[str, Any]) -> None:
@@ -172,13 +182,11 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         itself, so sub-env i of a vector env seeded ``s`` matches this env seeded ``s + i``);
         ``None`` continues the stream. ``options`` is not used."""
         env = self._env()
+        native_seed: int | None = None if seed is None else _check_seed(seed)
         super().reset(seed=seed)
-        if seed is not None:
-            native_seed: int | None = _check_seed(seed)
-        elif not self._seeded:
+        if native_seed is None and not self._seeded:
+            # A first reset without a seed draws one from np_random (fresh entropy).
             native_seed = int(self.np_random.integers(0, 2**63))
-        else:
-            native_seed = None
         obs, info = env.reset(native_seed)
         self._seeded = True
         self._needs_reset = False
@@ -246,8 +254,11 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     ) -> None:
         if render_mode is not None:
             raise InputError("RoverVectorEnv does not render; use render_mode=None")
-        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)):
-            raise InputError(f"num_envs must be an integer, got {num_envs!r}")
+        for name, value, low in (("num_envs", num_envs, 1), ("num_threads", num_threads, 0)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+                raise InputError(f"{name} must be an integer, got {value!r}")
+            if not low <= value <= 1_000_000:
+                raise InputError(f"{name} = {value} is out of range: allowed [{low}, 1000000]")
         mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
         if not isinstance(mode, AutoresetMode):
             raise InputError(f"autoreset_mode must be an AutoresetMode, got {autoreset_mode!r}")
@@ -266,6 +277,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         self.render_mode = None
         self.control_dt: float = self._native.control_dt
         self._needs_reset = True
+        self._seeded = False
 
     def _env(self) -> _native.VecEnv:
         if self._native is None:
@@ -283,6 +295,8 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         consecutive for the same reason."""
         env = self._env()
         base_seed: int | None
+        if isinstance(seed, Sequence) and all(s is None for s in seed):
+            seed = None  # Gymnasium allows a list of Nones
         if seed is None:
             base_seed = None
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
@@ -297,8 +311,9 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
             base_seed = _check_seed(seeds[0])
         else:
             raise InputError(f"seed must be an int, a list of ints or None, got {seed!r}")
-        if base_seed is not None:
-            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(base_seed)
+        if base_seed is not None and base_seed + self.num_envs - 1 >= 2**64:
+            last = base_seed + self.num_envs - 1
+            raise InputError(f"seed {base_seed} gives the last sub-env seed {last} >= 2**64")
         mask = None
         unknown = set(options or {}) - {"reset_mask"}
         if unknown:
@@ -310,7 +325,14 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
                     f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
                     f"got dtype {mask.dtype} shape {mask.shape}"
                 )
+        if base_seed is not None:
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(base_seed)
+        elif not self._seeded:
+            # A first reset without a seed draws one from fresh entropy, as Gymnasium envs do
+            # (the native default, seed 0, would repeat the same episodes in every process).
+            base_seed = int(self.np_random.integers(0, 2**63))
         obs = env.reset(base_seed, mask)
+        self._seeded = True
         self._needs_reset = False
         return obs, self._infos()
 
@@ -338,6 +360,12 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
             for i, o in enumerate(infos["final_obs"]):
                 objects[i] = o
             infos["final_obs"] = objects
+            # As Gymnasium's _add_info builds it: object entries are None where there is no final.
+            final_info = infos["final_info"]
+            reasons = np.full(self.num_envs, None, dtype=object)
+            mask = infos["_final_info"]
+            reasons[mask] = final_info["end_reason"][mask]
+            final_info["end_reason"] = reasons
         return infos
 
     def close_extras(self, **kwargs: Any) -> None:
@@ -354,6 +382,9 @@ def _check_seed(seed: int) -> int:
 def _as_actions(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> npt.NDArray[np.float64]:
     if np.iscomplexobj(value):
         raise InputError(f"`{name}` must be real, got a complex value")
+    kind = np.asarray(value).dtype.kind
+    if kind not in "iuf":
+        raise InputError(f"`{name}` must be real numbers (int or float), got dtype kind {kind!r}")
     try:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:

@@ -51,6 +51,7 @@ def make_sb3_vec_env(
             self.render_mode: str | None = None  # SB3's constructor asks for it
             super().__init__(int(num_envs), obs_space, act_space)
             self._base_seed: int | None = None
+            self._seeded = False
             self._actions = np.zeros((self.num_envs, 3))
 
         def _env(self) -> _native.VecEnv:
@@ -63,7 +64,12 @@ def make_sb3_vec_env(
             return [None if seed is None else seed + i for i in range(self.num_envs)]
 
         def reset(self) -> np.ndarray:
-            obs = self._env().reset(self._base_seed)
+            seed = self._base_seed
+            if seed is None and not self._seeded:
+                # Unseeded: fresh entropy, so separate runs and processes differ.
+                seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> 1)
+            obs = self._env().reset(seed)
+            self._seeded = True
             self._base_seed = None
             self.reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
             return obs
