@@ -61,18 +61,20 @@ def test_same_seed_same_trajectory_and_privileged_terms() -> None:
     assert a[0].shape == (17,)
 
 
-def test_make_vec_matches_single_envs_stepped_one_by_one() -> None:
+@pytest.mark.parametrize("env_id", ["bekker/PaperDitch-v0", "bekker/Rough-v0"])
+def test_make_vec_matches_single_envs_stepped_one_by_one(env_id: str) -> None:
+    # Rough draws its terrain and soil per reset: the autoresets must draw the same as the
+    # single envs' resets do.
     n, seed = 3, 11
-    vec = gym.make_vec(
-        "bekker/PaperDitch-v0", num_envs=n, vectorization_mode="vector_entry_point", **SHORT
-    )
+    vec = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **SHORT)
     assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    singles = [gym.make("bekker/PaperDitch-v0", **SHORT) for _ in range(n)]
+    singles = [gym.make(env_id, **SHORT) for _ in range(n)]
     obs_v, _ = vec.reset(seed=seed)
     obs_s = [env.reset(seed=seed + i)[0] for i, env in enumerate(singles)]
     np.testing.assert_array_equal(obs_v, np.stack(obs_s))
     rng = np.random.default_rng(0)
     done = [False] * n
+    ends = 0
     for _ in range(25):  # crosses two episode ends (autoreset at the step after each)
         actions = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
         obs_v, rew_v, term_v, trunc_v, _ = vec.step(actions)
@@ -83,8 +85,10 @@ def test_make_vec_matches_single_envs_stepped_one_by_one() -> None:
             else:
                 o, r, te, tr, _ = env.step(actions[i])
             done[i] = te or tr
+            ends += done[i]
             np.testing.assert_array_equal(obs_v[i], o)
             assert (rew_v[i], term_v[i], trunc_v[i]) == (r, te, tr)
+    assert ends == 2 * n, f"expected two episode ends per sub-env, saw {ends}"
     vec.close()
 
 
