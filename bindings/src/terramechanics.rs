@@ -4,7 +4,6 @@ use bekker_env_core::terramechanics::ContactForces;
 use bekker_env_core::{SoilPreset, SoilSpec, Wheel, WongReece};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
 
 use crate::errors::{InputError, to_py};
 
@@ -113,34 +112,21 @@ fn soil_presets() -> Vec<&'static str> {
     SoilPreset::ALL.iter().map(|p| p.name()).collect()
 }
 
-/// The resolved, validated parameters of a soil spec (JSON: a preset name or an object).
+/// The resolved, validated parameters of a soil spec (JSON: a preset name or an object), as a
+/// JSON object (the field names are `SoilParams`'s own, so nothing is listed twice).
 #[pyfunction]
-fn soil_parameters<'py>(py: Python<'py>, soil_json: &str) -> PyResult<Bound<'py, PyDict>> {
+fn soil_parameters_json(soil_json: &str) -> PyResult<String> {
     let soil = SoilSpec::from_json(soil_json)
         .and_then(|spec| spec.resolve("soil"))
         .map_err(to_py)?;
-    let dict = PyDict::new(py);
-    for (k, v) in [
-        ("sinkage_exponent", soil.sinkage_exponent),
-        ("k_c", soil.k_c),
-        ("k_phi", soil.k_phi),
-        ("cohesion_pa", soil.cohesion_pa),
-        ("friction_angle_deg", soil.friction_angle_deg),
-        ("shear_modulus_m", soil.shear_modulus_m),
-        ("a0", soil.a0),
-        ("a1", soil.a1),
-        ("rebound_ratio", soil.rebound_ratio),
-    ] {
-        dict.set_item(k, v)?;
-    }
-    Ok(dict)
+    serde_json::to_string(&soil).map_err(|e| InputError::new_err(e.to_string()))
 }
 
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(wheel_forces, m)?)?;
     m.add_function(wrap_pyfunction!(solve_sinkage, m)?)?;
     m.add_function(wrap_pyfunction!(soil_presets, m)?)?;
-    m.add_function(wrap_pyfunction!(soil_parameters, m)?)?;
+    m.add_function(wrap_pyfunction!(soil_parameters_json, m)?)?;
     m.add(
         "FAST_QUADRATURE_POINTS",
         bekker_env_core::terramechanics::FAST_POINTS,

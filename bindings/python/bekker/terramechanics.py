@@ -113,7 +113,8 @@ def soil_parameters(soil: SoilLike = "lunar-nominal") -> dict[str, float]:
     Raises:
         ConfigError: an unknown preset or field, or a value out of its range.
     """
-    return _native.soil_parameters(_soil_json(soil))
+    params: dict[str, float] = json.loads(_native.soil_parameters_json(_soil_json(soil)))
+    return params
 
 
 def wheel_forces(
