@@ -47,9 +47,10 @@ lint: build ## cargo fmt/clippy/doc, ruff check/format, mypy, stubtest
 demo: build ## the main job: the wheel–soil table for the default wheel and soil, beside SPEC.md's reference
 	$(PY) -m bekker wheel-table
 
-bench: build ## criterion benchmarks of the Rust kernels, then the Python batch benchmark
+bench: build ## criterion benchmarks of the Rust kernels, then the Python batch and env-throughput scripts
 	cargo bench -p bekker-env-core
 	$(PY) scripts/bench_python.py
+	$(PY) scripts/bench_env.py
 
 clean: ## remove build products and the venv
 	cargo clean
