@@ -1,9 +1,15 @@
 //! # bekker-baselines
 //!
-//! The reference controllers of SPEC.md §8 (velocity PID, load-proportional torque allocation and
-//! the paper's sliding-mode traction coordinating controller) over `bekker-env-core`'s types.
+//! The reference controllers of SPEC.md §8 over `bekker-env-core`'s types. Each implements
+//! [`bekker_env_core::env::BaseController`]: it maps the rover's outputs to wheel torques, so it can
+//! drive the env's `residual` mode or, divided by the torque limit, act as a policy.
 //!
-//! The controllers need the rover and the environment of `bekker-env-core`, which later work adds;
-//! until then this crate holds no code, only its place in the workspace (issue 6 fills it).
+//! - [`pid`]: the paper's velocity-only PID ([`VelocityPid`]) and its load-proportional variant
+//!   ([`VelocityPidKn`]).
+//!
+//! The paper's sliding-mode traction coordinating controller comes next (issue 6).
+
+pub mod pid;
 
 pub use bekker_env_core as core;
+pub use pid::{PidGains, VelocityPid, VelocityPidKn};

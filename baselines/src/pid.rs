@@ -1,0 +1,172 @@
+//! The paper's velocity-only baseline and its load-proportional variant (SPEC.md §8).
+//!
+//! - [`VelocityPid`]: a PID on body speed to the commanded speed (the paper's 200 m/h), giving the
+//!   same torque T_v to every wheel — the paper's "only velocity-controlled algorithm".
+//! - [`VelocityPidKn`]: the same T_v shared by the load coefficients kn,i = N_i / N̄, so each wheel's
+//!   torque is proportional to its normal load (N_i is the privileged true load).
+//!
+//! Both implement [`BaseController`], so they drive the env's `residual` mode and, divided by the
+//! torque limit, serve as policies.
+
+use bekker_env_core::env::BaseController;
+use bekker_env_core::rover::{NUM_WHEELS, RoverOutputs};
+use bekker_env_core::{CoreError, Result};
+
+/// PID gains on the body-speed error e = v* − v (m/s).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PidGains {
+    /// Proportional gain, N·m per m/s. Default 100.
+    pub kp: f64,
+    /// Integral gain, N·m per m. Default 40.
+    pub ki: f64,
+    /// Derivative gain on the measured speed (not the error, so a step in v* gives no kick),
+    /// N·m per m/s². Default 0 (the slow rover needs none; kept for tuning).
+    pub kd: f64,
+    /// Time constant of the first-order filter on the derivative, s. Default 0.2.
+    pub derivative_filter_s: f64,
+}
+
+impl Default for PidGains {
+    fn default() -> Self {
+        Self {
+            kp: 100.0,
+            ki: 40.0,
+            kd: 0.0,
+            derivative_filter_s: 0.2,
+        }
+    }
+}
+
+impl PidGains {
+    /// Checks the gains (finite, non-negative; a positive filter constant).
+    pub fn validate(&self) -> Result<()> {
+        for (name, v) in [("kp", self.kp), ("ki", self.ki), ("kd", self.kd)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(CoreError::config(
+                    format!("pid.{name}"),
+                    format!("{v} must be finite and >= 0"),
+                ));
+            }
+        }
+        if !(self.derivative_filter_s.is_finite() && self.derivative_filter_s > 0.0) {
+            return Err(CoreError::config(
+                "pid.derivative_filter_s",
+                format!("{} s must be finite and > 0", self.derivative_filter_s),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// PID on body speed, one torque for all wheels, with conditional-integration anti-windup (the
+/// integrator holds while the output is saturated in the direction of the error).
+#[derive(Debug, Clone)]
+pub struct VelocityPid {
+    gains: PidGains,
+    limit_nm: f64,
+    integral: f64,
+    last_speed: Option<f64>,
+    derivative: f64,
+}
+
+impl VelocityPid {
+    /// A PID with `gains` whose output is clamped to ±`torque_limit_nm`.
+    pub fn new(gains: PidGains, torque_limit_nm: f64) -> Result<Self> {
+        gains.validate()?;
+        if !(torque_limit_nm.is_finite() && torque_limit_nm > 0.0) {
+            return Err(CoreError::config(
+                "torque_limit_nm",
+                format!("{torque_limit_nm} N·m must be finite and > 0"),
+            ));
+        }
+        Ok(Self {
+            gains,
+            limit_nm: torque_limit_nm,
+            integral: 0.0,
+            last_speed: None,
+            derivative: 0.0,
+        })
+    }
+
+    /// The common torque T_v (N·m) for the next step of `dt_s` at measured speed `speed_m_s`.
+    pub fn torque(&mut self, speed_m_s: f64, v_cmd_m_s: f64, dt_s: f64) -> f64 {
+        let g = &self.gains;
+        let error = v_cmd_m_s - speed_m_s;
+        if let Some(last) = self.last_speed
+            && dt_s > 0.0
+        {
+            let raw = (speed_m_s - last) / dt_s;
+            let alpha = dt_s / (g.derivative_filter_s + dt_s);
+            self.derivative += alpha * (raw - self.derivative);
+        }
+        self.last_speed = Some(speed_m_s);
+        let unclamped =
+            g.kp * error + g.ki * (self.integral + error * dt_s) - g.kd * self.derivative;
+        let saturated_with_error = (unclamped > self.limit_nm && error > 0.0)
+            || (unclamped < -self.limit_nm && error < 0.0);
+        if !saturated_with_error {
+            self.integral += error * dt_s;
+        }
+        (g.kp * error + g.ki * self.integral - g.kd * self.derivative)
+            .clamp(-self.limit_nm, self.limit_nm)
+    }
+}
+
+impl BaseController for VelocityPid {
+    fn reset(&mut self) {
+        self.integral = 0.0;
+        self.last_speed = None;
+        self.derivative = 0.0;
+    }
+
+    fn torques(&mut self, outputs: &RoverOutputs, v_cmd_m_s: f64, dt_s: f64) -> [f64; NUM_WHEELS] {
+        [self.torque(outputs.body_speed_m_s, v_cmd_m_s, dt_s); NUM_WHEELS]
+    }
+
+    fn boxed_clone(&self) -> Box<dyn BaseController> {
+        Box::new(self.clone())
+    }
+}
+
+/// [`VelocityPid`] with load-proportional allocation: T_i = kn,i T_v, kn,i = N_i / N̄ (each clamped
+/// to the torque limit). With no load at all (airborne) every kn is 1.
+#[derive(Debug, Clone)]
+pub struct VelocityPidKn {
+    pid: VelocityPid,
+}
+
+impl VelocityPidKn {
+    /// A load-proportional PID with `gains` and torque limit `torque_limit_nm`.
+    pub fn new(gains: PidGains, torque_limit_nm: f64) -> Result<Self> {
+        Ok(Self {
+            pid: VelocityPid::new(gains, torque_limit_nm)?,
+        })
+    }
+
+    /// The load coefficients kn,i = N_i / N̄ of `loads_n`.
+    pub fn load_coefficients(loads_n: &[f64; NUM_WHEELS]) -> [f64; NUM_WHEELS] {
+        let mean = loads_n.iter().sum::<f64>() / NUM_WHEELS as f64;
+        if mean > 0.0 {
+            loads_n.map(|n| n.max(0.0) / mean)
+        } else {
+            [1.0; NUM_WHEELS]
+        }
+    }
+}
+
+impl BaseController for VelocityPidKn {
+    fn reset(&mut self) {
+        self.pid.reset();
+    }
+
+    fn torques(&mut self, outputs: &RoverOutputs, v_cmd_m_s: f64, dt_s: f64) -> [f64; NUM_WHEELS] {
+        let tv = self.pid.torque(outputs.body_speed_m_s, v_cmd_m_s, dt_s);
+        let loads = outputs.wheels.map(|w| w.normal_load_n);
+        let limit = self.pid.limit_nm;
+        Self::load_coefficients(&loads).map(|kn| (kn * tv).clamp(-limit, limit))
+    }
+
+    fn boxed_clone(&self) -> Box<dyn BaseController> {
+        Box::new(self.clone())
+    }
+}
