@@ -126,17 +126,13 @@ const fn default_rough_length_m() -> f64 {
 ///
 /// JSON example: `{"family": "ditch", "depth_m": 0.08}`; omitted fields take their defaults and
 /// unknown fields are rejected (also for `flat`, which has none).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(
-    tag = "family",
-    rename_all = "kebab-case",
-    deny_unknown_fields,
-    from = "TerrainFamilyRepr"
-)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "family", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum TerrainFamily {
-    /// Level ground, h(x) = 0. The default.
-    #[default]
-    Flat,
+    /// Level ground, h(x) = 0. The default. An empty struct variant rather than a unit one: serde
+    /// ignores extra fields beside the tag of a unit variant even with `deny_unknown_fields`, so
+    /// `{"family": "flat", "angle_deg": 8}` (a slope with the wrong family) would pass silently.
+    Flat {},
     /// Flat until `run_in_m`, then a constant incline: h(x) = (x − run_in) tan(angle) for
     /// x ≥ run_in.
     Slope {
@@ -219,90 +215,9 @@ pub enum TerrainFamily {
     },
 }
 
-/// What [`TerrainFamily`] is deserialized through. Serde ignores extra fields next to the tag of a
-/// *unit* variant even with `deny_unknown_fields`, so `{"family": "flat", "angle_deg": 8}` (a
-/// slope written with the wrong family) would pass silently; here `flat` is an empty struct
-/// variant, which rejects them. The other variants must mirror [`TerrainFamily`] field for field,
-/// defaults included (the `json_defaults_and_round_trip` test round-trips every family).
-#[derive(Deserialize)]
-#[serde(tag = "family", rename_all = "kebab-case", deny_unknown_fields)]
-enum TerrainFamilyRepr {
-    Flat {},
-    Slope {
-        #[serde(default = "default_slope_run_in_m")]
-        run_in_m: f64,
-        #[serde(default = "default_slope_angle_deg")]
-        angle_deg: f64,
-    },
-    Ditch {
-        #[serde(default = "default_ditch_start_m")]
-        start_m: f64,
-        #[serde(default = "default_ditch_depth_m")]
-        depth_m: f64,
-        #[serde(default = "default_ditch_top_width_m")]
-        top_width_m: f64,
-        #[serde(default = "default_ditch_wall_angle_deg")]
-        wall_angle_deg: f64,
-    },
-    Rough {
-        #[serde(default = "default_rough_amplitude_m")]
-        amplitude_m: f64,
-        #[serde(default = "default_rough_wavelength_m")]
-        wavelength_m: f64,
-        #[serde(default = "default_rough_rocks_per_m")]
-        rocks_per_m: f64,
-        #[serde(default = "default_rough_rock_height_m")]
-        rock_height_m: f64,
-        #[serde(default = "default_rough_flat_start_m")]
-        flat_start_m: f64,
-        #[serde(default = "default_rough_length_m")]
-        length_m: f64,
-    },
-    Profile {
-        #[serde(default)]
-        points: Vec<[f64; 2]>,
-    },
-}
-
-impl From<TerrainFamilyRepr> for TerrainFamily {
-    fn from(repr: TerrainFamilyRepr) -> Self {
-        match repr {
-            TerrainFamilyRepr::Flat {} => Self::Flat,
-            TerrainFamilyRepr::Slope {
-                run_in_m,
-                angle_deg,
-            } => Self::Slope {
-                run_in_m,
-                angle_deg,
-            },
-            TerrainFamilyRepr::Ditch {
-                start_m,
-                depth_m,
-                top_width_m,
-                wall_angle_deg,
-            } => Self::Ditch {
-                start_m,
-                depth_m,
-                top_width_m,
-                wall_angle_deg,
-            },
-            TerrainFamilyRepr::Rough {
-                amplitude_m,
-                wavelength_m,
-                rocks_per_m,
-                rock_height_m,
-                flat_start_m,
-                length_m,
-            } => Self::Rough {
-                amplitude_m,
-                wavelength_m,
-                rocks_per_m,
-                rock_height_m,
-                flat_start_m,
-                length_m,
-            },
-            TerrainFamilyRepr::Profile { points } => Self::Profile { points },
-        }
+impl Default for TerrainFamily {
+    fn default() -> Self {
+        Self::Flat {}
     }
 }
 
@@ -319,7 +234,7 @@ impl TerrainFamily {
     /// The family's config name (`flat`, `slope`, `ditch`, `rough`, `profile`).
     pub fn name(&self) -> &'static str {
         match self {
-            Self::Flat => "flat",
+            Self::Flat {} => "flat",
             Self::Slope { .. } => "slope",
             Self::Ditch { .. } => "ditch",
             Self::Rough { .. } => "rough",
@@ -334,7 +249,7 @@ impl TerrainFamily {
         let f = |name: &str| join(path, name);
         let lim = COORDINATE_LIMIT_M;
         match *self {
-            Self::Flat => Ok(()),
+            Self::Flat {} => Ok(()),
             Self::Slope {
                 run_in_m,
                 angle_deg,
@@ -462,7 +377,7 @@ impl TerrainFamily {
     /// passed.
     fn polyline(&self, resolution_m: f64, seed: u64) -> (Vec<[f64; 2]>, f64, f64) {
         match *self {
-            Self::Flat => (vec![[0.0, 0.0], [1.0, 0.0]], 0.0, 0.0),
+            Self::Flat {} => (vec![[0.0, 0.0], [1.0, 0.0]], 0.0, 0.0),
             Self::Slope {
                 run_in_m,
                 angle_deg,
@@ -691,7 +606,7 @@ pub struct TerrainConfig {
 impl Default for TerrainConfig {
     fn default() -> Self {
         Self {
-            profile: TerrainFamily::Flat,
+            profile: TerrainFamily::Flat {},
             soil: SoilSpec::default(),
             patches: Vec::new(),
             resolution_m: DEFAULT_RESOLUTION_M,

@@ -432,7 +432,7 @@ fn overrides_replace_a_changed_family_and_the_ranges() {
     );
     assert_eq!(
         flat.terrain.profile,
-        bekker_env_core::terrain::TerrainFamily::Flat
+        bekker_env_core::terrain::TerrainFamily::Flat {}
     );
     let fixed = scenario("rough", r#"{"randomization": {"ranges": {}}}"#);
     assert!(fixed.randomization.ranges.is_empty());

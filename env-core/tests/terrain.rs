@@ -644,7 +644,7 @@ fn json_defaults_and_round_trip() {
     cfg.build(0).unwrap();
     // Every family, with non-default values, survives serialising and parsing back.
     let families = [
-        TerrainFamily::Flat,
+        TerrainFamily::Flat {},
         TerrainFamily::Slope {
             run_in_m: 0.5,
             angle_deg: -3.0,
@@ -726,7 +726,7 @@ fn terrain_is_send_and_sync() {
 
 fn family() -> impl Strategy<Value = TerrainFamily> {
     prop_oneof![
-        Just(TerrainFamily::Flat),
+        Just(TerrainFamily::Flat {}),
         (-2.0f64..2.0, -40.0f64..40.0).prop_map(|(run_in_m, angle_deg)| TerrainFamily::Slope {
             run_in_m,
             angle_deg
