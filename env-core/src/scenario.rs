@@ -506,21 +506,6 @@ impl ScenarioConfig {
             }
         }
         for pick_hi in [false, true] {
-            let mut probe = base.clone();
-            for (key, [lo, hi]) in &self.randomization.ranges {
-                if let Some(v) = lookup_mut(&mut probe, key) {
-                    *v = serde_json::json!(if pick_hi { *hi } else { *lo });
-                }
-            }
-            if let Some(r) = probe.get_mut("randomization") {
-                *r = serde_json::json!({});
-            }
-            let cfg: Self = serde_json::from_value(probe).map_err(|e| {
-                CoreError::config(
-                    "randomization.ranges",
-                    format!("gives an invalid scenario: {e}"),
-                )
-            })?;
             let end = if pick_hi { "upper" } else { "lower" };
             let invalid = |e: CoreError| {
                 CoreError::config(
@@ -528,7 +513,10 @@ impl ScenarioConfig {
                     format!("the {end} end of the ranges gives an invalid scenario: {e}"),
                 )
             };
-            cfg.validate().map_err(invalid)?;
+            // The same draw a reset makes, pinned to one end of every range.
+            let cfg = self
+                .sample(|lo, hi| if pick_hi { hi } else { lo })
+                .map_err(invalid)?;
             let terrain = std::sync::Arc::new(cfg.terrain.build(0).map_err(invalid)?);
             crate::rover::Rover::new(cfg.rover, terrain, cfg.start_x_m).map_err(invalid)?;
         }
