@@ -1,15 +1,27 @@
 //! # bekker-baselines
 //!
 //! The reference controllers of SPEC.md §8 over `bekker-env-core`'s types. Each implements
-//! [`bekker_env_core::env::BaseController`]: it maps the rover's outputs to wheel torques, so it can
-//! drive the env's `residual` mode or, divided by the torque limit, act as a policy.
+//! [`bekker_env_core::control::Controller`]: it maps the env's observation (parsed into
+//! measurements) and, where it is model-based, the documented privileged state to wheel torques,
+//! so it can drive the env's `residual` mode or act as a policy ([`policy::Policy`]) on the single
+//! and the vector env.
 //!
 //! - [`pid`]: the paper's velocity-only PID ([`VelocityPid`]) and its load-proportional variant
-//!   ([`VelocityPidKn`]).
-//!
-//! The paper's sliding-mode traction coordinating controller comes next (issue 6).
+//!   ([`VelocityPidKn`]);
+//! - [`smc`]: the paper's sliding-mode traction coordinating controller ([`Smc`]), with the slip
+//!   dynamics λ̇ = f + B u derived for this model;
+//! - [`config`]: one serde config naming any of them ([`ControllerConfig`]);
+//! - [`policy`]: controllers as policies, one copy per sub-env, reset with each episode;
+//! - [`rollout`]: closed-loop episodes, their time series and metrics.
 
+pub mod config;
 pub mod pid;
+pub mod policy;
+pub mod rollout;
+pub mod smc;
 
 pub use bekker_env_core as core;
+pub use config::ControllerConfig;
 pub use pid::{PidGains, VelocityPid, VelocityPidKn};
+pub use policy::Policy;
+pub use smc::{Smc, SmcConfig, Strategy, Surface};

@@ -5,15 +5,19 @@
 //! - [`VelocityPidKn`]: the same T_v shared by the load coefficients kn,i = N_i / N̄, so each wheel's
 //!   torque is proportional to its normal load (N_i is the privileged true load).
 //!
-//! Both implement [`BaseController`], so they drive the env's `residual` mode and, divided by the
-//! torque limit, serve as policies.
+//! Both implement [`Controller`], so they drive the env's `residual` mode and, through
+//! [`crate::policy`], act as policies. The PID reads only the observation (the speed estimate and
+//! the commanded speed); kn also reads the privileged normal loads.
 
-use bekker_env_core::env::BaseController;
-use bekker_env_core::rover::{NUM_WHEELS, RoverOutputs};
+use serde::{Deserialize, Serialize};
+
+use bekker_env_core::control::{ControlInput, Controller};
+use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
 /// PID gains on the body-speed error e = v* − v (m/s).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct PidGains {
     /// Proportional gain, N·m per m/s. Default 100.
     pub kp: f64,
@@ -58,15 +62,23 @@ impl PidGains {
     }
 }
 
+/// The PID's internal state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct PidState {
+    integral: f64,
+    last_speed: Option<f64>,
+    derivative: f64,
+}
+
 /// PID on body speed, one torque for all wheels, with conditional-integration anti-windup (the
 /// integrator holds while the output is saturated in the direction of the error).
 #[derive(Debug, Clone)]
 pub struct VelocityPid {
     gains: PidGains,
     limit_nm: f64,
-    integral: f64,
-    last_speed: Option<f64>,
-    derivative: f64,
+    state: PidState,
+    /// The state before the last [`VelocityPid::torque`] call (for [`Controller::undo`]).
+    previous: PidState,
 }
 
 impl VelocityPid {
@@ -82,48 +94,74 @@ impl VelocityPid {
         Ok(Self {
             gains,
             limit_nm: torque_limit_nm,
-            integral: 0.0,
-            last_speed: None,
-            derivative: 0.0,
+            state: PidState::default(),
+            previous: PidState::default(),
         })
+    }
+
+    /// The torque limit, N·m.
+    pub fn limit_nm(&self) -> f64 {
+        self.limit_nm
     }
 
     /// The common torque T_v (N·m) for the next step of `dt_s` at measured speed `speed_m_s`.
     pub fn torque(&mut self, speed_m_s: f64, v_cmd_m_s: f64, dt_s: f64) -> f64 {
+        self.previous = self.state;
         let g = &self.gains;
+        let st = &mut self.state;
         let error = v_cmd_m_s - speed_m_s;
-        if let Some(last) = self.last_speed
+        if let Some(last) = st.last_speed
             && dt_s > 0.0
         {
             let raw = (speed_m_s - last) / dt_s;
             let alpha = dt_s / (g.derivative_filter_s + dt_s);
-            self.derivative += alpha * (raw - self.derivative);
+            st.derivative += alpha * (raw - st.derivative);
         }
-        self.last_speed = Some(speed_m_s);
-        let unclamped =
-            g.kp * error + g.ki * (self.integral + error * dt_s) - g.kd * self.derivative;
+        st.last_speed = Some(speed_m_s);
+        let unclamped = g.kp * error + g.ki * (st.integral + error * dt_s) - g.kd * st.derivative;
         let saturated_with_error = (unclamped > self.limit_nm && error > 0.0)
             || (unclamped < -self.limit_nm && error < 0.0);
         if !saturated_with_error {
-            self.integral += error * dt_s;
+            st.integral += error * dt_s;
         }
-        (g.kp * error + g.ki * self.integral - g.kd * self.derivative)
+        (g.kp * error + g.ki * st.integral - g.kd * st.derivative)
             .clamp(-self.limit_nm, self.limit_nm)
+    }
+
+    /// Forgets the integrator and the derivative filter.
+    pub fn clear(&mut self) {
+        self.state = PidState::default();
+        self.previous = PidState::default();
+    }
+
+    /// Undoes the last [`VelocityPid::torque`] call.
+    pub fn undo(&mut self) {
+        self.state = self.previous;
+    }
+
+    /// T_v from a control input: the observation's speed estimate and commanded speed, clamped
+    /// to the episode rover's torque limit (which replaces the one given to [`VelocityPid::new`]).
+    pub fn torque_from(&mut self, input: &ControlInput<'_>) -> f64 {
+        self.limit_nm = input.rover.motor_torque_limit_nm;
+        let m = input.measured;
+        self.torque(m.speed_estimate_m_s, m.commanded_speed_m_s, input.dt_s)
     }
 }
 
-impl BaseController for VelocityPid {
+impl Controller for VelocityPid {
     fn reset(&mut self) {
-        self.integral = 0.0;
-        self.last_speed = None;
-        self.derivative = 0.0;
+        self.clear();
     }
 
-    fn torques(&mut self, outputs: &RoverOutputs, v_cmd_m_s: f64, dt_s: f64) -> [f64; NUM_WHEELS] {
-        [self.torque(outputs.body_speed_m_s, v_cmd_m_s, dt_s); NUM_WHEELS]
+    fn torques(&mut self, input: &ControlInput<'_>) -> [f64; NUM_WHEELS] {
+        [self.torque_from(input); NUM_WHEELS]
     }
 
-    fn boxed_clone(&self) -> Box<dyn BaseController> {
+    fn undo(&mut self) {
+        VelocityPid::undo(self);
+    }
+
+    fn boxed_clone(&self) -> Box<dyn Controller> {
         Box::new(self.clone())
     }
 }
@@ -154,19 +192,23 @@ impl VelocityPidKn {
     }
 }
 
-impl BaseController for VelocityPidKn {
+impl Controller for VelocityPidKn {
     fn reset(&mut self) {
-        self.pid.reset();
+        self.pid.clear();
     }
 
-    fn torques(&mut self, outputs: &RoverOutputs, v_cmd_m_s: f64, dt_s: f64) -> [f64; NUM_WHEELS] {
-        let tv = self.pid.torque(outputs.body_speed_m_s, v_cmd_m_s, dt_s);
-        let loads = outputs.wheels.map(|w| w.normal_load_n);
+    fn torques(&mut self, input: &ControlInput<'_>) -> [f64; NUM_WHEELS] {
+        let tv = self.pid.torque_from(input);
+        let loads = input.privileged.wheels.map(|w| w.normal_load_n);
         let limit = self.pid.limit_nm;
         Self::load_coefficients(&loads).map(|kn| (kn * tv).clamp(-limit, limit))
     }
 
-    fn boxed_clone(&self) -> Box<dyn BaseController> {
+    fn undo(&mut self) {
+        self.pid.undo();
+    }
+
+    fn boxed_clone(&self) -> Box<dyn Controller> {
         Box::new(self.clone())
     }
 }

@@ -3,29 +3,26 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test panics
 
 use bekker_baselines::{PidGains, VelocityPid, VelocityPidKn};
-use bekker_env_core::env::{BaseController, Env};
+use bekker_env_core::control::Controller;
+use bekker_env_core::env::Env;
 use bekker_env_core::scenario::ScenarioConfig;
 
 /// Runs `controller` as a policy (torque / limit) for `steps` env steps; returns the per-step
 /// (body speed, slips, torques) records.
 fn closed_loop(
     scenario: &str,
-    controller: &mut dyn BaseController,
+    controller: &mut dyn Controller,
     steps: usize,
 ) -> Vec<(f64, [f64; 3], [f64; 3])> {
     let sc = ScenarioConfig::builtin(scenario).unwrap();
-    let (dt, v_cmd, limit) = (
-        sc.control_dt_s(),
-        sc.control.commanded_speed_m_s,
-        sc.rover.motor_torque_limit_nm,
-    );
+    let limit = sc.rover.motor_torque_limit_nm;
     let mut env = Env::new(sc).unwrap();
     let mut obs = vec![0.0; env.observation_spec().len()];
     env.reset(Some(0), &mut obs).unwrap();
     controller.reset();
     let mut out = Vec::new();
     for _ in 0..steps {
-        let torques = controller.torques(env.rover().outputs(), v_cmd, dt);
+        let torques = controller.torques(&env.control_input());
         let action = torques.map(|t| t / limit);
         env.step(&action, &mut obs).unwrap();
         let info = env.info();
@@ -81,11 +78,8 @@ fn kn_allocation_makes_torques_proportional_to_loads() {
 #[test]
 fn the_controllers_are_deterministic() {
     for make in [
-        || Box::new(VelocityPid::new(PidGains::default(), 5.0).unwrap()) as Box<dyn BaseController>,
-        || {
-            Box::new(VelocityPidKn::new(PidGains::default(), 5.0).unwrap())
-                as Box<dyn BaseController>
-        },
+        || Box::new(VelocityPid::new(PidGains::default(), 5.0).unwrap()) as Box<dyn Controller>,
+        || Box::new(VelocityPidKn::new(PidGains::default(), 5.0).unwrap()) as Box<dyn Controller>,
     ] {
         let a = closed_loop("paper-ditch", make().as_mut(), 300);
         let b = closed_loop("paper-ditch", make().as_mut(), 300);

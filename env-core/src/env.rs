@@ -37,8 +37,9 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::control::{ControlInput, Controller, MEASURED_OBS, Measurements};
 use crate::error::{CoreError, Result};
-use crate::rover::{NUM_WHEELS, Rover, RoverOutputs};
+use crate::rover::{NUM_WHEELS, Rover};
 use crate::scenario::{ActionMode, ScenarioConfig};
 use crate::terrain::Terrain;
 
@@ -178,36 +179,11 @@ pub struct StepInfo {
     pub end_reason: EndReason,
 }
 
-/// A torque source the `residual` action mode adds to (the paper's SMC once the baselines attach
-/// it). Called once per env step with the rover's outputs; must be deterministic.
-pub trait BaseController: Send + Sync + std::fmt::Debug {
-    /// Forgets any internal state (integrators) at the start of an episode.
-    fn reset(&mut self);
-    /// Torques (N·m) for the next env step of `dt_s` seconds at commanded speed `v_cmd`.
-    fn torques(&mut self, outputs: &RoverOutputs, v_cmd_m_s: f64, dt_s: f64) -> [f64; NUM_WHEELS];
-    /// A fresh copy (for vector envs).
-    fn boxed_clone(&self) -> Box<dyn BaseController>;
-}
-
-/// The base controller of `residual` mode until another is attached: zero torque.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct ZeroBase;
-
-impl BaseController for ZeroBase {
-    fn reset(&mut self) {}
-    fn torques(&mut self, _: &RoverOutputs, _: f64, _: f64) -> [f64; NUM_WHEELS] {
-        [0.0; NUM_WHEELS]
-    }
-    fn boxed_clone(&self) -> Box<dyn BaseController> {
-        Box::new(*self)
-    }
-}
-
 /// Draws a randomised reset may make before it reports the last draw's error.
 pub const MAX_DRAWS: usize = 32;
 
 /// Number of always-present observation components.
-const BASE_OBS: usize = 14;
+const BASE_OBS: usize = MEASURED_OBS;
 
 /// The single environment.
 #[derive(Debug)]
@@ -217,7 +193,12 @@ pub struct Env {
     base_terrain: Arc<Terrain>,
     rover: Rover,
     rng: ChaCha8Rng,
-    base: Box<dyn BaseController>,
+    /// The base controller of `residual` mode (None in `torque` mode).
+    base: Option<Box<dyn Controller>>,
+    /// The measured part of the last observation (what controllers see).
+    measured: Measurements,
+    /// Number of resets so far (policies watch it to reset their own state).
+    episode_index: u64,
     obs_spec: Arc<VectorSpec>,
     action_spec: Arc<VectorSpec>,
     start_x_m: f64,
@@ -235,16 +216,52 @@ pub struct Env {
 }
 
 impl Env {
-    /// Builds the env of a validated scenario. Call [`Env::reset`] before stepping.
+    /// Builds the env of a validated scenario in `torque` action mode. Call [`Env::reset`] before
+    /// stepping. A `residual` scenario needs its base controller: [`Env::with_base_controller`].
     pub fn new(scenario: ScenarioConfig) -> Result<Self> {
+        Self::build(scenario, None)
+    }
+
+    /// Builds the env of a `residual`-mode scenario, whose actions add to `base`'s torques (the
+    /// baselines crate's SMC is the reference; any [`Controller`] works).
+    pub fn with_base_controller(
+        scenario: ScenarioConfig,
+        base: Box<dyn Controller>,
+    ) -> Result<Self> {
+        Self::build(scenario, Some(base))
+    }
+
+    fn build(scenario: ScenarioConfig, base: Option<Box<dyn Controller>>) -> Result<Self> {
         scenario.validate()?;
         let scenario = Arc::new(scenario);
         let base_terrain = Arc::new(scenario.terrain.build(0)?);
-        Self::with_terrain(scenario, base_terrain)
+        Self::with_terrain(scenario, base_terrain, base)
     }
 
-    /// Builds an env sharing an already-built terrain (vector envs build it once).
-    pub fn with_terrain(scenario: Arc<ScenarioConfig>, base_terrain: Arc<Terrain>) -> Result<Self> {
+    /// Builds an env sharing an already-built terrain (vector envs build it once). `base` is the
+    /// base controller: required in `residual` mode, refused in `torque` mode.
+    pub fn with_terrain(
+        scenario: Arc<ScenarioConfig>,
+        base_terrain: Arc<Terrain>,
+        base: Option<Box<dyn Controller>>,
+    ) -> Result<Self> {
+        match (scenario.control.action_mode, base.is_some()) {
+            (ActionMode::Residual, false) => {
+                return Err(CoreError::config(
+                    "control.action_mode",
+                    "\"residual\" adds the action to a base controller's torque: build the env \
+                     with a base controller (Env::with_base_controller; the Python envs attach \
+                     the SMC by default)",
+                ));
+            }
+            (ActionMode::Torque, true) => {
+                return Err(CoreError::config(
+                    "control.action_mode",
+                    "a base controller was given but the mode is \"torque\"; set \"residual\"",
+                ));
+            }
+            _ => {}
+        }
         let rover = Rover::new(scenario.rover, base_terrain.clone(), scenario.start_x_m)?;
         let ring = (scenario.episode.immobile_time_s / scenario.control_dt_s()).ceil() as usize + 1;
         Ok(Self {
@@ -255,7 +272,9 @@ impl Env {
             base_terrain,
             rover,
             rng: ChaCha8Rng::seed_from_u64(0),
-            base: Box::new(ZeroBase),
+            base,
+            measured: Measurements::default(),
+            episode_index: 0,
             start_x_m: 0.0,
             progress_ring: vec![0.0; ring.max(2)],
             ring_head: 0,
@@ -268,9 +287,30 @@ impl Env {
         })
     }
 
-    /// Attaches the base controller of `residual` mode.
-    pub fn set_base_controller(&mut self, base: Box<dyn BaseController>) {
-        self.base = base;
+    /// The base controller of `residual` mode.
+    pub fn base_controller(&self) -> Option<&dyn Controller> {
+        self.base.as_deref()
+    }
+
+    /// The measured part of the last observation (reset's or step's), as a controller sees it.
+    pub fn measurements(&self) -> &Measurements {
+        &self.measured
+    }
+
+    /// What a controller sees now: the last observation's measurements and the privileged state.
+    pub fn control_input(&self) -> ControlInput<'_> {
+        ControlInput {
+            measured: &self.measured,
+            privileged: self.rover.outputs(),
+            rover: &self.episode_scenario.rover,
+            dt_s: self.episode_scenario.control_dt_s(),
+        }
+    }
+
+    /// Number of resets so far: it changes exactly when a new episode starts (policies that act
+    /// on this env reset their state when it does).
+    pub fn episode_index(&self) -> u64 {
+        self.episode_index
     }
 
     /// The scenario.
@@ -334,7 +374,10 @@ impl Env {
         self.rover.set_brakes([false; NUM_WHEELS]);
         // Commit the rest: nothing above touched the episode state.
         self.rng = rng;
-        self.base.reset();
+        if let Some(base) = self.base.as_mut() {
+            base.reset();
+        }
+        self.episode_index += 1;
         self.start_x_m = self.rover.state().pose.x_m;
         self.ring_head = 0;
         self.ring_len = 0;
@@ -439,9 +482,14 @@ impl Env {
         let limit = sc.rover.motor_torque_limit_nm;
         let dt = sc.control_dt_s();
         let v_cmd = sc.control.commanded_speed_m_s;
-        let base = match sc.control.action_mode {
-            ActionMode::Torque => [0.0; NUM_WHEELS],
-            ActionMode::Residual => self.base.torques(self.rover.outputs(), v_cmd, dt),
+        let base = match self.base.as_mut() {
+            Some(base) => base.torques(&ControlInput {
+                measured: &self.measured,
+                privileged: self.rover.outputs(),
+                rover: &sc.rover,
+                dt_s: dt,
+            }),
+            None => [0.0; NUM_WHEELS],
         };
         let mut torques = [0.0; NUM_WHEELS];
         for i in 0..NUM_WHEELS {
@@ -454,9 +502,14 @@ impl Env {
         for _ in 0..sc.control.substeps {
             if let Err(e) = self.rover.step(&torques, sc.control.physics_dt_s) {
                 self.rover.restore(snapshot);
+                if let Some(base) = self.base.as_mut() {
+                    base.undo();
+                }
                 return Err(e);
             }
         }
+        // Observation, reward, info and the controllers all see the end-of-step state.
+        self.rover.refresh_outputs();
         self.steps += 1;
         self.last_torques = [0, 1, 2].map(|i| self.rover.outputs().wheels[i].motor_torque_nm);
         let state = *self.rover.state();
@@ -579,9 +632,11 @@ impl Env {
         }
         v[13] = sc.control.commanded_speed_m_s;
         let spec = &self.obs_spec.components;
-        for ((o, x), c) in obs.iter_mut().zip(v).zip(spec) {
+        for ((o, x), c) in obs.iter_mut().zip(v.iter_mut()).zip(spec) {
             *o = x.clamp(c.low, c.high) as f32;
+            *x = f64::from(*o);
         }
+        self.measured = Measurements::from_vector(&v);
         let mut k = BASE_OBS;
         let p = sc.observation.privileged;
         let mut put = |x: f64| {

@@ -11,6 +11,7 @@
 //! - [`terrain`]: height profiles with soil patches, and wheel–terrain contact;
 //! - [`rover`]: the planar rocker-bogie half-rover, its integrator and energy accounting;
 //! - [`scenario`]: the scenario config (JSON) and the built-in scenarios;
+//! - [`control`]: the controller interface (measurements, privileged state, the trait);
 //! - [`mod@env`]: the single environment: observation, action, reward, episode ends;
 //! - [`vec_env`]: N sub-envs stepped in parallel with Gymnasium's autoreset modes;
 //! - [`drive`]: scripted drivers (speed hold) for examples and tests;
@@ -18,6 +19,7 @@
 //!
 //! All quantities are SI; angles are radians except config fields named `*_deg`.
 
+pub mod control;
 pub mod drive;
 pub mod env;
 pub mod error;

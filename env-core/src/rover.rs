@@ -452,6 +452,9 @@ pub struct WheelOutput {
     pub motor_torque_nm: f64,
     /// Forward spin rate relative to the link, rad/s.
     pub spin_rate_rad_s: f64,
+    /// Absolute forward spin rate ω_abs = ωᵢ − Ω_link (the link's own pitch rate removed), rad/s:
+    /// the rate the slip is taken from.
+    pub absolute_spin_rate_rad_s: f64,
     /// Axle velocity along the contact tangent, m/s.
     pub tangential_speed_m_s: f64,
 }
@@ -548,7 +551,10 @@ impl Rover {
         &self.state
     }
 
-    /// Outputs of the last step (contact quantities as evaluated by the last substep).
+    /// Outputs of the last step. The body quantities are at the current state; the wheel–soil
+    /// quantities (slip, loads, soil torque, spin and axle speeds) are those the last step's
+    /// forces were evaluated at, i.e. its start state, one physics step behind, unless
+    /// [`Rover::refresh_outputs`] was called since.
     pub fn outputs(&self) -> &RoverOutputs {
         &self.outputs
     }
@@ -885,6 +891,7 @@ impl Rover {
             out.contacts = n_contacts;
             out.motor_torque_nm = u[i];
             out.spin_rate_rad_s = v[omega];
+            out.absolute_spin_rate_rad_s = spin_abs;
             for (k, contact) in contacts[..n_contacts].iter().enumerate() {
                 let model = &self.models[contact.soil_index.min(self.models.len() - 1)];
                 let n = Vec2::new(contact.normal_w[0], contact.normal_w[1]);
@@ -1056,10 +1063,22 @@ impl Rover {
 
     /// Outputs at the current state with zero torque (used after a reset or a state change).
     fn evaluate_outputs(&self) -> RoverOutputs {
+        self.evaluate_outputs_with(&[0.0; NUM_WHEELS])
+    }
+
+    fn evaluate_outputs_with(&self, u: &[f64; NUM_WHEELS]) -> RoverOutputs {
         let v = Vec7::from_column_slice(&self.state.velocity);
         let kin = self.kinematics(&self.state.pose, &v);
-        let (_, wheels) = self.forces(&kin, &self.state.pose, &v, &[0.0; NUM_WHEELS], None);
+        let (_, wheels) = self.forces(&kin, &self.state.pose, &v, u, None);
         self.body_outputs(&self.state, wheels)
+    }
+
+    /// Re-evaluates the outputs at the current state (one force evaluation, no partials), keeping
+    /// the last step's motor torques, so every output describes the same instant. The env calls
+    /// it once per env step, after the substeps.
+    pub fn refresh_outputs(&mut self) {
+        let u = self.outputs.wheels.map(|w| w.motor_torque_nm);
+        self.outputs = self.evaluate_outputs_with(&u);
     }
 }
 

@@ -21,6 +21,7 @@ use std::sync::Arc;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::control::Controller;
 use crate::env::{EndReason, Env, StepInfo, VectorSpec};
 use crate::error::{CoreError, Result};
 use crate::rover::NUM_WHEELS;
@@ -69,12 +70,35 @@ pub struct VecEnv {
 }
 
 impl VecEnv {
-    /// `num_envs` sub-envs of `scenario` on a pool of `num_threads` threads (0: one per core).
+    /// `num_envs` sub-envs of a `torque`-mode `scenario` on a pool of `num_threads` threads (0: one
+    /// per core).
     pub fn new(
         scenario: ScenarioConfig,
         num_envs: usize,
         num_threads: usize,
         mode: AutoresetMode,
+    ) -> Result<Self> {
+        Self::build(scenario, num_envs, num_threads, mode, None)
+    }
+
+    /// As [`VecEnv::new`] for a `residual`-mode scenario: every sub-env gets its own copy of
+    /// `base` as its base controller.
+    pub fn with_base_controller(
+        scenario: ScenarioConfig,
+        num_envs: usize,
+        num_threads: usize,
+        mode: AutoresetMode,
+        base: &dyn Controller,
+    ) -> Result<Self> {
+        Self::build(scenario, num_envs, num_threads, mode, Some(base))
+    }
+
+    fn build(
+        scenario: ScenarioConfig,
+        num_envs: usize,
+        num_threads: usize,
+        mode: AutoresetMode,
+        base: Option<&dyn Controller>,
     ) -> Result<Self> {
         if num_envs == 0 || num_envs > 1_000_000 {
             return Err(CoreError::config(
@@ -93,7 +117,13 @@ impl VecEnv {
         // One terrain for all: immutable and shared.
         let terrain = Arc::new(scenario.terrain.build(0)?);
         let envs = (0..num_envs)
-            .map(|_| Env::with_terrain(scenario.clone(), terrain.clone()))
+            .map(|_| {
+                Env::with_terrain(
+                    scenario.clone(),
+                    terrain.clone(),
+                    base.map(|b| b.boxed_clone()),
+                )
+            })
             .collect::<Result<Vec<_>>>()?;
         let obs_dim = envs[0].observation_spec().len();
         let pool = rayon::ThreadPoolBuilder::new()

@@ -1,0 +1,113 @@
+//! The interface every controller implements (SPEC.md §8): what a controller sees each env step
+//! and what it returns.
+//!
+//! A controller maps a [`ControlInput`] — the env's observation, parsed into [`Measurements`],
+//! plus the simulator's [`RoverOutputs`] as the *privileged* state of model-based controllers — to
+//! three wheel torques in N·m. Each controller documents which privileged fields it reads. The
+//! controllers themselves (velocity PID, kn allocation, the paper's sliding-mode controller) live
+//! in the `bekker-baselines` crate; the env uses the trait for its `residual` action mode, and the
+//! baselines' policy helpers use it to act on single and vector envs.
+
+use crate::error::{CoreError, Result};
+use crate::rover::{NUM_WHEELS, RoverConfig, RoverOutputs};
+
+/// Number of always-present observation components (the measured part of the observation).
+pub const MEASURED_OBS: usize = 14;
+
+/// The measured part of the env's observation (its first [`MEASURED_OBS`] components), in SI
+/// units, as the observation carries them (sensor noise included, clipped to the spec's bounds).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Measurements {
+    /// Wheel spin rates relative to their links, rad/s.
+    pub spin_rate_rad_s: [f64; NUM_WHEELS],
+    /// Motor torques applied over the last step, N·m.
+    pub torque_nm: [f64; NUM_WHEELS],
+    /// Body pitch, rad.
+    pub pitch_rad: f64,
+    /// Body pitch rate, rad/s.
+    pub pitch_rate_rad_s: f64,
+    /// Bogie angle relative to the rocker, rad.
+    pub bogie_rad: f64,
+    /// Estimated body speed, m/s.
+    pub speed_estimate_m_s: f64,
+    /// Slip ratios from the speed estimate and the spin rates.
+    pub slip_estimate: [f64; NUM_WHEELS],
+    /// Commanded body speed, m/s.
+    pub commanded_speed_m_s: f64,
+}
+
+impl Measurements {
+    /// Parses the measured components of an observation vector (at least [`MEASURED_OBS`] long;
+    /// the privileged components after them are ignored). Fails on a short or non-finite vector.
+    pub fn from_observation(obs: &[f32]) -> Result<Self> {
+        if obs.len() < MEASURED_OBS {
+            return Err(CoreError::input(
+                "observation",
+                format!(
+                    "has {} elements, at least {MEASURED_OBS} expected",
+                    obs.len()
+                ),
+            ));
+        }
+        if let Some(i) = obs[..MEASURED_OBS].iter().position(|x| !x.is_finite()) {
+            return Err(CoreError::input(
+                "observation",
+                format!("element {i} is {} (must be finite)", obs[i]),
+            ));
+        }
+        let o = |i: usize| f64::from(obs[i]);
+        Ok(Self::from_vector(&std::array::from_fn(o)))
+    }
+
+    /// From the measured components in observation order.
+    pub fn from_vector(v: &[f64; MEASURED_OBS]) -> Self {
+        Self {
+            spin_rate_rad_s: [v[0], v[1], v[2]],
+            torque_nm: [v[3], v[4], v[5]],
+            pitch_rad: v[6],
+            pitch_rate_rad_s: v[7],
+            bogie_rad: v[8],
+            speed_estimate_m_s: v[9],
+            slip_estimate: [v[10], v[11], v[12]],
+            commanded_speed_m_s: v[13],
+        }
+    }
+}
+
+/// What a controller sees at one env step.
+#[derive(Debug, Clone, Copy)]
+pub struct ControlInput<'a> {
+    /// The measured part of the observation.
+    pub measured: &'a Measurements,
+    /// The simulator's outputs: the privileged state of model-based controllers (true slips,
+    /// normal loads, soil torques, link and axle speeds).
+    pub privileged: &'a RoverOutputs,
+    /// The episode's rover (torque limit, wheel radius, spin inertia), so controllers need no
+    /// copy of the config and follow randomised parameters.
+    pub rover: &'a RoverConfig,
+    /// The env step the torques are held for, s.
+    pub dt_s: f64,
+}
+
+/// A wheel-torque controller: the baselines' common interface (SPEC.md §8).
+///
+/// Implementations must be deterministic (same inputs, same state → same torques) and must not
+/// allocate in [`Controller::torques`].
+pub trait Controller: Send + Sync + std::fmt::Debug {
+    /// Forgets any internal state (integrators, filters) at the start of an episode.
+    fn reset(&mut self);
+    /// Torques (N·m) for the next env step. Updates the internal state.
+    fn torques(&mut self, input: &ControlInput<'_>) -> [f64; NUM_WHEELS];
+    /// Puts the internal state back to where it was before the last [`Controller::torques`] call
+    /// (the env calls it when the step that used those torques failed, so a failed step leaves
+    /// the controller unchanged too). Only one level of undo is required.
+    fn undo(&mut self);
+    /// A fresh copy with the same state (for vector envs).
+    fn boxed_clone(&self) -> Box<dyn Controller>;
+}
+
+impl Clone for Box<dyn Controller> {
+    fn clone(&self) -> Self {
+        self.boxed_clone()
+    }
+}
