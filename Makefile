@@ -22,7 +22,7 @@ $(DEPS_STAMP): requirements-dev.txt
 	$(PY) -m pip install --quiet -r requirements-dev.txt
 	touch $@
 
-setup: $(DEPS_STAMP) ## create .venv and install the Python tools (maturin, numpy, pytest, ruff, mypy)
+setup: $(DEPS_STAMP) ## create .venv and install the Python tools (maturin, numpy, gymnasium, matplotlib, pytest, ruff, mypy)
 
 build: setup ## build the native extension (release) and install bekker into .venv
 	$(IN_VENV) maturin develop --release --quiet
@@ -44,8 +44,8 @@ lint: build ## cargo fmt/clippy/doc, ruff check/format, mypy, stubtest
 	$(VENV)/bin/mypy
 	$(PY) -m mypy.stubtest bekker._native
 
-demo: build ## the main job: the wheel–soil table for the default wheel and soil, beside SPEC.md's reference
-	$(PY) -m bekker wheel-table
+demo: build ## the main job: the paper's slope and ditch experiments with the baselines → ./results (plots, CSV, table)
+	$(PY) -m bekker reproduce --out results
 
 bench: build ## criterion benchmarks of the Rust kernels, then the Python batch and env-throughput scripts
 	cargo bench -p bekker-env-core

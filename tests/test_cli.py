@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from collections import Counter
 
 from bekker.__main__ import main
 
@@ -30,3 +31,42 @@ def test_module_entry_point_runs() -> None:
         check=True,
     )
     assert "0.20" in done.stdout
+
+
+def test_reproduce_writes_the_plots_csv_and_the_table(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "results"
+    assert main(["reproduce", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for name in (
+        "fig4a_slope_velocity_only.png",
+        "fig4b_slope_smc.png",
+        "fig5_ditch.png",
+        "torques_energy.png",
+        "timeseries.csv",
+        "results.md",
+    ):
+        assert (out / name).stat().st_size > 1000, name
+    # Progress lines while it runs, then the table with the paper's energies beside ours.
+    assert "[ 1/12] paper-slope" in printed
+    table = (out / "results.md").read_text()
+    assert "| paper-slope | velocity-only |" in table
+    assert "139.80" in table
+    assert "| paper-ditch | proposed (smc) |" in table
+    assert "51.50" in table
+    # Every control step of every run: the paper's pair runs the whole 70 s (1400 steps + the
+    # reset's row); a run that reaches the 5 m goal earlier ends there.
+    rows = (out / "timeseries.csv").read_text().splitlines()
+    assert rows[0].startswith("experiment,controller,time_s,distance_m")
+    per_run = Counter(tuple(row.split(",")[:2]) for row in rows[1:])
+    assert len(per_run) == 12
+    for experiment in ("paper-slope", "paper-ditch"):
+        assert per_run[(experiment, "velocity-only")] == 1401
+        assert per_run[(experiment, "proposed (smc)")] == 1401
+
+
+def test_compare_prints_a_row_per_controller(capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["compare", "--rough-seeds", "2"]) == 0
+    printed = capsys.readouterr().out
+    assert "| proposed (smc) |" in printed
+    assert "| smc cascade |" in printed
+    assert "(2/2)" in printed or "(1/2)" in printed or "(0/2)" in printed

@@ -1,4 +1,4 @@
-//! Closed-loop episodes of a controller on a scenario: time series ([`Trace`]) and the per-episode
+//! Closed-loop episodes of a controller on a scenario: time series (one [`Record`] per step) and the
 //! metrics of SPEC.md §6 ([`EpisodeMetrics`]), single or many seeds in parallel.
 
 use rayon::prelude::*;

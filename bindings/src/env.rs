@@ -1,14 +1,16 @@
 //! `bekker._native.Env` and `bekker._native.VecEnv`: thin wrappers of the core's `Env` and
 //! `VecEnv` (the Gymnasium classes in `bekker/envs.py` wrap these).
 
+use bekker_baselines::ControllerConfig;
+use bekker_env_core::control::Controller;
 use bekker_env_core::env::{Env, StepInfo, VectorSpec};
-use bekker_env_core::scenario::{BUILTIN_SCENARIOS, ScenarioConfig};
+use bekker_env_core::scenario::{ActionMode, BUILTIN_SCENARIOS, ScenarioConfig};
 use bekker_env_core::vec_env::{AutoresetMode, VecEnv};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::errors::{InputError, to_py};
+use crate::errors::{ConfigError, InputError, to_py};
 
 /// The resolved JSON of a built-in scenario with JSON overrides merged in.
 #[pyfunction]
@@ -70,7 +72,7 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDic
     Ok(d)
 }
 
-fn parse_scenario(scenario_json: &str) -> PyResult<ScenarioConfig> {
+pub(crate) fn parse_scenario(scenario_json: &str) -> PyResult<ScenarioConfig> {
     ScenarioConfig::from_json(scenario_json).map_err(to_py)
 }
 
@@ -91,15 +93,40 @@ fn copy_action(action: &PyReadonlyArray1<'_, f64>, out: &mut [f64; 3]) -> PyResu
 /// One environment of a scenario (JSON).
 #[pyclass(module = "bekker._native", name = "Env")]
 pub struct PyEnv {
-    inner: Env,
+    pub(crate) inner: Env,
     obs: Vec<f32>,
+}
+
+/// The base controller of a `residual` scenario: `base_controller_json` (a controller config or
+/// name) or the default SMC; `None` for `torque` mode, where giving one is an error.
+fn base_controller(
+    scenario: &ScenarioConfig,
+    base_controller_json: Option<&str>,
+) -> PyResult<Option<Box<dyn Controller>>> {
+    match (scenario.control.action_mode, base_controller_json) {
+        (ActionMode::Torque, None) => Ok(None),
+        (ActionMode::Torque, Some(_)) => Err(ConfigError::new_err(
+            "invalid config field `base_controller`: only a \"residual\" scenario \
+             (control.action_mode) has a base controller",
+        )),
+        (ActionMode::Residual, spec) => {
+            let config = ControllerConfig::resolve(spec.unwrap_or("smc")).map_err(to_py)?;
+            config.build().map(Some).map_err(to_py)
+        }
+    }
 }
 
 #[pymethods]
 impl PyEnv {
     #[new]
-    fn new(scenario_json: &str) -> PyResult<Self> {
-        let inner = Env::new(parse_scenario(scenario_json)?).map_err(to_py)?;
+    #[pyo3(signature = (scenario_json, base_controller_json = None))]
+    fn new(scenario_json: &str, base_controller_json: Option<&str>) -> PyResult<Self> {
+        let scenario = parse_scenario(scenario_json)?;
+        let inner = match base_controller(&scenario, base_controller_json)? {
+            Some(base) => Env::with_base_controller(scenario, base),
+            None => Env::new(scenario),
+        }
+        .map_err(to_py)?;
         let obs = vec![0.0; inner.observation_spec().len()];
         Ok(Self { inner, obs })
     }
@@ -201,7 +228,7 @@ fn parse_mode(mode: &str) -> PyResult<AutoresetMode> {
 /// N sub-envs stepped in parallel in Rust.
 #[pyclass(module = "bekker._native", name = "VecEnv")]
 pub struct PyVecEnv {
-    inner: VecEnv,
+    pub(crate) inner: VecEnv,
     actions: Vec<f64>,
     mask: Vec<bool>,
 }
@@ -209,18 +236,26 @@ pub struct PyVecEnv {
 #[pymethods]
 impl PyVecEnv {
     #[new]
-    #[pyo3(signature = (scenario_json, num_envs, num_threads = 0, autoreset_mode = "next-step"))]
+    #[pyo3(signature = (
+        scenario_json, num_envs, num_threads = 0, autoreset_mode = "next-step",
+        base_controller_json = None
+    ))]
     fn new(
         py: Python<'_>,
         scenario_json: &str,
         num_envs: usize,
         num_threads: usize,
         autoreset_mode: &str,
+        base_controller_json: Option<&str>,
     ) -> PyResult<Self> {
         let scenario = parse_scenario(scenario_json)?;
         let mode = parse_mode(autoreset_mode)?;
-        let inner = crate::detach(py, || VecEnv::new(scenario, num_envs, num_threads, mode))
-            .map_err(to_py)?;
+        let base = base_controller(&scenario, base_controller_json)?;
+        let inner = crate::detach(py, || match base {
+            Some(b) => VecEnv::with_base_controller(scenario, num_envs, num_threads, mode, &*b),
+            None => VecEnv::new(scenario, num_envs, num_threads, mode),
+        })
+        .map_err(to_py)?;
         Ok(Self {
             actions: vec![0.0; num_envs * 3],
             mask: vec![true; num_envs],

@@ -6,6 +6,7 @@
 
 use pyo3::prelude::*;
 
+mod baselines;
 mod env;
 mod errors;
 mod terramechanics;
@@ -22,5 +23,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     terramechanics::register(m)?;
     env::register(m)?;
+    baselines::register(m)?;
     Ok(())
 }

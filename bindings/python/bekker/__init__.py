@@ -5,6 +5,8 @@ The physics lives in a Rust core (``bekker._native``); this package is its Pytho
 - :class:`RoverEnv` / :class:`RoverVectorEnv`: the Gymnasium environments; importing bekker
   registers one id per built-in scenario (``bekker/Flat-v0``, ``bekker/PaperSlope-v0``,
   ``bekker/PaperDitch-v0``, ``bekker/Rough-v0``) for ``gymnasium.make`` and ``gymnasium.make_vec``.
+- :mod:`bekker.baselines`: the reference controllers (velocity PID, kn, the paper's SMC) as
+  policies on the single and the vector env, and closed-loop rollouts.
 - :mod:`bekker.terramechanics`: the Wong–Reece wheel–soil model, vectorised over numpy arrays.
 - :mod:`bekker.sb3`: an adapter to Stable-Baselines3's ``VecEnv`` (needs the ``sb3`` extra).
 - :mod:`bekker.errors`: the exception classes.
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from bekker import terramechanics
+from bekker import baselines, terramechanics
 from bekker._native import __version__
 from bekker.envs import RoverEnv, RoverVectorEnv, resolve_scenario, scenario_names
 from bekker.errors import (
@@ -54,6 +56,7 @@ __all__ = [
     "RoverVectorEnv",
     "SimulationError",
     "__version__",
+    "baselines",
     "resolve_scenario",
     "scenario_names",
     "terramechanics",

@@ -1,6 +1,11 @@
 """Command line: ``python -m bekker <command>`` (``bekker`` once installed).
 
 Commands:
+    reproduce     the paper's slope and ditch experiments with velocity-only and the proposed
+                  control (and the other baselines): plots, CSV and a table beside the paper's
+                  numbers, written into an output folder (what ``make demo`` runs).
+    compare       every baseline and SMC strategy on flat, slope, ditch and seeded rough terrains:
+                  energy per metre, mean |λ − λ̄|, time to goal (the README's table).
     wheel-table   the Wong–Reece wheel–soil table: sinkage, drawbar pull and torque against slip
                   for a wheel carrying a load, solved from the static single-wheel problem.
 """
@@ -9,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -80,27 +86,63 @@ def reference_comparison() -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="bekker", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    table = sub.add_parser("wheel-table", help="print the wheel–soil table")
-    table.add_argument("--radius", type=float, default=0.15, help="wheel radius, m (0.15)")
-    table.add_argument("--width", type=float, default=0.15, help="wheel width, m (0.15)")
-    table.add_argument(
+    wheel = sub.add_parser("wheel-table", help="print the wheel–soil table")
+    wheel.add_argument("--radius", type=float, default=0.15, help="wheel radius, m (0.15)")
+    wheel.add_argument("--width", type=float, default=0.15, help="wheel width, m (0.15)")
+    wheel.add_argument(
         "--load",
         type=float,
         default=DEFAULT_WHEEL_LOAD_N,
         help=f"wheel load, N (default m0·g/3 = {DEFAULT_WHEEL_LOAD_N:.1f})",
     )
-    table.add_argument("--soil", default="lunar-nominal", choices=tm.soil_presets())
-    table.add_argument(
+    wheel.add_argument("--soil", default="lunar-nominal", choices=tm.soil_presets())
+    wheel.add_argument(
         "--slips",
         type=float,
         nargs="+",
         default=[-0.6, -0.3, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8],
         help="slip ratios to tabulate",
     )
-    table.add_argument("--no-reference", action="store_true", help="omit the SPEC comparison")
+    wheel.add_argument("--no-reference", action="store_true", help="omit the SPEC comparison")
+    rep = sub.add_parser("reproduce", help="the paper's slope and ditch experiments")
+    rep.add_argument("--out", default="results", help="output folder (default ./results)")
+    rep.add_argument("--seed", type=int, default=0, help="reset seed (default 0)")
+    rep.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    compare = sub.add_parser(
+        "compare", help="every baseline on flat, slope, ditch and rough terrains"
+    )
+    compare.add_argument(
+        "--rough-seeds", type=int, default=100, help="rough terrains (default 100)"
+    )
+    compare.add_argument("--threads", type=int, default=0, help="threads (default: one per core)")
     args = parser.parse_args(argv)
     try:
-        if args.command == "wheel-table":
+        if args.command == "compare":
+            from bekker import reproduce
+
+            start = time.perf_counter()
+            print()
+            print(reproduce.compare(args.rough_seeds, num_threads=args.threads))
+            print(f"\n({time.perf_counter() - start:.0f} s)")
+        elif args.command == "reproduce":
+            from bekker import reproduce
+
+            start = time.perf_counter()
+            print(
+                f"bekker reproduce: {len(reproduce.EXPERIMENTS)} experiments × "
+                f"{len(reproduce.RUNS)} controllers, 70 s each, into {args.out}/"
+            )
+            runs = reproduce.run(args.out, seed=args.seed, plots=not args.no_plots)
+            print()
+            print(reproduce.markdown_table(runs))
+            outputs = "results.md, timeseries.csv"
+            if not args.no_plots:
+                outputs += (
+                    ", fig4a_slope_velocity_only.png, fig4b_slope_smc.png, fig5_ditch.png, "
+                    "torques_energy.png"
+                )
+            print(f"\nwrote {outputs} into {args.out}/ in {time.perf_counter() - start:.1f} s")
+        elif args.command == "wheel-table":
             print(
                 wheel_table(
                     radius_m=args.radius,

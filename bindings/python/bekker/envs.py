@@ -33,7 +33,9 @@ scenario's motor torque limit).
 
 Action (float32 Box [−1, 1]³): the torque of the front, middle and rear wheel as a fraction of the
 motor torque limit (5 N·m by default); in ``control.action_mode = "residual"`` it is added to the
-base controller's torque. Finite values outside [−1, 1] are clipped; NaN or inf raise.
+base controller's torque (``base_controller``, the paper's SMC by default: residual RL on top of
+it, where the zero action reproduces the SMC). Finite values outside [−1, 1] are clipped; NaN or
+inf raise.
 
 Reward: the sum of the terms reported in ``info`` as ``reward_progress``, ``reward_slip_excess``,
 ``reward_slip_spread``, ``reward_energy`` and ``reward_termination`` (weights under ``reward``).
@@ -146,6 +148,8 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     Args:
         scenario: a built-in name, a JSON file path or a mapping (default ``"flat"``).
         render_mode: ``None`` or ``"rgb_array"`` (a side view as an H × W × 3 uint8 array).
+        base_controller: ``residual`` mode only: the controller the actions add to, a name or a
+            config mapping (see :func:`bekker.baselines.controller_config`); default the SMC.
         **overrides: scenario sections to merge in (``episode={"time_limit_s": 30}``).
     """
 
@@ -153,11 +157,21 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     metadata: dict[str, Any] = {"render_modes": _RENDER_MODES, "render_fps": 20}  # noqa: RUF012
 
     def __init__(
-        self, scenario: ScenarioLike = "flat", *, render_mode: str | None = None, **overrides: Any
+        self,
+        scenario: ScenarioLike = "flat",
+        *,
+        render_mode: str | None = None,
+        base_controller: str | Mapping[str, Any] | None = None,
+        **overrides: Any,
     ) -> None:
         _check_render_mode(render_mode)
         self.scenario: dict[str, Any] = resolve_scenario(scenario, **overrides)
-        self._native: _native.Env | None = _native.Env(json.dumps(self.scenario))
+        self.base_controller: dict[str, Any] | None = _base_controller(
+            self.scenario, base_controller
+        )
+        self._native: _native.Env | None = _native.Env(
+            json.dumps(self.scenario), _dumps_or_none(self.base_controller)
+        )
         obs_space, self.observation_names, self.observation_units = _spaces(
             self._native.observation_spec()
         )
@@ -230,6 +244,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         num_threads: threads of the Rust pool (0, the default: one per core).
         autoreset_mode: a :class:`gymnasium.vector.AutoresetMode` or its name; default NEXT_STEP.
         render_mode: ``None`` (vector rendering is not provided).
+        base_controller: as for :class:`RoverEnv` (``residual`` mode; default the SMC).
         **overrides: scenario sections to merge in.
 
     Sub-env i is seeded ``seed + i``. With SAME_STEP, ``infos["final_obs"]`` and
@@ -250,6 +265,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         num_threads: int = 0,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
+        base_controller: str | Mapping[str, Any] | None = None,
         **overrides: Any,
     ) -> None:
         if render_mode is not None:
@@ -263,8 +279,15 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         if not isinstance(mode, AutoresetMode):
             raise InputError(f"autoreset_mode must be an AutoresetMode, got {autoreset_mode!r}")
         self.scenario: dict[str, Any] = resolve_scenario(scenario, **overrides)
+        self.base_controller: dict[str, Any] | None = _base_controller(
+            self.scenario, base_controller
+        )
         self._native: _native.VecEnv | None = _native.VecEnv(
-            json.dumps(self.scenario), int(num_envs), int(num_threads), mode.value.replace("_", "-")
+            json.dumps(self.scenario),
+            int(num_envs),
+            int(num_threads),
+            mode.value.replace("_", "-"),
+            _dumps_or_none(self.base_controller),
         )
         self.num_envs = int(num_envs)
         self.single_observation_space, self.observation_names, self.observation_units = _spaces(
@@ -371,6 +394,35 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     def close_extras(self, **kwargs: Any) -> None:
         """Releases the native vector env."""
         self._native = None
+
+
+def _base_controller(
+    scenario: Mapping[str, Any], controller: str | Mapping[str, Any] | None
+) -> dict[str, Any] | None:
+    """The resolved base controller of a residual scenario (default the SMC); None in torque
+    mode, where giving one is a ConfigError."""
+    if scenario["control"]["action_mode"] != "residual":
+        if controller is not None:
+            raise ConfigError(
+                'base_controller is only used in "residual" mode (control.action_mode)'
+            )
+        return None
+    if controller is None:
+        controller = "smc"
+    if isinstance(controller, str):
+        text = controller
+    elif isinstance(controller, Mapping):
+        text = json.dumps(dict(controller), allow_nan=False, default=_json_scalar)
+    else:
+        raise InputError(
+            f"base_controller must be a name or a mapping, got {type(controller).__name__}"
+        )
+    result: dict[str, Any] = json.loads(_native.controller_json(text))
+    return result
+
+
+def _dumps_or_none(value: dict[str, Any] | None) -> str | None:
+    return None if value is None else json.dumps(value)
 
 
 def _check_seed(seed: int) -> int:
