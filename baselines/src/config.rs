@@ -107,6 +107,15 @@ impl ControllerConfig {
         Ok(config)
     }
 
+    /// A controller from a name (its defaults) or a JSON config (starting with `{`).
+    pub fn resolve(spec: &str) -> Result<Self> {
+        if spec.trim_start().starts_with('{') {
+            Self::from_json(spec)
+        } else {
+            Self::by_name(spec.trim())
+        }
+    }
+
     /// The config as JSON (every field, defaults filled in).
     pub fn to_json(&self) -> String {
         serde_json::to_string(self).unwrap_or_default()
