@@ -47,10 +47,11 @@ lint: build ## cargo fmt/clippy/doc, ruff check/format, mypy, stubtest
 demo: build ## the main job: the paper's slope and ditch experiments with the baselines → ./results (plots, CSV, table)
 	$(PY) -m bekker reproduce --out results
 
-bench: build ## criterion benchmarks of the Rust kernels, then the Python batch and env-throughput scripts
+bench: build ## the peers (gymnasium[mujoco]), criterion benchmarks of the kernels, then `python -m bekker bench` side by side
+	$(PY) -m pip install --quiet -r requirements-bench.txt
 	cargo bench -p bekker-env-core
 	$(PY) scripts/bench_python.py
-	$(PY) scripts/bench_env.py
+	$(PY) -m bekker bench
 
 clean: ## remove build products and the venv
 	cargo clean

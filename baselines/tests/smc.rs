@@ -69,7 +69,7 @@ fn the_slip_model_matches_the_simulators_finite_difference_slip_rate() {
             let (slip0, omega0, v0, link0) = before[i];
             let (slip1, _, v1, link1) = after[i];
             let fd = (slip1 - slip0) / h;
-            let w = &snapshot.1.wheels[i];
+            let w = &snapshot.outputs.wheels[i];
             let model = slip_dynamics(
                 r * omega0,
                 v0,

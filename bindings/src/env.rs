@@ -402,6 +402,12 @@ impl PyVecEnv {
     fn control_dt(&self) -> f64 {
         self.inner.scenario().control_dt_s()
     }
+
+    /// Wall time spent inside the Rust batch step (the parallel section) since construction, s.
+    #[getter]
+    fn step_seconds(&self) -> f64 {
+        self.inner.step_seconds()
+    }
 }
 
 /// Gymnasium-style dict of arrays (with all-true `_key` masks) from per-sub-env infos.

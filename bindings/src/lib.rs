@@ -7,6 +7,7 @@
 use pyo3::prelude::*;
 
 mod baselines;
+mod bench;
 mod env;
 mod errors;
 mod terramechanics;
@@ -24,5 +25,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     terramechanics::register(m)?;
     env::register(m)?;
     baselines::register(m)?;
+    bench::register(m)?;
     Ok(())
 }

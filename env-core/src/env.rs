@@ -186,7 +186,7 @@ pub const MAX_DRAWS: usize = 32;
 const BASE_OBS: usize = MEASURED_OBS;
 
 /// The single environment.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct Env {
     scenario: Arc<ScenarioConfig>,
     /// The terrain built at construction (used when the randomisation draws nothing terrain-wise).
@@ -203,7 +203,9 @@ pub struct Env {
     action_spec: Arc<VectorSpec>,
     start_x_m: f64,
     /// Ring buffer of x at each step for the immobilised check; fixed capacity.
-    progress_ring: Vec<f64>,
+    /// (f32 offsets from the episode's start x: 1 mm resolution up to 10 km, far finer than the
+    /// immobile distance, at half the memory.)
+    progress_ring: Vec<f32>,
     ring_head: usize,
     ring_len: usize,
     steps: u64,
@@ -245,6 +247,21 @@ impl Env {
         base_terrain: Arc<Terrain>,
         base: Option<Box<dyn Controller>>,
     ) -> Result<Self> {
+        let specs = (
+            Arc::new(observation_spec(&scenario)),
+            Arc::new(action_spec(&scenario)),
+        );
+        Self::with_shared(scenario, base_terrain, base, specs)
+    }
+
+    /// As [`Env::with_terrain`], with the observation and action specs of `scenario` already
+    /// built: a vector env's sub-envs share one copy (they hold strings, some KiB per sub-env).
+    pub(crate) fn with_shared(
+        scenario: Arc<ScenarioConfig>,
+        base_terrain: Arc<Terrain>,
+        base: Option<Box<dyn Controller>>,
+        (obs_spec, action_spec): (Arc<VectorSpec>, Arc<VectorSpec>),
+    ) -> Result<Self> {
         match (scenario.control.action_mode, base.is_some()) {
             (ActionMode::Residual, false) => {
                 return Err(CoreError::config(
@@ -265,8 +282,8 @@ impl Env {
         let rover = Rover::new(scenario.rover, base_terrain.clone(), scenario.start_x_m)?;
         let ring = (scenario.episode.immobile_time_s / scenario.control_dt_s()).ceil() as usize + 1;
         Ok(Self {
-            obs_spec: Arc::new(observation_spec(&scenario)),
-            action_spec: Arc::new(action_spec(&scenario)),
+            obs_spec,
+            action_spec,
             episode_scenario: scenario.clone(),
             scenario,
             base_terrain,
@@ -497,8 +514,8 @@ impl Env {
         }
         // On a simulation error, put the rover back so the env is unchanged.
         let snapshot = self.rover.snapshot();
-        let x_before = snapshot.0.pose.x_m;
-        let e_before = snapshot.0.energy.positive_j;
+        let x_before = snapshot.state.pose.x_m;
+        let e_before = snapshot.state.energy.positive_j;
         for _ in 0..sc.control.substeps {
             if let Err(e) = self.rover.step(&torques, sc.control.physics_dt_s) {
                 self.rover.restore(snapshot);
@@ -564,7 +581,7 @@ impl Env {
 
     fn push_progress(&mut self, x: f64) {
         let cap = self.progress_ring.len();
-        self.progress_ring[self.ring_head] = x;
+        self.progress_ring[self.ring_head] = (x - self.start_x_m) as f32;
         self.ring_head = (self.ring_head + 1) % cap;
         self.ring_len = (self.ring_len + 1).min(cap);
     }
@@ -576,8 +593,8 @@ impl Env {
         if self.ring_len < cap {
             return false;
         }
-        let newest = self.progress_ring[(self.ring_head + cap - 1) % cap];
-        let oldest = self.progress_ring[self.ring_head % cap];
+        let newest = f64::from(self.progress_ring[(self.ring_head + cap - 1) % cap]);
+        let oldest = f64::from(self.progress_ring[self.ring_head % cap]);
         newest - oldest < self.episode_scenario.episode.immobile_distance_m
     }
 

@@ -139,6 +139,12 @@ pub struct RoverConfig {
     pub slip_velocity_epsilon_m_s: f64,
     /// Gauss–Legendre points per contact segment of the wheel–soil model. Default 8.
     pub quadrature_points: usize,
+    /// Physics steps between re-evaluations of the stiff partials D = ∂Q/∂v, K = ∂Q/∂q and of the
+    /// contact stiffness ∂W/∂z (dimensionless). Default 5 ([`JACOBIAN_INTERVAL_DEFAULT`]). Allowed
+    /// [1, 100]; 1 evaluates them at every step. In between, the linearly implicit step reuses
+    /// them (a W-method: still first order, still implicit in the stiff directions); they are
+    /// re-evaluated at once whenever a wheel's contact set changes.
+    pub jacobian_interval: usize,
 }
 
 impl Default for RoverConfig {
@@ -167,9 +173,13 @@ impl Default for RoverConfig {
             contact_damping_ratio: 1.0,
             slip_velocity_epsilon_m_s: 0.001,
             quadrature_points: FAST_POINTS,
+            jacobian_interval: JACOBIAN_INTERVAL_DEFAULT,
         }
     }
 }
+
+/// Default of [`RoverConfig::jacobian_interval`].
+pub const JACOBIAN_INTERVAL_DEFAULT: usize = 5;
 
 impl RoverConfig {
     /// Checks every field, naming it with the prefix `path` (e.g. `"rover"`).
@@ -274,6 +284,14 @@ impl RoverConfig {
             1e-6,
             true,
             1.0,
+            true,
+        )?;
+        check_range(
+            &f("jacobian_interval"),
+            self.jacobian_interval as f64,
+            1.0,
+            true,
+            100.0,
             true,
         )?;
         check_range(
@@ -496,12 +514,39 @@ pub struct Rover {
     geometry: Geometry,
     terrain: Arc<Terrain>,
     /// One Wong–Reece model per soil of the terrain (index = `Terrain::soil_index`).
-    models: Vec<WongReece>,
+    models: Arc<[WongReece]>,
     state: RoverState,
     outputs: RoverOutputs,
     brakes: [bool; NUM_WHEELS],
     /// Static sinkage of a wheel carrying a third of the side's weight on the base soil, m.
     static_sinkage_m: f64,
+    /// The stiff partials of the last evaluation, reused for `jacobian_interval` steps.
+    jacobian: Option<JacobianCache>,
+}
+
+/// The stiff partials D, K and the contact stiffnesses of one evaluation, and their age.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct JacobianCache {
+    damping: Mat7,
+    stiffness: Mat7,
+    /// ∂W/∂z per wheel and contact region, N/m.
+    normal_stiffness: Stiffnesses,
+    /// The contact count of each wheel when they were evaluated.
+    contacts: [usize; NUM_WHEELS],
+    /// Steps they have been used for.
+    age: usize,
+}
+
+type Stiffnesses = [[f64; MAX_CONTACTS]; NUM_WHEELS];
+
+/// What [`Rover::snapshot`] saves: the state, the outputs and the reused partials.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoverSnapshot {
+    /// The dynamic state.
+    pub state: RoverState,
+    /// The outputs.
+    pub outputs: RoverOutputs,
+    jacobian: Option<JacobianCache>,
 }
 
 /// The largest physics step accepted, s.
@@ -519,7 +564,7 @@ impl Rover {
             .soils()
             .iter()
             .map(|s| WongReece::new(config.wheel, *s, config.quadrature_points))
-            .collect::<Result<Vec<_>>>()?;
+            .collect::<Result<Arc<[_]>>>()?;
         let load = config.side_mass_kg() * config.gravity_m_s2 / NUM_WHEELS as f64;
         let static_sinkage_m = models[0].solve_sinkage(load, 0.0)?.sinkage_m;
         let mut rover = Self {
@@ -531,6 +576,7 @@ impl Rover {
             outputs: RoverOutputs::default(),
             brakes: [false; NUM_WHEELS],
             static_sinkage_m,
+            jacobian: None,
         };
         rover.reset(x0_m)?;
         Ok(rover)
@@ -572,18 +618,26 @@ impl Rover {
             return Err(CoreError::input("state", "every field must be finite"));
         }
         self.state = state;
+        self.jacobian = None;
         self.outputs = self.evaluate_outputs();
         Ok(())
     }
 
-    /// The dynamic state and outputs, to put back with [`Self::restore`] (cheap: both are `Copy`).
-    pub fn snapshot(&self) -> (RoverState, RoverOutputs) {
-        (self.state, self.outputs)
+    /// Everything a step changes, to put back with [`Self::restore`] (cheap: it is `Copy`).
+    pub fn snapshot(&self) -> RoverSnapshot {
+        RoverSnapshot {
+            state: self.state,
+            outputs: self.outputs,
+            jacobian: self.jacobian,
+        }
     }
 
-    /// Puts back a [`Self::snapshot`] taken from this rover.
-    pub fn restore(&mut self, snapshot: (RoverState, RoverOutputs)) {
-        (self.state, self.outputs) = snapshot;
+    /// Puts back a [`Self::snapshot`] taken from this rover: later steps are those that would have
+    /// followed it.
+    pub fn restore(&mut self, snapshot: RoverSnapshot) {
+        self.state = snapshot.state;
+        self.outputs = snapshot.outputs;
+        self.jacobian = snapshot.jacobian;
     }
 
     /// Locks (true) or releases the wheels; a locked wheel's spin is held at zero.
@@ -673,6 +727,7 @@ impl Rover {
             pose,
             ..RoverState::default()
         };
+        self.jacobian = None;
         self.outputs = self.evaluate_outputs();
         Ok(())
     }
@@ -712,9 +767,10 @@ impl Rover {
                 torques_nm[i].clamp(lo, hi)
             };
         }
-        let (new_state, outputs) = self.integrate(&u, dt_s)?;
+        let (new_state, outputs, jacobian) = self.integrate(&u, dt_s)?;
         self.state = new_state;
         self.outputs = outputs;
+        self.jacobian = Some(jacobian);
         Ok(())
     }
 
@@ -827,7 +883,8 @@ impl Rover {
     }
 
     /// Generalised forces Q(q, v) and, if `jac` is given, their stiff partials D = ∂Q/∂v and
-    /// K = ∂Q/∂q. Also returns the per-wheel outputs.
+    /// K = ∂Q/∂q. Also returns the per-wheel outputs and the contact stiffnesses ∂W/∂z used:
+    /// those of `known_stiffness` where given (a reused evaluation), else evaluated.
     fn forces(
         &self,
         kin: &Kinematics,
@@ -835,7 +892,9 @@ impl Rover {
         v: &Vec7,
         u: &[f64; NUM_WHEELS],
         mut jac: Option<(&mut Mat7, &mut Mat7)>,
-    ) -> (Vec7, [WheelOutput; NUM_WHEELS]) {
+        known_stiffness: Option<&Stiffnesses>,
+    ) -> (Vec7, [WheelOutput; NUM_WHEELS], Stiffnesses) {
+        let mut stiffnesses = [[0.0; MAX_CONTACTS]; NUM_WHEELS];
         let c = &self.config;
         let g = c.gravity_m_s2;
         let r = c.wheel.radius_m;
@@ -899,7 +958,11 @@ impl Rover {
                 let z = contact.penetration_m;
                 let (v_t, v_n) = (t.dot(&v_axle), n.dot(&v_axle));
                 let rim = r * spin_abs;
-                let stiffness = self.normal_stiffness(model, z);
+                let stiffness = match known_stiffness {
+                    Some(known) => known[i][k],
+                    None => self.normal_stiffness(model, z),
+                };
+                stiffnesses[i][k] = stiffness;
                 let w = self.contact_law(model, z, v_t, rim, v_n, stiffness);
                 axle.add_force(w.normal_n * n + w.tangential_n * t, &mut q);
                 // Soil torque T (opposing forward spin) acts on the wheel body, whose forward spin
@@ -964,7 +1027,7 @@ impl Rover {
                 }
             }
         }
-        (q, outputs)
+        (q, outputs, stiffnesses)
     }
 
     fn mass_matrix(&self, kin: &Kinematics) -> Mat7 {
@@ -991,13 +1054,48 @@ impl Rover {
         m
     }
 
-    fn integrate(&self, u: &[f64; NUM_WHEELS], h: f64) -> Result<(RoverState, RoverOutputs)> {
+    fn integrate(
+        &self,
+        u: &[f64; NUM_WHEELS],
+        h: f64,
+    ) -> Result<(RoverState, RoverOutputs, JacobianCache)> {
         let s = &self.state;
         let v = Vec7::from_column_slice(&s.velocity);
         let kin = self.kinematics(&s.pose, &v);
-        let mut d = Mat7::zeros();
-        let mut k = Mat7::zeros();
-        let (q, wheel_outputs) = self.forces(&kin, &s.pose, &v, u, Some((&mut d, &mut k)));
+        let fresh = || {
+            let mut d = Mat7::zeros();
+            let mut k = Mat7::zeros();
+            let (q, outputs, stiffness) =
+                self.forces(&kin, &s.pose, &v, u, Some((&mut d, &mut k)), None);
+            let cache = JacobianCache {
+                damping: d,
+                stiffness: k,
+                normal_stiffness: stiffness,
+                contacts: outputs.map(|w| w.contacts),
+                age: 1,
+            };
+            (q, outputs, cache)
+        };
+        let reusable = self
+            .jacobian
+            .filter(|c| c.age < self.config.jacobian_interval);
+        let (q, wheel_outputs, cache) = match reusable {
+            Some(c) => {
+                let (q, outputs, _) =
+                    self.forces(&kin, &s.pose, &v, u, None, Some(&c.normal_stiffness));
+                if outputs.map(|w| w.contacts) == c.contacts {
+                    let aged = JacobianCache {
+                        age: c.age + 1,
+                        ..c
+                    };
+                    (q, outputs, aged)
+                } else {
+                    fresh()
+                }
+            }
+            None => fresh(),
+        };
+        let (d, k) = (cache.damping, cache.stiffness);
         let mass = self.mass_matrix(&kin);
         let mut system = mass - h * d - (h * h) * k;
         let mut rhs = h * (q + h * (k * v));
@@ -1045,7 +1143,7 @@ impl Rover {
             time_s: s.time_s + h,
             energy,
         };
-        Ok((state, self.body_outputs(&state, wheel_outputs)))
+        Ok((state, self.body_outputs(&state, wheel_outputs), cache))
     }
 
     fn body_outputs(&self, state: &RoverState, wheels: [WheelOutput; NUM_WHEELS]) -> RoverOutputs {
@@ -1069,7 +1167,15 @@ impl Rover {
     fn evaluate_outputs_with(&self, u: &[f64; NUM_WHEELS]) -> RoverOutputs {
         let v = Vec7::from_column_slice(&self.state.velocity);
         let kin = self.kinematics(&self.state.pose, &v);
-        let (_, wheels) = self.forces(&kin, &self.state.pose, &v, u, None);
+        // With the last step's stiffnesses while its contact sets still hold (they only set the
+        // contact damping); if a wheel's contacts have changed, evaluate them.
+        let known = self.jacobian.map(|c| c.normal_stiffness);
+        let (_, mut wheels, _) = self.forces(&kin, &self.state.pose, &v, u, None, known.as_ref());
+        if let Some(c) = self.jacobian
+            && wheels.map(|w| w.contacts) != c.contacts
+        {
+            wheels = self.forces(&kin, &self.state.pose, &v, u, None, None).1;
+        }
         self.body_outputs(&self.state, wheels)
     }
 
@@ -1129,10 +1235,10 @@ mod tests {
             let u = [1.0, 1.0, 1.0];
             let kin = rover.kinematics(&pose, &v);
             let (mut d, mut kq) = (Mat7::zeros(), Mat7::zeros());
-            rover.forces(&kin, &pose, &v, &u, Some((&mut d, &mut kq)));
+            rover.forces(&kin, &pose, &v, &u, Some((&mut d, &mut kq)), None);
             let q_at = |v: &Vec7| {
                 let kin = rover.kinematics(&pose, v);
-                rover.forces(&kin, &pose, v, &u, None).0
+                rover.forces(&kin, &pose, v, &u, None, None).0
             };
             // The velocity-product terms are not part of D (they are explicit): remove them by
             // differencing with the J̇v part evaluated at the base velocity.

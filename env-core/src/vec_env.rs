@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::control::Controller;
-use crate::env::{EndReason, Env, StepInfo, VectorSpec};
+use crate::env::{EndReason, Env, StepInfo, VectorSpec, action_spec, observation_spec};
 use crate::error::{CoreError, Result};
 use crate::rover::NUM_WHEELS;
 use crate::scenario::ScenarioConfig;
@@ -47,7 +47,6 @@ struct Slot {
     needs_reset: bool,
     /// SAME_STEP: this step ended an episode; the final observation/info are kept.
     has_final: bool,
-    info: StepInfo,
     final_info: StepInfo,
 }
 
@@ -67,6 +66,8 @@ pub struct VecEnv {
     /// Per-sub-env error of the last parallel call (kept allocated).
     errors: Vec<Option<CoreError>>,
     has_reset: bool,
+    /// Wall time spent in the parallel section of [`VecEnv::step`] since construction.
+    step_time: std::time::Duration,
 }
 
 impl VecEnv {
@@ -116,15 +117,20 @@ impl VecEnv {
         let scenario = Arc::new(scenario);
         // One terrain for all: immutable and shared.
         let terrain = Arc::new(scenario.terrain.build(0)?);
-        let envs = (0..num_envs)
-            .map(|_| {
-                Env::with_terrain(
-                    scenario.clone(),
-                    terrain.clone(),
-                    base.map(|b| b.boxed_clone()),
-                )
-            })
-            .collect::<Result<Vec<_>>>()?;
+        // One copy of the specs for all (they hold strings: a few KiB per sub-env otherwise).
+        let specs = (
+            Arc::new(observation_spec(&scenario)),
+            Arc::new(action_spec(&scenario)),
+        );
+        // Every sub-env starts as a copy of the first: they share the specs and the wheel–soil
+        // models, and the rover is placed once.
+        let first = Env::with_shared(
+            scenario.clone(),
+            terrain.clone(),
+            base.map(|b| b.boxed_clone()),
+            specs,
+        )?;
+        let envs = vec![first; num_envs];
         let obs_dim = envs[0].observation_spec().len();
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(num_threads)
@@ -144,6 +150,7 @@ impl VecEnv {
             slots: vec![Slot::default(); num_envs],
             errors: vec![None; num_envs],
             has_reset: false,
+            step_time: std::time::Duration::ZERO,
         })
     }
 
@@ -177,6 +184,13 @@ impl VecEnv {
         self.envs[0].scenario()
     }
 
+    /// Wall time spent stepping the sub-envs (the parallel section of [`VecEnv::step`]: physics,
+    /// rewards, observations, autoresets) since construction, s. What a caller measures beyond it
+    /// is the cost of getting there (argument checks, bindings, Python).
+    pub fn step_seconds(&self) -> f64 {
+        self.step_time.as_secs_f64()
+    }
+
     /// Sub-env `i` (read-only).
     pub fn env(&self, i: usize) -> Option<&Env> {
         self.envs.get(i)
@@ -204,7 +218,7 @@ impl VecEnv {
 
     /// Info of sub-env `i` for the last call (after a SAME_STEP reset: the reset's info).
     pub fn info(&self, i: usize) -> Option<&StepInfo> {
-        self.slots.get(i).map(|s| &s.info)
+        self.envs.get(i).map(|e| e.info())
     }
 
     /// SAME_STEP: whether sub-env `i` ended in the last step (its final observation/info kept).
@@ -279,10 +293,7 @@ impl VecEnv {
                         }
                         let sub_seed = seed.map(|s| s + i as u64);
                         *err = env.reset(sub_seed, obs).err();
-                        *slot = Slot {
-                            info: *env.info(),
-                            ..Slot::default()
-                        };
+                        *slot = Slot::default();
                         *reward = 0.0;
                         *term = false;
                         *trunc = false;
@@ -344,6 +355,7 @@ impl VecEnv {
         let d = self.obs_dim;
         let mode = self.mode;
         let errors = &mut self.errors;
+        let started = std::time::Instant::now();
         self.pool.install(|| {
             self.envs
                 .par_iter_mut()
@@ -368,7 +380,6 @@ impl VecEnv {
                                 return;
                             }
                             slot.needs_reset = false;
-                            slot.info = *env.info();
                             *reward = 0.0;
                             *term = false;
                             *trunc = false;
@@ -379,19 +390,16 @@ impl VecEnv {
                                 *reward = r;
                                 *term = te;
                                 *trunc = tr;
-                                slot.info = *env.info();
                                 if te || tr {
                                     match mode {
                                         AutoresetMode::NextStep => slot.needs_reset = true,
                                         AutoresetMode::SameStep => {
                                             final_obs.copy_from_slice(obs);
-                                            slot.final_info = slot.info;
+                                            slot.final_info = *env.info();
                                             slot.has_final = true;
                                             if let Err(e) = env.reset(None, obs) {
                                                 *err = Some(e);
-                                                return;
                                             }
-                                            slot.info = *env.info();
                                         }
                                         AutoresetMode::Disabled => {}
                                     }
@@ -402,6 +410,7 @@ impl VecEnv {
                     },
                 );
         });
+        self.step_time += started.elapsed();
         self.first_error()
     }
 

@@ -4,6 +4,8 @@ Commands:
     reproduce     the paper's slope and ditch experiments with velocity-only and the proposed
                   control (and the other baselines): plots, CSV and a table beside the paper's
                   numbers, written into an output folder (what ``make demo`` runs).
+    bench         bekker's speed beside HalfCheetah-v5 (MuJoCo) and Pendulum-v1, single and vector
+                  envs, the kernels, the binding overhead and the memory per sub-env.
     compare       every baseline and SMC strategy on flat, slope, ditch and seeded rough terrains:
                   energy per metre, mean |λ − λ̄|, time to goal (the README's table).
     wheel-table   the Wong–Reece wheel–soil table: sinkage, drawbar pull and torque against slip
@@ -115,8 +117,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--rough-seeds", type=int, default=100, help="rough terrains (default 100)"
     )
     compare.add_argument("--threads", type=int, default=0, help="threads (default: one per core)")
+    bench = sub.add_parser("bench", help="throughput beside the MuJoCo envs, kernels, memory")
+    bench.add_argument("--quick", action="store_true", help="short trials (rough numbers)")
     args = parser.parse_args(argv)
     try:
+        if args.command == "bench":
+            from bekker import bench as bench_module
+
+            return bench_module.main(["--quick"] if args.quick else [])
         if args.command == "compare":
             from bekker import reproduce
 

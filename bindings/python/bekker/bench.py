@@ -1,0 +1,332 @@
+"""``python -m bekker bench``: bekker's speed beside the envs its users know, in one run.
+
+Measured side by side on the same machine, each with a warm-up and repeated trials (medians):
+
+- single env through ``gymnasium.make``: ``bekker/PaperSlope-v0`` against Gymnasium's
+  ``HalfCheetah-v5`` (MuJoCo) and ``Pendulum-v1``, env-steps/s with random actions (drawn before the
+  timing, the same for every env);
+- vector env through ``gymnasium.make_vec`` (N = 64, 256, 1024; the Rust batch with 1 and 2
+  threads) against ``SyncVectorEnv`` of N bekker single envs and ``make_vec("HalfCheetah-v5", N,
+  "sync")``;
+- the physics kernels timed in Rust (one wheel's Wong–Reece forces, one physics substep), and the
+  share of a vector step's wall time spent outside the Rust batch (argument checks, bindings,
+  Gymnasium, Python) at N = 256;
+- memory per sub-env: the resident-set growth from N = 1 000 to N = 100 000 sub-envs, each
+  measured in a fresh process.
+
+The peers need ``gymnasium[mujoco]`` (``make bench`` installs it); without it their rows say so.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import bekker
+from bekker import _native
+
+__all__ = ["Results", "main", "run"]
+
+BEKKER_ID = "bekker/PaperSlope-v0"
+PEERS = ("HalfCheetah-v5", "Pendulum-v1")
+VECTOR_SIZES = (64, 256, 1024)
+
+#: The targets of issue 7 (ratios on the 2-core machine, same run).
+TARGETS = {
+    "single vs HalfCheetah-v5": 2.0,
+    "vector N=256 vs SyncVectorEnv of bekker": 25.0,
+    "vector N=256 vs sync HalfCheetah-v5": 15.0,
+    "2 threads vs 1 at N=256": 1.8,
+}
+
+
+@dataclass
+class Results:
+    """Everything one run measured."""
+
+    single: dict[str, float] = field(default_factory=dict)
+    vector: dict[str, dict[int, float]] = field(default_factory=dict)
+    kernels: dict[str, float] = field(default_factory=dict)
+    outside_rust_fraction: float = float("nan")
+    memory_per_env_bytes: float = float("nan")
+    missing: list[str] = field(default_factory=list)
+
+
+def _rate(step: Callable[[], None], steps: int, trials: int, per_step: int = 1) -> float:
+    """Median steps/s over ``trials`` timed blocks of ``steps`` calls, after one warm-up block."""
+    rates = []
+    for trial in range(trials + 1):
+        start = time.perf_counter()
+        for _ in range(steps):
+            step()
+        elapsed = time.perf_counter() - start
+        if trial:
+            rates.append(steps * per_step / elapsed)
+    return statistics.median(rates)
+
+
+def _actions(space: gym.spaces.Space[Any], count: int, seed: int = 0) -> list[Any]:
+    space.seed(seed)
+    return [space.sample() for _ in range(count)]
+
+
+def single_env_rate(env_id: str, steps: int, trials: int) -> float:
+    """Env-steps/s of ``gymnasium.make(env_id)`` with random actions, resetting at episode ends."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    actions = _actions(env.action_space, 1024)
+    k = 0
+
+    def step() -> None:
+        nonlocal k
+        _, _, terminated, truncated, _ = env.step(actions[k % len(actions)])
+        k += 1
+        if terminated or truncated:
+            env.reset()
+
+    rate = _rate(step, steps, trials)
+    env.close()
+    return rate
+
+
+def vector_env_rate(make: Callable[[], Any], num_envs: int, steps: int, trials: int) -> float:
+    """Sub-env steps/s of a vector env (autoreset handles episode ends)."""
+    env = make()
+    env.reset(seed=0)
+    actions = _actions(env.action_space, 16)
+    k = 0
+
+    def step() -> None:
+        nonlocal k
+        env.step(actions[k % len(actions)])
+        k += 1
+
+    rate = _rate(step, steps, trials, per_step=num_envs)
+    env.close()
+    return rate
+
+
+def outside_rust_fraction(num_envs: int = 256, steps: int = 20, trials: int = 5) -> float:
+    """Share of ``make_vec`` step wall time spent outside the Rust batch step (median)."""
+    env = bekker.RoverVectorEnv("paper-slope", num_envs)
+    env.reset(seed=0)
+    native = env._env()
+    actions = _actions(env.action_space, 16)
+    fractions = []
+    for trial in range(trials + 1):
+        inside0, start = native.step_seconds, time.perf_counter()
+        for k in range(steps):
+            env.step(actions[k % len(actions)])
+        wall = time.perf_counter() - start
+        if trial:
+            fractions.append(1.0 - (native.step_seconds - inside0) / wall)
+    env.close()
+    return float(statistics.median(fractions))
+
+
+_MEMORY_PROBE = """
+import gc, json, sys
+import bekker
+
+def rss():
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    raise RuntimeError("no VmRSS")
+
+n = int(sys.argv[1])
+gc.collect()
+before = rss()
+env = bekker.RoverVectorEnv("paper-slope", n, num_threads=1)
+env.reset(seed=0)
+env.step(env.action_space.sample())
+gc.collect()
+print(json.dumps({"n": n, "growth": rss() - before}))
+"""
+
+
+def memory_per_env(small: int = 1_000, large: int = 100_000) -> float:
+    """Resident-set growth per sub-env from ``small`` to ``large`` sub-envs, bytes (the shared
+    terrain and the process's fixed costs cancel in the difference)."""
+    growth = {}
+    for n in (small, large):
+        done = subprocess.run(
+            [sys.executable, "-c", _MEMORY_PROBE, str(n)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        growth[n] = int(json.loads(done.stdout.strip().splitlines()[-1])["growth"])
+    return (growth[large] - growth[small]) / (large - small)
+
+
+def _has_mujoco() -> bool:
+    import importlib.util
+
+    return importlib.util.find_spec("mujoco") is not None
+
+
+def run(*, quick: bool = False, progress: Callable[[str], None] | None = print) -> Results:
+    """Measures everything; ``quick`` shortens every trial (for the tests: the numbers are then
+    rough)."""
+    say = progress or (lambda _: None)
+    trials = 2 if quick else 5
+    res = Results()
+    peers = [p for p in PEERS if p != "HalfCheetah-v5" or _has_mujoco()]
+    if "HalfCheetah-v5" not in peers:
+        res.missing.append("HalfCheetah-v5 (pip install 'gymnasium[mujoco]')")
+    for env_id in (BEKKER_ID, *peers):
+        res.single[env_id] = single_env_rate(env_id, 200 if quick else 3000, trials)
+        say(f"single {env_id:22s} {res.single[env_id]:10.0f} env-steps/s")
+
+    sizes = (64,) if quick else VECTOR_SIZES
+
+    def vec_steps(n: int) -> int:
+        return 2 if quick else max(5, 5120 // n)
+
+    makers: dict[str, Callable[[int], Callable[[], Any]]] = {
+        "bekker make_vec, 1 thread": lambda n: (
+            lambda: gym.make_vec(
+                BEKKER_ID, num_envs=n, vectorization_mode="vector_entry_point", num_threads=1
+            )
+        ),
+        "bekker make_vec, 2 threads": lambda n: (
+            lambda: gym.make_vec(
+                BEKKER_ID, num_envs=n, vectorization_mode="vector_entry_point", num_threads=2
+            )
+        ),
+        "SyncVectorEnv of bekker envs": lambda n: (
+            lambda: gym.make_vec(BEKKER_ID, num_envs=n, vectorization_mode="sync")
+        ),
+    }
+    if "HalfCheetah-v5" in peers:
+        makers["HalfCheetah-v5 sync"] = lambda n: (
+            lambda: gym.make_vec("HalfCheetah-v5", num_envs=n, vectorization_mode="sync")
+        )
+    for name, maker in makers.items():
+        res.vector[name] = {}
+        for n in sizes:
+            res.vector[name][n] = vector_env_rate(maker(n), n, vec_steps(n), trials)
+            say(f"vector {name:30s} N={n:5d} {res.vector[name][n]:10.0f} sub-env steps/s")
+
+    res.kernels = _native.kernel_timings(3 if quick else 7)
+    say(
+        f"kernels: wheel forces {res.kernels['wheel_forces_ns']:.0f} ns, substep "
+        f"{res.kernels['substep_ns']:.0f} ns (fresh partials every step: "
+        f"{res.kernels['substep_fresh_jacobian_ns']:.0f} ns)"
+    )
+    res.outside_rust_fraction = outside_rust_fraction(64 if quick else 256, trials=trials)
+    say(f"outside the Rust batch: {res.outside_rust_fraction:.1%} of a vector step")
+    res.memory_per_env_bytes = memory_per_env(100, 2_000) if quick else memory_per_env()
+    say(f"memory: {res.memory_per_env_bytes / 1024:.2f} KiB per sub-env")
+    return res
+
+
+def _ratio(a: float | None, b: float | None) -> float:
+    return float("nan") if not a or not b else a / b
+
+
+def markdown(res: Results) -> str:
+    """The results as the README's Markdown tables."""
+    cpu = platform.processor() or platform.machine()
+    lines = [
+        f"Measured {datetime.date.today().isoformat()} with `make bench` (`python -m bekker bench`)"
+        f" on {os.cpu_count()} cores ({cpu}), Python {platform.python_version()}, numpy "
+        f"{np.__version__}, gymnasium {gym.__version__}, bekker {bekker.__version__}"
+        + (f", mujoco {_mujoco_version()}" if _has_mujoco() else "")
+        + ". Medians of 5 trials after a warm-up.",
+        "",
+        "| single env (`gymnasium.make`, random actions) | env-steps/s | bekker ÷ it |",
+        "|---|---:|---:|",
+    ]
+    ours = res.single.get(BEKKER_ID)
+    for env_id, rate in res.single.items():
+        lines.append(f"| {env_id} | {rate:,.0f} | {_ratio(ours, rate):.2f} |")
+    sizes = sorted({n for per in res.vector.values() for n in per})
+    lines += [
+        "",
+        "| vector env, sub-env steps/s | " + " | ".join(f"N = {n}" for n in sizes) + " |",
+        "|---|" + "---:|" * len(sizes),
+    ]
+    for name, per in res.vector.items():
+        lines.append(f"| {name} | " + " | ".join(f"{per[n]:,.0f}" for n in sizes) + " |")
+    two = res.vector.get("bekker make_vec, 2 threads", {})
+    one = res.vector.get("bekker make_vec, 1 thread", {})
+    sync = res.vector.get("SyncVectorEnv of bekker envs", {})
+    cheetah = res.vector.get("HalfCheetah-v5 sync", {})
+    lines += [
+        "| bekker 2 threads ÷ SyncVectorEnv of bekker | "
+        + " | ".join(f"{_ratio(two.get(n), sync.get(n)):.1f}×" for n in sizes)
+        + " |",
+        "| bekker 2 threads ÷ sync HalfCheetah-v5 | "
+        + " | ".join(f"{_ratio(two.get(n), cheetah.get(n)):.1f}×" for n in sizes)
+        + " |",
+        "| 2 threads ÷ 1 thread | "
+        + " | ".join(f"{_ratio(two.get(n), one.get(n)):.2f}×" for n in sizes)
+        + " |",
+    ]
+    k = res.kernels
+    lines += [
+        "",
+        "| kernel or share | measured |",
+        "|---|---:|",
+        f"| one wheel's Wong–Reece forces (8 + 8 points) | {k.get('wheel_forces_ns', 0):.0f} ns |",
+        f"| one physics substep (3 wheels, partials every 5th) | {k.get('substep_ns', 0):.0f} ns |",
+        "| one physics substep, partials every substep | "
+        f"{k.get('substep_fresh_jacobian_ns', 0):.0f} ns |",
+        f"| vector step outside the Rust batch, N = 256 | {res.outside_rust_fraction:.1%} |",
+        "| memory per sub-env (RSS, 1 000 → 100 000) | "
+        f"{res.memory_per_env_bytes / 1024:.2f} KiB |",
+    ]
+    n = 256
+    measured = {
+        "single vs HalfCheetah-v5": _ratio(ours, res.single.get("HalfCheetah-v5")),
+        "vector N=256 vs SyncVectorEnv of bekker": _ratio(two.get(n), sync.get(n)),
+        "vector N=256 vs sync HalfCheetah-v5": _ratio(two.get(n), cheetah.get(n)),
+        "2 threads vs 1 at N=256": _ratio(two.get(n), one.get(n)),
+    }
+    lines += ["", "| target | wanted | measured | met |", "|---|---:|---:|---|"]
+    for name, wanted in TARGETS.items():
+        got = measured[name]
+        lines.append(
+            f"| {name} | ≥ {wanted:g}× | {got:.2f}× | {'yes' if got >= wanted else 'no'} |"
+        )
+    lines.append(
+        f"| outside the Rust batch, N = 256 | ≤ 10% | {res.outside_rust_fraction:.1%} | "
+        f"{'yes' if res.outside_rust_fraction <= 0.10 else 'no'} |"
+    )
+    lines.append(
+        f"| memory per sub-env | ≤ 4 KiB | {res.memory_per_env_bytes / 1024:.2f} KiB | "
+        f"{'yes' if res.memory_per_env_bytes <= 4096 else 'no'} |"
+    )
+    if res.missing:
+        lines += ["", "Not measured: " + "; ".join(res.missing) + "."]
+    return "\n".join(lines)
+
+
+def _mujoco_version() -> str:
+    import importlib.metadata
+
+    return importlib.metadata.version("mujoco")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Runs the benchmark and prints the tables."""
+    quick = bool(argv) and "--quick" in (argv or [])
+    res = run(quick=quick)
+    print()
+    print(markdown(res))
+    return 0
