@@ -19,6 +19,7 @@ The peers need ``gymnasium[mujoco]`` (``make bench`` installs it); without it th
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import json
 import os
@@ -27,7 +28,7 @@ import statistics
 import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -64,6 +65,25 @@ class Results:
     missing: list[str] = field(default_factory=list)
 
 
+@contextlib.contextmanager
+def _quiet_native() -> Iterator[None]:
+    """Silences what native code writes to stdout/stderr (MuJoCo warns about a deprecated
+    attribute of Gymnasium's HalfCheetah model at every load) while envs are created."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
+
+
 def _rate(step: Callable[[], None], steps: int, trials: int, per_step: int = 1) -> float:
     """Median steps/s over ``trials`` timed blocks of ``steps`` calls, after one warm-up block."""
     rates = []
@@ -84,7 +104,8 @@ def _actions(space: gym.spaces.Space[Any], count: int, seed: int = 0) -> list[An
 
 def single_env_rate(env_id: str, steps: int, trials: int) -> float:
     """Env-steps/s of ``gymnasium.make(env_id)`` with random actions, resetting at episode ends."""
-    env = gym.make(env_id)
+    with _quiet_native():
+        env = gym.make(env_id)
     env.reset(seed=0)
     actions = _actions(env.action_space, 1024)
     k = 0
@@ -103,7 +124,8 @@ def single_env_rate(env_id: str, steps: int, trials: int) -> float:
 
 def vector_env_rate(make: Callable[[], Any], num_envs: int, steps: int, trials: int) -> float:
     """Sub-env steps/s of a vector env (autoreset handles episode ends)."""
-    env = make()
+    with _quiet_native():
+        env = make()
     env.reset(seed=0)
     actions = _actions(env.action_space, 16)
     k = 0
@@ -241,7 +263,7 @@ def _ratio(a: float | None, b: float | None) -> float:
 
 def markdown(res: Results) -> str:
     """The results as the README's Markdown tables."""
-    cpu = platform.processor() or platform.machine()
+    cpu = _cpu_model()
     lines = [
         f"Measured {datetime.date.today().isoformat()} with `make bench` (`python -m bekker bench`)"
         f" on {os.cpu_count()} cores ({cpu}), Python {platform.python_version()}, numpy "
@@ -315,6 +337,17 @@ def markdown(res: Results) -> str:
     if res.missing:
         lines += ["", "Not measured: " + "; ".join(res.missing) + "."]
     return "\n".join(lines)
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
 
 
 def _mujoco_version() -> str:
