@@ -105,6 +105,17 @@ def test_evaluate_gives_the_rollouts_metrics_in_seed_order() -> None:
     assert metrics["time_to_goal_s"] > 80.0
 
 
+def test_undo_takes_back_the_last_call() -> None:
+    env = gym.make("bekker/PaperDitch-v0")
+    policy = baselines.smc(env)
+    obs, _ = env.reset(seed=1)
+    for _ in range(40):
+        obs, *_ = env.step(policy(obs))
+    first = policy(obs)
+    policy.undo()
+    np.testing.assert_array_equal(policy(obs), first)
+
+
 def test_controller_configs_fill_defaults_and_name_bad_fields() -> None:
     cfg = baselines.controller_config("smc", strategy="limiter", pid={"kp": 50})
     assert cfg["strategy"] == "limiter"
@@ -141,9 +152,23 @@ def test_bad_inputs_raise_precise_errors_and_change_nothing() -> None:
         baselines.smc(gym.make("Pendulum-v1"))
     with pytest.raises(ConfigError, match="residual"):
         bekker.RoverEnv("flat", base_controller="smc")
+    with pytest.raises(InputError, match="shape"):
+        policy(obs[None, :])  # a batch for a single env
     venv = bekker.RoverVectorEnv("flat", 3)
     vobs, _ = venv.reset(seed=0)
     with pytest.raises(InputError, match=r"\(3, 14\)"):
         baselines.smc(venv)(vobs[:2])
+    with pytest.raises(InputError, match="shape"):
+        baselines.smc(venv)(vobs[0])
+    with pytest.raises(ConfigError, match="finite"):
+        baselines.controller_config("smc", k=float("nan"))
+    with pytest.raises(ConfigError, match="finite"):
+        bekker.RoverEnv(
+            "flat",
+            control={"action_mode": "residual"},
+            base_controller={"kind": "smc", "k": np.inf},
+        )
+    with pytest.raises(InputError, match="num_threads"):
+        baselines.evaluate("flat", "smc", [0], num_threads=-1)
     with pytest.raises(InputError, match="seed"):
         baselines.rollout("flat", "smc", seed=-1)

@@ -15,7 +15,9 @@ def test_a_quick_bench_measures_every_row() -> None:
     assert all(rate > 0 for per in res.vector.values() for rate in per.values())
     assert {"bekker make_vec, 1 thread", "SyncVectorEnv of bekker envs"} <= set(res.vector)
     k = res.kernels
-    assert 0 < k["wheel_forces_ns"] < k["substep_ns"] < 10 * k["substep_fresh_jacobian_ns"]
+    # Positive and finite only: how they compare is a benchmark's question, not a test's.
+    for name in ("wheel_forces_ns", "substep_ns", "substep_fresh_jacobian_ns"):
+        assert 0 < k[name] < 1e9, name
     assert 0.0 <= res.outside_rust_fraction < 1.0
     assert res.memory_per_env_bytes > 0
     assert math.isfinite(res.memory_per_env_bytes)

@@ -30,6 +30,14 @@ impl Policy {
         }
     }
 
+    /// Undoes the last [`Policy::act`] / [`Policy::act_batch`] call in every sub-env's controller
+    /// (for a caller whose env step then failed, so a retry gets the same action). One level.
+    pub fn undo(&mut self) {
+        for c in &mut self.controllers {
+            c.undo();
+        }
+    }
+
     /// Forgets every sub-env's state (the next call starts fresh).
     pub fn reset(&mut self) {
         self.controllers.clear();

@@ -103,83 +103,148 @@ pub fn rollout(
     controller: &ControllerConfig,
     seed: u64,
 ) -> Result<(Vec<Record>, EpisodeMetrics)> {
+    let mut trace = Vec::new();
+    let metrics = run_episode(scenario, controller, seed, Some(&mut trace))?;
+    Ok((trace, metrics))
+}
+
+/// One episode; its metrics are accumulated as it runs (memory bounded by the final-slip window),
+/// and the records are appended to `trace` if one is given.
+fn run_episode(
+    scenario: &ScenarioConfig,
+    controller: &ControllerConfig,
+    seed: u64,
+    mut trace: Option<&mut Vec<Record>>,
+) -> Result<EpisodeMetrics> {
     check_torque_mode(scenario)?;
     let mut env = Env::new(scenario.clone())?;
     let mut policy = Policy::new(controller.build()?);
     let mut obs = vec![0.0f32; env.observation_spec().len()];
     env.reset(Some(seed), &mut obs)?;
-    let dt = scenario.control_dt_s();
-    let steps = (env.episode_scenario().episode.time_limit_s / dt).ceil() as usize + 1;
-    let mut trace = Vec::with_capacity(steps + 1);
-    trace.push(record(&env));
+    let dt = env.episode_scenario().control_dt_s();
+    let steps = env.episode_scenario().episode.time_limit_s / dt;
+    if let Some(t) = trace.as_deref_mut() {
+        // A first guess only (a long time limit must not reserve its whole length up front).
+        t.reserve((steps.ceil() as usize).saturating_add(1).min(1 << 16));
+        t.push(record(&env));
+    }
+    let mut tracker = Tracker::new(dt);
     loop {
         let action = policy.act(&env, &obs)?;
         let (_, terminated, truncated) = env.step(&action, &mut obs)?;
-        trace.push(record(&env));
+        let r = record(&env);
+        tracker.push(&r);
+        if let Some(t) = trace.as_deref_mut() {
+            t.push(r);
+        }
         if terminated || truncated {
             break;
         }
     }
-    let metrics = metrics(&trace, env.end_reason(), seed);
-    Ok((trace, metrics))
+    Ok(tracker.finish(env.end_reason(), seed))
 }
 
-/// The metrics of a trace (SPEC.md §6).
+/// The metrics of a trace (SPEC.md §6): the reset's record first, then one per step.
 pub fn metrics(trace: &[Record], end_reason: EndReason, seed: u64) -> EpisodeMetrics {
-    let last = trace.last().copied().unwrap_or_default();
-    let steps = &trace[1.min(trace.len())..];
-    let n = steps.len().max(1) as f64;
-    let mut mean_slip = [0.0; NUM_WHEELS];
-    let mut peak_slip = [f64::NEG_INFINITY; NUM_WHEELS];
-    let mut deviation = 0.0;
-    let peak_from = if last.time_s > STARTUP_S {
-        STARTUP_S
-    } else {
-        0.0
+    let dt = match trace {
+        [_, a, b, ..] => (b.time_s - a.time_s).max(1e-6),
+        _ => 0.05,
     };
-    for r in steps {
+    let mut tracker = Tracker::new(dt);
+    for r in trace.iter().skip(1) {
+        tracker.push(r);
+    }
+    tracker.finish(end_reason, seed)
+}
+
+/// Accumulates [`EpisodeMetrics`] step by step.
+struct Tracker {
+    count: usize,
+    last: Record,
+    slip_sum: [f64; NUM_WHEELS],
+    peak_all: [f64; NUM_WHEELS],
+    peak_after_startup: [f64; NUM_WHEELS],
+    deviation_sum: f64,
+    /// (time, slips) over the last [`FINAL_WINDOW_S`].
+    window: std::collections::VecDeque<(f64, [f64; NUM_WHEELS])>,
+}
+
+impl Tracker {
+    fn new(dt: f64) -> Self {
+        let window = ((FINAL_WINDOW_S / dt).ceil() as usize)
+            .saturating_add(2)
+            .min(1 << 20);
+        Self {
+            count: 0,
+            last: Record::default(),
+            slip_sum: [0.0; NUM_WHEELS],
+            peak_all: [f64::NEG_INFINITY; NUM_WHEELS],
+            peak_after_startup: [f64::NEG_INFINITY; NUM_WHEELS],
+            deviation_sum: 0.0,
+            window: std::collections::VecDeque::with_capacity(window),
+        }
+    }
+
+    fn push(&mut self, r: &Record) {
+        self.count += 1;
+        self.last = *r;
         let mean = r.slip.iter().sum::<f64>() / NUM_WHEELS as f64;
-        deviation += r.slip.iter().map(|s| (s - mean).abs()).sum::<f64>() / NUM_WHEELS as f64;
+        self.deviation_sum +=
+            r.slip.iter().map(|s| (s - mean).abs()).sum::<f64>() / NUM_WHEELS as f64;
         for i in 0..NUM_WHEELS {
-            mean_slip[i] += r.slip[i] / n;
-            if r.time_s >= peak_from {
-                peak_slip[i] = peak_slip[i].max(r.slip[i]);
+            self.slip_sum[i] += r.slip[i];
+            self.peak_all[i] = self.peak_all[i].max(r.slip[i]);
+            if r.time_s >= STARTUP_S {
+                self.peak_after_startup[i] = self.peak_after_startup[i].max(r.slip[i]);
             }
         }
-    }
-    if steps.is_empty() {
-        peak_slip = [0.0; NUM_WHEELS];
-    }
-    let window: Vec<&Record> = steps
-        .iter()
-        .filter(|r| r.time_s >= last.time_s - FINAL_WINDOW_S - 1e-9)
-        .collect();
-    let mut final_slip = [0.0; NUM_WHEELS];
-    for r in &window {
-        for (f, s) in final_slip.iter_mut().zip(r.slip) {
-            *f += s / window.len().max(1) as f64;
+        self.window.push_back((r.time_s, r.slip));
+        while self
+            .window
+            .front()
+            .is_some_and(|(t, _)| *t < r.time_s - FINAL_WINDOW_S - 1e-9)
+        {
+            self.window.pop_front();
         }
     }
-    EpisodeMetrics {
-        seed,
-        end_reason,
-        duration_s: last.time_s,
-        distance_m: last.distance_m,
-        energy_j: last.energy_j,
-        energy_per_m: if last.distance_m > 0.0 {
-            last.energy_j / last.distance_m
+
+    fn finish(self, end_reason: EndReason, seed: u64) -> EpisodeMetrics {
+        let last = self.last;
+        let n = self.count.max(1) as f64;
+        let peak_slip = if self.count == 0 {
+            [0.0; NUM_WHEELS]
+        } else if last.time_s > STARTUP_S {
+            self.peak_after_startup
         } else {
-            f64::NAN
-        },
-        time_to_goal_s: if end_reason == EndReason::Goal {
-            last.time_s
-        } else {
-            f64::NAN
-        },
-        mean_slip,
-        peak_slip,
-        final_slip,
-        mean_abs_slip_deviation: deviation / n,
+            self.peak_all
+        };
+        let mut final_slip = [0.0; NUM_WHEELS];
+        for (_, slips) in &self.window {
+            for (f, s) in final_slip.iter_mut().zip(slips) {
+                *f += s / self.window.len() as f64;
+            }
+        }
+        EpisodeMetrics {
+            seed,
+            end_reason,
+            duration_s: last.time_s,
+            distance_m: last.distance_m,
+            energy_j: last.energy_j,
+            energy_per_m: if last.distance_m > 0.0 {
+                last.energy_j / last.distance_m
+            } else {
+                f64::NAN
+            },
+            time_to_goal_s: if end_reason == EndReason::Goal {
+                last.time_s
+            } else {
+                f64::NAN
+            },
+            mean_slip: self.slip_sum.map(|s| s / n),
+            peak_slip,
+            final_slip,
+            mean_abs_slip_deviation: self.deviation_sum / n,
+        }
     }
 }
 
@@ -201,7 +266,7 @@ pub fn evaluate(
     pool.install(|| {
         seeds
             .par_iter()
-            .map(|&seed| rollout(scenario, controller, seed).map(|(_, m)| m))
+            .map(|&seed| run_episode(scenario, controller, seed, None))
             .collect()
     })
 }

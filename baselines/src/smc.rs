@@ -330,14 +330,18 @@ pub struct Smc {
     pid: VelocityPid,
     state: SmcState,
     previous: SmcState,
+    /// The PID as it was before the last call (which may or may not have stepped it).
+    previous_pid: VelocityPid,
 }
 
 impl Smc {
     /// An SMC with `config` (validated).
     pub fn new(config: SmcConfig) -> Result<Self> {
         config.validate()?;
+        let pid = VelocityPid::new(config.pid, 1.0)?;
         Ok(Self {
-            pid: VelocityPid::new(config.pid, 1.0)?,
+            previous_pid: pid.clone(),
+            pid,
             config,
             state: SmcState::default(),
             previous: SmcState::default(),
@@ -366,10 +370,12 @@ impl Controller for Smc {
         self.state = SmcState::default();
         self.previous = SmcState::default();
         self.pid.clear();
+        self.previous_pid.clone_from(&self.pid);
     }
 
     fn torques(&mut self, input: &ControlInput<'_>) -> [f64; NUM_WHEELS] {
         self.previous = self.state;
+        self.previous_pid.clone_from(&self.pid);
         let c = self.config;
         let dt = input.dt_s;
         let rover = input.rover;
@@ -411,8 +417,9 @@ impl Controller for Smc {
             // A wheel spinning in place (λ → 1, so ∂λ/∂u → 0) is out of the slip model's reach,
             // yet must be slowed: below B_min = r (1 − λ_max)/(I_w max(|rω|, v_eps)), λ_max =
             // MAX_MODEL_SLIP, the model is replaced by its value at λ_max, driven by the soil torque.
+            // (Only for a driving wheel: braking keeps B = r/(I_w v), which stays valid.)
             let floor = r * (1.0 - MAX_MODEL_SLIP) / (iw * rim.abs().max(eps));
-            if d.b < floor {
+            if w.slip > 0.0 && d.b < floor {
                 SlipDynamics {
                     f: -floor * w.soil_torque_nm,
                     b: floor,
@@ -581,7 +588,7 @@ impl Controller for Smc {
 
     fn undo(&mut self) {
         self.state = self.previous;
-        self.pid.undo();
+        self.pid.clone_from(&self.previous_pid);
     }
 
     fn boxed_clone(&self) -> Box<dyn Controller> {

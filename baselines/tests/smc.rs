@@ -216,7 +216,7 @@ fn the_reaching_condition_holds_outside_the_boundary_layer_in_closed_loop() {
 fn where_the_reaching_condition_fails_it_is_measured() {
     // What the SMC does not achieve, pinned so a change shows (README, "The SMC"). In the ditch
     // the terrain keeps disturbing the slips: outside the layer s·ṡ < 0 holds at about 2 steps in
-    // 3 (measured 601 of 911 at 20 Hz; 444 of 712 at 200 Hz, so it is not the sampling). The
+    // 3 (measured 599 of 907 at 20 Hz; 444 of 712 at 200 Hz, so it is not the sampling). The
     // reaching law with α = 1 is −(ε + k) s outside the layer, linear, with no switching margin
     // over a disturbance. A 0.25 s torque kick of +1/−0.6 N·m on the slope pushes the front wheel
     // past its traction peak (λ → 1, B → 0) and the condition fails, on and off, for ~4 s after.
@@ -260,16 +260,36 @@ fn undo_puts_the_controller_back() {
     let mut env = Env::new(sc).unwrap();
     let mut obs = vec![0.0; env.observation_spec().len()];
     env.reset(Some(0), &mut obs).unwrap();
-    for name in ControllerConfig::NAMES {
-        let mut c = ControllerConfig::by_name(name).unwrap().build().unwrap();
-        for _ in 0..20 {
+    let mut configs: Vec<ControllerConfig> = ControllerConfig::NAMES
+        .iter()
+        .map(|n| ControllerConfig::by_name(n).unwrap())
+        .collect();
+    for strategy in [Strategy::Limiter, Strategy::Cascade] {
+        configs.push(ControllerConfig::Smc(SmcConfig {
+            strategy,
+            ..SmcConfig::default()
+        }));
+    }
+    for config in configs {
+        let mut c = config.build().unwrap();
+        // Long enough for the SMC to engage (and, in cascade, to stop stepping its PID).
+        for _ in 0..60 {
             let t = c.torques(&env.control_input());
             env.step(&t.map(|x| x / 5.0), &mut obs).unwrap();
         }
+        let mut twin = c.boxed_clone();
         let first = c.torques(&env.control_input());
         c.undo();
         let again = c.torques(&env.control_input());
-        assert_eq!(first, again, "{name}");
+        assert_eq!(first, again, "{config:?}");
+        // And the state after undo + redo is the twin's after one call: the next calls agree too.
+        twin.torques(&env.control_input());
+        for _ in 0..30 {
+            let a = c.torques(&env.control_input());
+            let b = twin.torques(&env.control_input());
+            assert_eq!(a, b, "{config:?}");
+            env.step(&a.map(|x| x / 5.0), &mut obs).unwrap();
+        }
     }
 }
 

@@ -63,6 +63,11 @@ impl PyPolicy {
         self.inner.reset();
     }
 
+    /// Undoes the last call in every sub-env's controller (after a failed env step).
+    fn undo(&mut self) {
+        self.inner.undo();
+    }
+
     /// The action (3,) float64 for `env` given its observation (float32).
     fn act<'py>(
         &mut self,
@@ -70,8 +75,15 @@ impl PyPolicy {
         env: PyRef<'py, PyEnv>,
         observation: PyReadonlyArray1<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let obs: Vec<f32> = observation.as_array().iter().copied().collect();
-        let action = self.inner.act(&env.inner, &obs).map_err(to_py)?;
+        // Contiguous (the Python side makes it so): read in place, no copy per call.
+        let action = match observation.as_slice() {
+            Ok(obs) => self.inner.act(&env.inner, obs),
+            Err(_) => {
+                let obs: Vec<f32> = observation.as_array().iter().copied().collect();
+                self.inner.act(&env.inner, &obs)
+            }
+        }
+        .map_err(to_py)?;
         Ok(PyArray1::from_slice(py, &action))
     }
 
@@ -91,11 +103,15 @@ impl PyPolicy {
                 view.shape()
             )));
         }
-        let obs: Vec<f32> = view.iter().copied().collect();
         self.actions.resize(n * 3, 0.0);
-        self.inner
-            .act_batch(&env.inner, &obs, &mut self.actions)
-            .map_err(to_py)?;
+        match observations.as_slice() {
+            Ok(obs) => self.inner.act_batch(&env.inner, obs, &mut self.actions),
+            Err(_) => {
+                let obs: Vec<f32> = view.iter().copied().collect();
+                self.inner.act_batch(&env.inner, &obs, &mut self.actions)
+            }
+        }
+        .map_err(to_py)?;
         PyArray1::from_slice(py, &self.actions).reshape([n, 3])
     }
 }

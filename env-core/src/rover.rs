@@ -143,7 +143,9 @@ pub struct RoverConfig {
     /// contact stiffness ∂W/∂z (dimensionless). Default 5 ([`JACOBIAN_INTERVAL_DEFAULT`]). Allowed
     /// [1, 100]; 1 evaluates them at every step. In between, the linearly implicit step reuses
     /// them (a W-method: still first order, still implicit in the stiff directions); they are
-    /// re-evaluated at once whenever a wheel's contact set changes.
+    /// re-evaluated at once whenever a wheel's contact regions change (count, soil, or a normal
+    /// tilting by more than about 3°). The contact damping coefficient 2ζ√(k m_eff) reuses the
+    /// stiffness k = ∂W/∂z of the same evaluation, so it too is up to that many steps old.
     pub jacobian_interval: usize,
 }
 
@@ -531,13 +533,39 @@ struct JacobianCache {
     stiffness: Mat7,
     /// ∂W/∂z per wheel and contact region, N/m.
     normal_stiffness: Stiffnesses,
-    /// The contact count of each wheel when they were evaluated.
-    contacts: [usize; NUM_WHEELS],
+    /// The contact regions they were evaluated for.
+    contacts: ContactKey,
     /// Steps they have been used for.
     age: usize,
 }
 
 type Stiffnesses = [[f64; MAX_CONTACTS]; NUM_WHEELS];
+
+/// Which contact regions each wheel has: their count, soil and normal direction. Reused partials
+/// stay valid while it matches (see [`ContactKey::matches`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct ContactKey {
+    counts: [usize; NUM_WHEELS],
+    soils: [[usize; MAX_CONTACTS]; NUM_WHEELS],
+    /// x component of each contact's unit normal (its tilt), dimensionless.
+    normal_x: [[f64; MAX_CONTACTS]; NUM_WHEELS],
+}
+
+impl ContactKey {
+    /// The tilt change beyond which a contact is a different one (a wheel passing from a ditch's
+    /// floor to its wall): 0.05 in the normal's x component, about 3°.
+    const TILT_TOLERANCE: f64 = 0.05;
+
+    fn matches(&self, other: &Self) -> bool {
+        self.counts == other.counts
+            && self.soils == other.soils
+            && (0..NUM_WHEELS).all(|i| {
+                (0..self.counts[i]).all(|k| {
+                    (self.normal_x[i][k] - other.normal_x[i][k]).abs() <= Self::TILT_TOLERANCE
+                })
+            })
+    }
+}
 
 /// What [`Rover::snapshot`] saves: the state, the outputs and the reused partials.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -893,8 +921,9 @@ impl Rover {
         u: &[f64; NUM_WHEELS],
         mut jac: Option<(&mut Mat7, &mut Mat7)>,
         known_stiffness: Option<&Stiffnesses>,
-    ) -> (Vec7, [WheelOutput; NUM_WHEELS], Stiffnesses) {
+    ) -> (Vec7, [WheelOutput; NUM_WHEELS], Stiffnesses, ContactKey) {
         let mut stiffnesses = [[0.0; MAX_CONTACTS]; NUM_WHEELS];
+        let mut key = ContactKey::default();
         let c = &self.config;
         let g = c.gravity_m_s2;
         let r = c.wheel.radius_m;
@@ -963,6 +992,8 @@ impl Rover {
                     None => self.normal_stiffness(model, z),
                 };
                 stiffnesses[i][k] = stiffness;
+                key.soils[i][k] = contact.soil_index;
+                key.normal_x[i][k] = n.x;
                 let w = self.contact_law(model, z, v_t, rim, v_n, stiffness);
                 axle.add_force(w.normal_n * n + w.tangential_n * t, &mut q);
                 // Soil torque T (opposing forward spin) acts on the wheel body, whose forward spin
@@ -1027,7 +1058,10 @@ impl Rover {
                 }
             }
         }
-        (q, outputs, stiffnesses)
+        for (count, out) in key.counts.iter_mut().zip(&outputs) {
+            *count = out.contacts;
+        }
+        (q, outputs, stiffnesses, key)
     }
 
     fn mass_matrix(&self, kin: &Kinematics) -> Mat7 {
@@ -1065,13 +1099,13 @@ impl Rover {
         let fresh = || {
             let mut d = Mat7::zeros();
             let mut k = Mat7::zeros();
-            let (q, outputs, stiffness) =
+            let (q, outputs, stiffness, contacts) =
                 self.forces(&kin, &s.pose, &v, u, Some((&mut d, &mut k)), None);
             let cache = JacobianCache {
                 damping: d,
                 stiffness: k,
                 normal_stiffness: stiffness,
-                contacts: outputs.map(|w| w.contacts),
+                contacts,
                 age: 1,
             };
             (q, outputs, cache)
@@ -1081,9 +1115,9 @@ impl Rover {
             .filter(|c| c.age < self.config.jacobian_interval);
         let (q, wheel_outputs, cache) = match reusable {
             Some(c) => {
-                let (q, outputs, _) =
+                let (q, outputs, _, contacts) =
                     self.forces(&kin, &s.pose, &v, u, None, Some(&c.normal_stiffness));
-                if outputs.map(|w| w.contacts) == c.contacts {
+                if contacts.matches(&c.contacts) {
                     let aged = JacobianCache {
                         age: c.age + 1,
                         ..c
@@ -1170,9 +1204,10 @@ impl Rover {
         // With the last step's stiffnesses while its contact sets still hold (they only set the
         // contact damping); if a wheel's contacts have changed, evaluate them.
         let known = self.jacobian.map(|c| c.normal_stiffness);
-        let (_, mut wheels, _) = self.forces(&kin, &self.state.pose, &v, u, None, known.as_ref());
+        let (_, mut wheels, _, contacts) =
+            self.forces(&kin, &self.state.pose, &v, u, None, known.as_ref());
         if let Some(c) = self.jacobian
-            && wheels.map(|w| w.contacts) != c.contacts
+            && !contacts.matches(&c.contacts)
         {
             wheels = self.forces(&kin, &self.state.pose, &v, u, None, None).1;
         }

@@ -347,3 +347,33 @@ fn invalid_rover_config_names_the_field() {
         .to_string();
     assert!(err.contains("rover.body_mass_kg"), "{err}");
 }
+
+#[test]
+fn restoring_a_snapshot_also_restores_the_reused_partials() {
+    // The partials are reused for `jacobian_interval` steps; a snapshot taken mid-interval and
+    // restored after a detour must continue exactly as a twin that never left (the env relies on
+    // this when a step fails).
+    let t = ditch_terrain();
+    let cfg = RoverConfig::default();
+    assert!(cfg.jacobian_interval > 1);
+    let mut rover = Rover::new(cfg, t, 0.0).unwrap();
+    let mut hold = SpeedHold::paper(cfg.motor_torque_limit_nm);
+    for _ in 0..(cfg.jacobian_interval * 400 + 2) {
+        let u = hold.torques(rover.outputs(), DT);
+        rover.step(&u, DT).unwrap();
+    }
+    let twin = rover.clone();
+    let snapshot = rover.snapshot();
+    for _ in 0..3 {
+        rover.step(&[5.0, -5.0, 5.0], DT).unwrap();
+    }
+    rover.restore(snapshot);
+    let mut twin = twin;
+    for _ in 0..50 {
+        let u = [1.2, 1.0, 1.4];
+        rover.step(&u, DT).unwrap();
+        twin.step(&u, DT).unwrap();
+        assert_eq!(rover.state(), twin.state());
+        assert_eq!(rover.outputs(), twin.outputs());
+    }
+}

@@ -49,7 +49,7 @@ import numpy.typing as npt
 
 from bekker import _native
 from bekker.envs import RoverEnv, RoverVectorEnv, ScenarioLike, resolve_scenario
-from bekker.errors import InputError
+from bekker.errors import ConfigError, InputError
 
 __all__ = [
     "CONTROLLERS",
@@ -84,7 +84,10 @@ def controller_config(controller: ControllerLike = "smc", **config: Any) -> dict
     else:
         raise InputError(f"controller must be a name or a mapping, got {type(controller).__name__}")
     spec.update(config)
-    text = json.dumps(spec, allow_nan=False, default=_json_scalar)
+    try:
+        text = json.dumps(spec, allow_nan=False, default=_json_scalar)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"controller options must be finite JSON values: {exc}") from None
     result: dict[str, Any] = json.loads(_native.controller_json(text))
     return result
 
@@ -128,13 +131,23 @@ class Policy:
         sub-env starts a new episode)."""
         self._native.reset()
 
+    def undo(self) -> None:
+        """Takes back the last call's update of the controller state (one level), for when the
+        env step it was for failed: calling again then gives the same action."""
+        self._native.undo()
+
     def __call__(self, observation: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """The action for the env's current state: (3,) for a single env from its (D,)
         observation; (N, 3) for a vector env from its (N, D) observations."""
         obs = np.ascontiguousarray(observation, dtype=np.float32)
-        if isinstance(self.env, RoverEnv):
-            return self._native.act(self.env._env(), obs)
-        return self._native.act_batch(self.env._env(), obs)
+        env = self.env
+        wanted = 1 if isinstance(env, RoverEnv) else 2
+        if obs.ndim != wanted:
+            shape = "(D,)" if wanted == 1 else "(N, D)"
+            raise InputError(f"observation has shape {obs.shape}; this policy's env wants {shape}")
+        if isinstance(env, RoverEnv):
+            return self._native.act(env._env(), obs)
+        return self._native.act_batch(env._env(), obs)
 
     def __repr__(self) -> str:
         return f"Policy({self.name!r}, env={type(self.env).__name__})"
@@ -194,10 +207,16 @@ def evaluate(
 ) -> list[dict[str, Any]]:
     """One episode per seed, in parallel in Rust; the metrics (as :func:`rollout`) in seed order,
     the same whatever ``num_threads`` (0: one per core)."""
+    if isinstance(num_threads, bool) or not isinstance(num_threads, (int, np.integer)):
+        raise InputError(f"num_threads must be an integer, got {num_threads!r}")
+    if not 0 <= num_threads <= 1024:
+        raise InputError(f"num_threads = {num_threads} is out of range: allowed [0, 1024]")
     sc = resolve_scenario(scenario, **overrides)
     cfg = controller if isinstance(controller, str) else json.dumps(controller_config(controller))
     seed_list = [_seed(s) for s in seeds]
-    result: list[dict[str, Any]] = _native.evaluate(json.dumps(sc), cfg, seed_list, num_threads)
+    result: list[dict[str, Any]] = _native.evaluate(
+        json.dumps(sc), cfg, seed_list, int(num_threads)
+    )
     return result
 
 

@@ -63,6 +63,10 @@ class Results:
     outside_rust_fraction: float = float("nan")
     memory_per_env_bytes: float = float("nan")
     missing: list[str] = field(default_factory=list)
+    #: How it was measured: trials per row, the N of the overhead row, the memory range.
+    trials: int = 5
+    overhead_n: int = 256
+    memory_range: tuple[int, int] = (1_000, 100_000)
 
 
 @contextlib.contextmanager
@@ -206,7 +210,11 @@ def run(*, quick: bool = False, progress: Callable[[str], None] | None = print) 
     rough)."""
     say = progress or (lambda _: None)
     trials = 2 if quick else 5
-    res = Results()
+    res = Results(
+        trials=trials,
+        overhead_n=64 if quick else 256,
+        memory_range=(100, 2_000) if quick else (1_000, 100_000),
+    )
     peers = [p for p in PEERS if p != "HalfCheetah-v5" or _has_mujoco()]
     if "HalfCheetah-v5" not in peers:
         res.missing.append("HalfCheetah-v5 (pip install 'gymnasium[mujoco]')")
@@ -250,9 +258,9 @@ def run(*, quick: bool = False, progress: Callable[[str], None] | None = print) 
         f"{res.kernels['substep_ns']:.0f} ns (fresh partials every step: "
         f"{res.kernels['substep_fresh_jacobian_ns']:.0f} ns)"
     )
-    res.outside_rust_fraction = outside_rust_fraction(64 if quick else 256, trials=trials)
+    res.outside_rust_fraction = outside_rust_fraction(res.overhead_n, trials=trials)
     say(f"outside the Rust batch: {res.outside_rust_fraction:.1%} of a vector step")
-    res.memory_per_env_bytes = memory_per_env(100, 2_000) if quick else memory_per_env()
+    res.memory_per_env_bytes = memory_per_env(*res.memory_range)
     say(f"memory: {res.memory_per_env_bytes / 1024:.2f} KiB per sub-env")
     return res
 
@@ -269,7 +277,7 @@ def markdown(res: Results) -> str:
         f" on {os.cpu_count()} cores ({cpu}), Python {platform.python_version()}, numpy "
         f"{np.__version__}, gymnasium {gym.__version__}, bekker {bekker.__version__}"
         + (f", mujoco {_mujoco_version()}" if _has_mujoco() else "")
-        + ". Medians of 5 trials after a warm-up.",
+        + f". Medians of {res.trials} trials after a warm-up.",
         "",
         "| single env (`gymnasium.make`, random actions) | env-steps/s | bekker ÷ it |",
         "|---|---:|---:|",
@@ -309,8 +317,9 @@ def markdown(res: Results) -> str:
         f"| one physics substep (3 wheels, partials every 5th) | {k.get('substep_ns', 0):.0f} ns |",
         "| one physics substep, partials every substep | "
         f"{k.get('substep_fresh_jacobian_ns', 0):.0f} ns |",
-        f"| vector step outside the Rust batch, N = 256 | {res.outside_rust_fraction:.1%} |",
-        "| memory per sub-env (RSS, 1 000 → 100 000) | "
+        f"| vector step outside the Rust batch, N = {res.overhead_n} | "
+        f"{res.outside_rust_fraction:.1%} |",
+        f"| memory per sub-env (RSS, {res.memory_range[0]:,} → {res.memory_range[1]:,}) | "
         f"{res.memory_per_env_bytes / 1024:.2f} KiB |",
     ]
     n = 256
@@ -326,9 +335,10 @@ def markdown(res: Results) -> str:
         lines.append(
             f"| {name} | ≥ {wanted:g}× | {got:.2f}× | {'yes' if got >= wanted else 'no'} |"
         )
+    share_met = "yes" if res.outside_rust_fraction <= 0.10 else "no"
     lines.append(
-        f"| outside the Rust batch, N = 256 | ≤ 10% | {res.outside_rust_fraction:.1%} | "
-        f"{'yes' if res.outside_rust_fraction <= 0.10 else 'no'} |"
+        f"| outside the Rust batch, N = {res.overhead_n} | ≤ 10% | "
+        f"{res.outside_rust_fraction:.1%} | {share_met} |"
     )
     lines.append(
         f"| memory per sub-env | ≤ 4 KiB | {res.memory_per_env_bytes / 1024:.2f} KiB | "

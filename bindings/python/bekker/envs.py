@@ -412,7 +412,10 @@ def _base_controller(
     if isinstance(controller, str):
         text = controller
     elif isinstance(controller, Mapping):
-        text = json.dumps(dict(controller), allow_nan=False, default=_json_scalar)
+        try:
+            text = json.dumps(dict(controller), allow_nan=False, default=_json_scalar)
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"base_controller must hold finite JSON values: {exc}") from None
     else:
         raise InputError(
             f"base_controller must be a name or a mapping, got {type(controller).__name__}"

@@ -34,6 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from bekker import baselines
+from bekker.errors import BekkerError
 
 __all__ = ["EXPERIMENTS", "PAPER", "RUNS", "Run", "markdown_table", "run"]
 
@@ -195,8 +196,10 @@ def write_plots(runs: Sequence[Run], out_dir: str) -> None:
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-    except ImportError as exc:  # pragma: no cover - matplotlib is a dependency of the demo
-        raise RuntimeError("the plots need matplotlib: pip install matplotlib") from exc
+    except ImportError:  # pragma: no cover - matplotlib is a dependency of the demo
+        raise BekkerError(
+            "the plots need matplotlib (pip install 'bekker[plots]'); or pass --no-plots"
+        ) from None
 
     colors = {"front": "tab:blue", "middle": "tab:orange", "rear": "tab:green"}
 
