@@ -7,12 +7,26 @@ use bekker_baselines::policy::Policy;
 use bekker_baselines::rollout::{
     EpisodeMetrics, Record, evaluate as evaluate_core, rollout as rollout_core,
 };
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use std::borrow::Cow;
+
+use numpy::ndarray::Dimension;
+use numpy::{
+    PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray, PyReadonlyArray1, PyReadonlyArray2,
+};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::env::{PyEnv, PyVecEnv, parse_scenario};
 use crate::errors::{InputError, to_py};
+
+/// The array's elements in row-major order: borrowed in place when it is contiguous (the Python
+/// side makes it so, so no call copies), else copied.
+fn in_order<'a, D: Dimension>(array: &'a PyReadonlyArray<'_, f32, D>) -> Cow<'a, [f32]> {
+    match array.as_slice() {
+        Ok(slice) => Cow::Borrowed(slice),
+        Err(_) => Cow::Owned(array.as_array().iter().copied().collect()),
+    }
+}
 
 fn resolve(controller_json: &str) -> PyResult<ControllerConfig> {
     ControllerConfig::resolve(controller_json).map_err(to_py)
@@ -75,15 +89,10 @@ impl PyPolicy {
         env: PyRef<'py, PyEnv>,
         observation: PyReadonlyArray1<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        // Contiguous (the Python side makes it so): read in place, no copy per call.
-        let action = match observation.as_slice() {
-            Ok(obs) => self.inner.act(&env.inner, obs),
-            Err(_) => {
-                let obs: Vec<f32> = observation.as_array().iter().copied().collect();
-                self.inner.act(&env.inner, &obs)
-            }
-        }
-        .map_err(to_py)?;
+        let action = self
+            .inner
+            .act(&env.inner, &in_order(&observation))
+            .map_err(to_py)?;
         Ok(PyArray1::from_slice(py, &action))
     }
 
@@ -104,14 +113,9 @@ impl PyPolicy {
             )));
         }
         self.actions.resize(n * 3, 0.0);
-        match observations.as_slice() {
-            Ok(obs) => self.inner.act_batch(&env.inner, obs, &mut self.actions),
-            Err(_) => {
-                let obs: Vec<f32> = view.iter().copied().collect();
-                self.inner.act_batch(&env.inner, &obs, &mut self.actions)
-            }
-        }
-        .map_err(to_py)?;
+        self.inner
+            .act_batch(&env.inner, &in_order(&observations), &mut self.actions)
+            .map_err(to_py)?;
         PyArray1::from_slice(py, &self.actions).reshape([n, 3])
     }
 }
