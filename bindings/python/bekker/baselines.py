@@ -48,8 +48,15 @@ import numpy as np
 import numpy.typing as npt
 
 from bekker import _native
-from bekker.envs import RoverEnv, RoverVectorEnv, ScenarioLike, resolve_scenario
-from bekker.errors import ConfigError, InputError
+from bekker.envs import (
+    RoverEnv,
+    RoverVectorEnv,
+    ScenarioLike,
+    _check_seed,
+    _resolve_controller,
+    resolve_scenario,
+)
+from bekker.errors import InputError
 
 __all__ = [
     "CONTROLLERS",
@@ -84,18 +91,7 @@ def controller_config(controller: ControllerLike = "smc", **config: Any) -> dict
     else:
         raise InputError(f"controller must be a name or a mapping, got {type(controller).__name__}")
     spec.update(config)
-    try:
-        text = json.dumps(spec, allow_nan=False, default=_json_scalar)
-    except (TypeError, ValueError) as exc:
-        raise ConfigError(f"controller options must be finite JSON values: {exc}") from None
-    result: dict[str, Any] = json.loads(_native.controller_json(text))
-    return result
-
-
-def _json_scalar(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"{type(value).__name__} is not JSON serializable")
+    return _resolve_controller(spec, "controller options")
 
 
 class Policy:
@@ -192,8 +188,8 @@ def rollout(
     ``final_slip`` (mean over the last 10 s), ``mean_abs_slip_deviation``, ``end_reason``.
     """
     sc = resolve_scenario(scenario, **overrides)
-    cfg = controller if isinstance(controller, str) else json.dumps(controller_config(controller))
-    series, metrics = _native.rollout(json.dumps(sc), cfg, _seed(seed))
+    cfg = json.dumps(controller_config(controller))
+    series, metrics = _native.rollout(json.dumps(sc), cfg, _check_seed(seed))
     return series, metrics
 
 
@@ -212,15 +208,9 @@ def evaluate(
     if not 0 <= num_threads <= 1024:
         raise InputError(f"num_threads = {num_threads} is out of range: allowed [0, 1024]")
     sc = resolve_scenario(scenario, **overrides)
-    cfg = controller if isinstance(controller, str) else json.dumps(controller_config(controller))
-    seed_list = [_seed(s) for s in seeds]
+    cfg = json.dumps(controller_config(controller))
+    seed_list = [_check_seed(s) for s in seeds]
     result: list[dict[str, Any]] = _native.evaluate(
         json.dumps(sc), cfg, seed_list, int(num_threads)
     )
     return result
-
-
-def _seed(seed: int) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
-        raise InputError(f"seed must be an integer in [0, 2**64), got {seed!r}")
-    return int(seed)

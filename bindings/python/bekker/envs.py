@@ -407,19 +407,22 @@ def _base_controller(
                 'base_controller is only used in "residual" mode (control.action_mode)'
             )
         return None
-    if controller is None:
-        controller = "smc"
+    return _resolve_controller("smc" if controller is None else controller, "base_controller")
+
+
+def _resolve_controller(controller: str | Mapping[str, Any], what: str) -> dict[str, Any]:
+    """A controller's full config from its name or a config mapping, every default filled in.
+    ``what`` names the argument in the errors (ConfigError for a bad config, InputError for a
+    value that is neither)."""
     if isinstance(controller, str):
         text = controller
     elif isinstance(controller, Mapping):
         try:
             text = json.dumps(dict(controller), allow_nan=False, default=_json_scalar)
         except (TypeError, ValueError) as exc:
-            raise ConfigError(f"base_controller must hold finite JSON values: {exc}") from None
+            raise ConfigError(f"{what} must hold finite JSON values: {exc}") from None
     else:
-        raise InputError(
-            f"base_controller must be a name or a mapping, got {type(controller).__name__}"
-        )
+        raise InputError(f"{what} must be a name or a mapping, got {type(controller).__name__}")
     result: dict[str, Any] = json.loads(_native.controller_json(text))
     return result
 
