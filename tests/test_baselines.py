@@ -24,7 +24,7 @@ def _run(env: gym.Env, policy: baselines.Policy, seed: int = 0) -> tuple[list, d
 
 
 def test_the_smc_on_the_registered_slope_converges_the_slips_and_matches_the_rust_rollout() -> None:
-    env = gym.make("bekker/PaperSlope-v0")
+    env = gym.make("bekker/PaperSlope-v1")
     _, info = _run(env, baselines.smc(env))
     slips = info["slips"]
     assert info["end_reason"] == "time-limit"
@@ -35,7 +35,7 @@ def test_the_smc_on_the_registered_slope_converges_the_slips_and_matches_the_rus
 
 
 def test_velocity_only_control_slips_the_front_wheel_most_on_the_slope() -> None:
-    env = gym.make("bekker/PaperSlope-v0")
+    env = gym.make("bekker/PaperSlope-v1")
     _, info = _run(env, baselines.velocity_pid(env))
     front, middle, rear = info["slips"]
     assert front > middle
@@ -45,10 +45,10 @@ def test_velocity_only_control_slips_the_front_wheel_most_on_the_slope() -> None
 
 
 def test_residual_mode_adds_to_the_smc_so_a_zero_action_is_the_smc() -> None:
-    residual = gym.make("bekker/PaperSlope-v0", control={"action_mode": "residual"})
+    residual = gym.make("bekker/PaperSlope-v1", control={"action_mode": "residual"})
     assert residual.unwrapped.base_controller["kind"] == "smc"
     obs_r, _ = residual.reset(seed=3)
-    torque = gym.make("bekker/PaperSlope-v0")
+    torque = gym.make("bekker/PaperSlope-v1")
     policy = baselines.smc(torque)
     obs_t, _ = torque.reset(seed=3)
     for _ in range(200):
@@ -81,8 +81,8 @@ def test_a_policy_on_the_vector_env_follows_autoresets_and_is_thread_count_indep
         runs.append(np.stack(trace))
     np.testing.assert_array_equal(runs[0], runs[1])
     # Through gymnasium.make_vec, sub-env i matches a single env seeded 5 + i.
-    venv = gym.make_vec("bekker/PaperDitch-v0", num_envs=2, vectorization_mode="vector_entry_point")
-    single = gym.make("bekker/PaperDitch-v0")
+    venv = gym.make_vec("bekker/PaperDitch-v1", num_envs=2, vectorization_mode="vector_entry_point")
+    single = gym.make("bekker/PaperDitch-v1")
     vp, sp = baselines.velocity_pid_kn(venv), baselines.velocity_pid_kn(single)
     obs_v, _ = venv.reset(seed=5)
     obs_s, _ = single.reset(seed=6)
@@ -106,7 +106,7 @@ def test_evaluate_gives_the_rollouts_metrics_in_seed_order() -> None:
 
 
 def test_undo_takes_back_the_last_call() -> None:
-    env = gym.make("bekker/PaperDitch-v0")
+    env = gym.make("bekker/PaperDitch-v1")
     policy = baselines.smc(env)
     obs, _ = env.reset(seed=1)
     for _ in range(40):
@@ -133,7 +133,7 @@ def test_controller_configs_fill_defaults_and_name_bad_fields() -> None:
 
 
 def test_bad_inputs_raise_precise_errors_and_change_nothing() -> None:
-    env = gym.make("bekker/PaperSlope-v0")
+    env = gym.make("bekker/PaperSlope-v1")
     policy = baselines.smc(env)
     obs, _ = env.reset(seed=0)
     with pytest.raises(InputError, match="observation"):
@@ -145,7 +145,7 @@ def test_bad_inputs_raise_precise_errors_and_change_nothing() -> None:
     # After the errors the policy acts as a fresh one would.
     fresh = baselines.smc(env)
     np.testing.assert_array_equal(policy(obs), fresh(obs))
-    residual = gym.make("bekker/PaperSlope-v0", control={"action_mode": "residual"})
+    residual = gym.make("bekker/PaperSlope-v1", control={"action_mode": "residual"})
     with pytest.raises(InputError, match="residual"):
         baselines.smc(residual)
     with pytest.raises(InputError, match="bekker env"):

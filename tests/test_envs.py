@@ -61,7 +61,7 @@ def test_same_seed_same_trajectory_and_privileged_terms() -> None:
     assert a[0].shape == (17,)
 
 
-@pytest.mark.parametrize("env_id", ["bekker/PaperDitch-v0", "bekker/Rough-v0"])
+@pytest.mark.parametrize("env_id", ["bekker/PaperDitch-v1", "bekker/Rough-v1"])
 def test_make_vec_matches_single_envs_stepped_one_by_one(env_id: str) -> None:
     # Rough draws its terrain and soil per reset: the autoresets must draw the same as the
     # single envs' resets do.
@@ -93,7 +93,7 @@ def test_make_vec_matches_single_envs_stepped_one_by_one(env_id: str) -> None:
 
 
 def test_vector_wrappers_work() -> None:
-    vec = gym.make_vec("bekker/Flat-v0", num_envs=4, **SHORT)
+    vec = gym.make_vec("bekker/Flat-v1", num_envs=4, **SHORT)
     vec = gym.wrappers.vector.ClipAction(vec)
     vec = gym.wrappers.vector.NormalizeObservation(vec)
     vec = gym.wrappers.vector.RecordEpisodeStatistics(vec)
@@ -121,15 +121,26 @@ def test_same_step_autoreset_keeps_final_obs_and_info() -> None:
     assert not np.array_equal(infos["final_obs"][0], obs[0])
 
 
-def test_disabled_autoreset_with_reset_mask() -> None:
+def test_disabled_autoreset_freezes_ended_sub_envs_until_a_masked_reset() -> None:
     vec = bekker.RoverVectorEnv("flat", 2, autoreset_mode="Disabled", **SHORT)
     vec.reset(seed=0)
     for _ in range(10):
-        vec.step(np.zeros((2, 3)))
-    with pytest.raises(bekker.InputError, match="sub-env 0 has ended"):
-        vec.step(np.zeros((2, 3)))
-    vec.reset(options={"reset_mask": np.array([True, True])})
-    vec.step(np.zeros((2, 3)))
+        obs, rewards, terminated, truncated, infos = vec.step(np.zeros((2, 3)))
+    assert truncated.all()
+    # Ended sub-envs are frozen: no physics, the final observation and info, reward 0, the
+    # end's flags kept (so `while not (terminated | truncated).all()` loops end).
+    frozen, rewards, terminated, truncated, after = vec.step(np.ones((2, 3)))
+    np.testing.assert_array_equal(frozen, obs)
+    np.testing.assert_array_equal(rewards, [0.0, 0.0])
+    assert truncated.all()
+    assert not terminated.any()
+    np.testing.assert_array_equal(after["time_s"], infos["time_s"])
+    vec.reset(options={"reset_mask": np.array([True, False])})
+    obs, rewards, terminated, truncated, infos = vec.step(np.zeros((2, 3)))
+    assert not truncated[0]
+    assert truncated[1]
+    assert math.isclose(infos["time_s"][0], 0.05)
+    assert math.isclose(infos["time_s"][1], 0.5)
 
 
 def test_scenario_from_a_dict_and_a_json_file(tmp_path: pathlib.Path) -> None:
@@ -141,7 +152,7 @@ def test_scenario_from_a_dict_and_a_json_file(tmp_path: pathlib.Path) -> None:
     env = bekker.RoverEnv(path, control={"substeps": 4})
     assert env.scenario["terrain"]["profile"]["depth_m"] == 0.05
     assert math.isclose(env.control_dt, 0.02)
-    env = gym.make("bekker/Flat-v0", reward={"energy": 0.0})
+    env = gym.make("bekker/Flat-v1", reward={"energy": 0.0})
     assert env.unwrapped.scenario["reward"]["energy"] == 0.0
 
 
@@ -203,21 +214,21 @@ def test_lifecycle_errors() -> None:
     ("make", "exc", "words"),
     [
         (
-            lambda: gym.make("bekker/Flat-v0", episode={"time_limt_s": 1}),
+            lambda: gym.make("bekker/Flat-v1", episode={"time_limt_s": 1}),
             bekker.ConfigError,
             "episode.time_limt_s",
         ),
         (
-            lambda: gym.make("bekker/Flat-v0", rover={"wheel": {"width_m": -1}}),
+            lambda: gym.make("bekker/Flat-v1", rover={"wheel": {"width_m": -1}}),
             bekker.ConfigError,
             "rover.wheel.width_m",
         ),
         (
-            lambda: gym.make("bekker/Flat-v0", control={"physics_dt_s": 0.5}),
+            lambda: gym.make("bekker/Flat-v1", control={"physics_dt_s": 0.5}),
             bekker.ConfigError,
             "0.05]",
         ),
-        (lambda: gym.make("bekker/Flat-v0", colour="red"), bekker.ConfigError, "colour"),
+        (lambda: gym.make("bekker/Flat-v1", colour="red"), bekker.ConfigError, "colour"),
         (lambda: bekker.RoverEnv("moon"), bekker.ConfigError, "unknown scenario"),
         (lambda: gym.make("bekker/Moon-v0"), gym.error.NameNotFound, "Moon"),
         (lambda: bekker.RoverEnv("flat", render_mode="human"), bekker.InputError, "render_mode"),
@@ -236,7 +247,7 @@ def test_bad_configs_raise_precisely(make, exc, words) -> None:  # type: ignore[
     assert words in str(info.value), str(info.value)
     if isinstance(info.value, bekker.ConfigError):
         assert isinstance(info.value, ValueError)
-    _valid_step_still_works(gym.make("bekker/Flat-v0").unwrapped)
+    _valid_step_still_works(gym.make("bekker/Flat-v1").unwrapped)
 
 
 def test_vector_bad_inputs() -> None:
@@ -318,8 +329,8 @@ def test_sb3_ppo_learns_on_the_adapter() -> None:
 
 def test_unseeded_vector_resets_differ_between_sub_envs_and_instances() -> None:
     # A first reset without a seed draws one from fresh entropy (Gymnasium's convention).
-    a = gym.make_vec("bekker/Rough-v0", num_envs=2)
-    b = gym.make_vec("bekker/Rough-v0", num_envs=2)
+    a = gym.make_vec("bekker/Rough-v1", num_envs=2)
+    b = gym.make_vec("bekker/Rough-v1", num_envs=2)
     obs_a, _ = a.reset()
     obs_b, _ = b.reset()
     act = np.full((2, 3), 0.5)

@@ -5,6 +5,8 @@
 //! sub-env's controller when a new episode has started there, so it follows autoresets without
 //! being told.
 
+use rayon::prelude::*;
+
 use bekker_env_core::control::{Controller, Measurements};
 use bekker_env_core::env::Env;
 use bekker_env_core::rover::NUM_WHEELS;
@@ -74,7 +76,7 @@ impl Policy {
         env: &Env,
         obs: &[f32],
     ) -> Result<[f64; NUM_WHEELS]> {
-        let measured = Measurements::from_observation(obs)?;
+        let measured = Measurements::from_observation(obs, env.observation_spec())?;
         if *seen != Some(env.episode_index()) {
             controller.reset();
             *seen = Some(env.episode_index());
@@ -143,18 +145,25 @@ impl Policy {
             ));
         }
         self.ensure(n);
-        for i in 0..n {
-            let env = envs
-                .env(i)
-                .ok_or_else(|| CoreError::input("envs", "missing sub-env"))?;
-            let action = Self::act_one(
-                self.controllers[i].as_mut(),
-                &mut self.episodes[i],
-                env,
-                &obs[i * d..(i + 1) * d],
-            )?;
-            out[i * NUM_WHEELS..(i + 1) * NUM_WHEELS].copy_from_slice(&action);
-        }
-        Ok(())
+        // One controller per sub-env, independent: computed in parallel on the vector env's pool
+        // (model-based controllers cost as much as the physics), the same whatever the threads.
+        let controllers = &mut self.controllers;
+        let episodes = &mut self.episodes;
+        envs.install(|| {
+            controllers
+                .par_iter_mut()
+                .zip(episodes.par_iter_mut())
+                .zip(out.par_chunks_mut(NUM_WHEELS))
+                .zip(obs.par_chunks(d))
+                .enumerate()
+                .try_for_each(|(i, (((controller, seen), out), obs))| {
+                    let env = envs
+                        .env(i)
+                        .ok_or_else(|| CoreError::input("envs", "missing sub-env"))?;
+                    let action = Self::act_one(controller.as_mut(), seen, env, obs)?;
+                    out.copy_from_slice(&action);
+                    Ok(())
+                })
+        })
     }
 }

@@ -5,6 +5,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use bekker_env_core::env::{EndReason, Env};
+use bekker_env_core::metrics::EpisodeStats;
+pub use bekker_env_core::metrics::STARTUP_S;
 use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::scenario::{ActionMode, ScenarioConfig};
 use bekker_env_core::{CoreError, Result};
@@ -35,7 +37,7 @@ pub struct Record {
     pub energy_j: f64,
 }
 
-/// The metrics of one episode.
+/// The metrics of one episode (SPEC.md §6; the env's [`EpisodeStats`] plus the final slips).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeMetrics {
     /// Seed of the episode's reset.
@@ -44,14 +46,18 @@ pub struct EpisodeMetrics {
     pub end_reason: EndReason,
     /// Duration, s.
     pub duration_s: f64,
-    /// Distance along x, m.
+    /// Distance along x at the end, m.
     pub distance_m: f64,
+    /// Furthest distance reached, m.
+    pub furthest_m: f64,
     /// E⁺, J.
     pub energy_j: f64,
-    /// E⁺ per metre of distance, J/m (NaN when the rover did not advance).
+    /// E⁺ per metre of the furthest distance, J/m (NaN when the rover did not advance 1 mm).
     pub energy_per_m: f64,
     /// Time to the goal distance, s (NaN when it was not reached).
     pub time_to_goal_s: f64,
+    /// The episode's return.
+    pub episode_return: f64,
     /// Mean slip per wheel over the episode.
     pub mean_slip: [f64; NUM_WHEELS],
     /// Peak slip per wheel after the start from rest (t ≥ [`STARTUP_S`]; the whole episode if it
@@ -62,13 +68,15 @@ pub struct EpisodeMetrics {
     pub final_slip: [f64; NUM_WHEELS],
     /// Time mean of the wheels' mean |λᵢ − λ̄| (the coordination error).
     pub mean_abs_slip_deviation: f64,
+    /// Mean slip beyond the terrain's need over the rims' travel
+    /// ([`EpisodeStats::slip_excess`]).
+    pub slip_excess: f64,
+    /// Time mean of the needed slip.
+    pub mean_needed_slip: f64,
 }
 
 /// The window of [`EpisodeMetrics::final_slip`], s.
 pub const FINAL_WINDOW_S: f64 = 10.0;
-
-/// The start-up excluded from [`EpisodeMetrics::peak_slip`], s.
-pub const STARTUP_S: f64 = 10.0;
 
 fn record(env: &Env) -> Record {
     let info = env.info();
@@ -108,8 +116,8 @@ pub fn rollout(
     Ok((trace, metrics))
 }
 
-/// One episode; its metrics are accumulated as it runs (memory bounded by the final-slip window),
-/// and the records are appended to `trace` if one is given.
+/// One episode; the env accumulates its statistics as it runs (this keeps only the final-slip
+/// window, so memory is bounded), and the records are appended to `trace` if one is given.
 fn run_episode(
     scenario: &ScenarioConfig,
     controller: &ControllerConfig,
@@ -128,12 +136,12 @@ fn run_episode(
         t.reserve((steps.ceil() as usize).saturating_add(1).min(1 << 16));
         t.push(record(&env));
     }
-    let mut tracker = Tracker::new(dt);
+    let mut window = FinalWindow::new(dt);
     loop {
         let action = policy.act(&env, &obs)?;
         let (_, terminated, truncated) = env.step(&action, &mut obs)?;
         let r = record(&env);
-        tracker.push(&r);
+        window.push(r.time_s, r.slip);
         if let Some(t) = trace.as_deref_mut() {
             t.push(r);
         }
@@ -141,110 +149,79 @@ fn run_episode(
             break;
         }
     }
-    Ok(tracker.finish(env.end_reason(), seed))
+    Ok(metrics_of(
+        env.episode_stats(),
+        env.info().distance_m,
+        env.end_reason(),
+        seed,
+        window.mean(),
+    ))
 }
 
-/// The metrics of a trace (SPEC.md §6): the reset's record first, then one per step.
-pub fn metrics(trace: &[Record], end_reason: EndReason, seed: u64) -> EpisodeMetrics {
-    let dt = match trace {
-        [_, a, b, ..] => (b.time_s - a.time_s).max(1e-6),
-        _ => 0.05,
-    };
-    let mut tracker = Tracker::new(dt);
-    for r in trace.iter().skip(1) {
-        tracker.push(r);
+/// The metrics of an episode from the env's statistics, its final distance and end, its seed and
+/// its final slips.
+pub fn metrics_of(
+    stats: &EpisodeStats,
+    distance_m: f64,
+    end_reason: EndReason,
+    seed: u64,
+    final_slip: [f64; NUM_WHEELS],
+) -> EpisodeMetrics {
+    EpisodeMetrics {
+        seed,
+        end_reason,
+        duration_s: stats.time_s,
+        distance_m,
+        furthest_m: stats.furthest_m,
+        energy_j: stats.energy_j,
+        energy_per_m: stats.energy_per_m(),
+        time_to_goal_s: stats.time_to_goal_s.unwrap_or(f64::NAN),
+        episode_return: stats.reward_sum,
+        mean_slip: stats.mean_slip(),
+        peak_slip: stats.peak_slip(),
+        final_slip,
+        mean_abs_slip_deviation: stats.slip_spread(),
+        slip_excess: stats.slip_excess(),
+        mean_needed_slip: stats.mean_needed_slip(),
     }
-    tracker.finish(end_reason, seed)
 }
 
-/// Accumulates [`EpisodeMetrics`] step by step.
-struct Tracker {
-    count: usize,
-    last: Record,
-    slip_sum: [f64; NUM_WHEELS],
-    peak_all: [f64; NUM_WHEELS],
-    peak_after_startup: [f64; NUM_WHEELS],
-    deviation_sum: f64,
+/// The slips of the last [`FINAL_WINDOW_S`] of an episode.
+struct FinalWindow {
     /// (time, slips) over the last [`FINAL_WINDOW_S`].
     window: std::collections::VecDeque<(f64, [f64; NUM_WHEELS])>,
 }
 
-impl Tracker {
+impl FinalWindow {
     fn new(dt: f64) -> Self {
-        let window = ((FINAL_WINDOW_S / dt).ceil() as usize)
+        let capacity = ((FINAL_WINDOW_S / dt).ceil() as usize)
             .saturating_add(2)
             .min(1 << 20);
         Self {
-            count: 0,
-            last: Record::default(),
-            slip_sum: [0.0; NUM_WHEELS],
-            peak_all: [f64::NEG_INFINITY; NUM_WHEELS],
-            peak_after_startup: [f64::NEG_INFINITY; NUM_WHEELS],
-            deviation_sum: 0.0,
-            window: std::collections::VecDeque::with_capacity(window),
+            window: std::collections::VecDeque::with_capacity(capacity),
         }
     }
 
-    fn push(&mut self, r: &Record) {
-        self.count += 1;
-        self.last = *r;
-        let mean = r.slip.iter().sum::<f64>() / NUM_WHEELS as f64;
-        self.deviation_sum +=
-            r.slip.iter().map(|s| (s - mean).abs()).sum::<f64>() / NUM_WHEELS as f64;
-        for i in 0..NUM_WHEELS {
-            self.slip_sum[i] += r.slip[i];
-            self.peak_all[i] = self.peak_all[i].max(r.slip[i]);
-            if r.time_s >= STARTUP_S {
-                self.peak_after_startup[i] = self.peak_after_startup[i].max(r.slip[i]);
-            }
-        }
-        self.window.push_back((r.time_s, r.slip));
+    fn push(&mut self, time_s: f64, slips: [f64; NUM_WHEELS]) {
+        self.window.push_back((time_s, slips));
         while self
             .window
             .front()
-            .is_some_and(|(t, _)| *t < r.time_s - FINAL_WINDOW_S - 1e-9)
+            .is_some_and(|(t, _)| *t < time_s - FINAL_WINDOW_S - 1e-9)
         {
             self.window.pop_front();
         }
     }
 
-    fn finish(self, end_reason: EndReason, seed: u64) -> EpisodeMetrics {
-        let last = self.last;
-        let n = self.count.max(1) as f64;
-        let peak_slip = if self.count == 0 {
-            [0.0; NUM_WHEELS]
-        } else if last.time_s > STARTUP_S {
-            self.peak_after_startup
-        } else {
-            self.peak_all
-        };
-        let mut final_slip = [0.0; NUM_WHEELS];
+    /// Mean slip of each wheel over the window (0 when empty).
+    fn mean(&self) -> [f64; NUM_WHEELS] {
+        let mut mean = [0.0; NUM_WHEELS];
         for (_, slips) in &self.window {
-            for (f, s) in final_slip.iter_mut().zip(slips) {
-                *f += s / self.window.len() as f64;
+            for (m, s) in mean.iter_mut().zip(slips) {
+                *m += s / self.window.len() as f64;
             }
         }
-        EpisodeMetrics {
-            seed,
-            end_reason,
-            duration_s: last.time_s,
-            distance_m: last.distance_m,
-            energy_j: last.energy_j,
-            energy_per_m: if last.distance_m > 0.0 {
-                last.energy_j / last.distance_m
-            } else {
-                f64::NAN
-            },
-            time_to_goal_s: if end_reason == EndReason::Goal {
-                last.time_s
-            } else {
-                f64::NAN
-            },
-            mean_slip: self.slip_sum.map(|s| s / n),
-            peak_slip,
-            final_slip,
-            mean_abs_slip_deviation: self.deviation_sum / n,
-        }
+        mean
     }
 }
 

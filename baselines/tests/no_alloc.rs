@@ -90,10 +90,14 @@ fn policies_on_a_vector_env_allocate_nothing() {
             in_policy += between - before;
             in_step += ALLOCATIONS.load(Ordering::SeqCst) - between;
         }
-        assert_eq!(in_policy, 0, "{name}: allocations in 100 policy calls");
-        // The vector step's own code allocates nothing (bekker-env-core's no_alloc test); rayon's
-        // work-stealing pool does, rarely: one small allocation every ~63 steps here, at the same
-        // steps whatever the controller (its deques' epoch-based garbage collection).
+        // The policy's and the vector step's own code allocate nothing (bekker-env-core's no_alloc
+        // test); both run on the vector env's rayon pool, which does, rarely: one small
+        // allocation every ~63 parallel calls here, whatever the controller (its work-stealing
+        // deques' epoch-based garbage collection).
+        assert!(
+            in_policy <= 2,
+            "{name}: {in_policy} allocations in 100 policy calls"
+        );
         assert!(
             in_step <= 2,
             "{name}: {in_step} allocations in 100 vector steps"

@@ -126,13 +126,17 @@ fn metrics_dict<'py>(py: Python<'py>, m: &EpisodeMetrics) -> PyResult<Bound<'py,
     d.set_item("end_reason", m.end_reason.name())?;
     d.set_item("duration_s", m.duration_s)?;
     d.set_item("distance_m", m.distance_m)?;
+    d.set_item("furthest_m", m.furthest_m)?;
     d.set_item("energy_j", m.energy_j)?;
     d.set_item("energy_per_m", m.energy_per_m)?;
     d.set_item("time_to_goal_s", m.time_to_goal_s)?;
+    d.set_item("episode_return", m.episode_return)?;
     d.set_item("mean_slip", m.mean_slip.to_vec())?;
     d.set_item("peak_slip", m.peak_slip.to_vec())?;
     d.set_item("final_slip", m.final_slip.to_vec())?;
     d.set_item("mean_abs_slip_deviation", m.mean_abs_slip_deviation)?;
+    d.set_item("slip_excess", m.slip_excess)?;
+    d.set_item("mean_needed_slip", m.mean_needed_slip)?;
     Ok(d)
 }
 

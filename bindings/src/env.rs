@@ -43,31 +43,65 @@ fn spec_list<'py>(py: Python<'py>, spec: &VectorSpec) -> PyResult<Bound<'py, PyL
         d.set_item("unit", &c.unit)?;
         d.set_item("low", c.low)?;
         d.set_item("high", c.high)?;
+        d.set_item("offset", c.offset)?;
+        d.set_item("scale", c.scale)?;
         d.set_item("description", &c.description)?;
         list.append(d)?;
     }
     Ok(list)
 }
 
+/// The info's real-valued keys, each with its field (one list for the single env's dict and the
+/// vector env's dict of arrays, so the two cannot drift). Every value is finite: Gymnasium's
+/// checker compares infos with `==`, which a NaN fails, so ratios that may be undefined (energy
+/// per metre, time to goal) are left to the reader of the sums.
+type Scalar = (&'static str, fn(&StepInfo) -> f64);
+const SCALAR_INFO: [Scalar; 18] = [
+    ("reward_progress", |i| i.reward_terms.progress),
+    ("reward_arrival", |i| i.reward_terms.arrival),
+    ("reward_failure", |i| i.reward_terms.failure),
+    ("reward_energy", |i| i.reward_terms.energy),
+    ("reward_slip_excess", |i| i.reward_terms.slip_excess),
+    ("reward_slip_spread", |i| i.reward_terms.slip_spread),
+    ("needed_slip", |i| i.needed_slip),
+    ("energy_j", |i| i.energy_j),
+    ("energy_absolute_j", |i| i.energy_absolute_j),
+    ("distance_m", |i| i.distance_m),
+    ("time_s", |i| i.time_s),
+    ("body_speed_m_s", |i| i.body_speed_m_s),
+    ("episode_return", |i| i.episode.reward_sum),
+    ("episode_furthest_m", |i| i.episode.furthest_m),
+    ("episode_slip_excess", |i| i.episode.slip_excess()),
+    ("episode_slip_spread", |i| i.episode.slip_spread()),
+    ("episode_mean_needed_slip", |i| i.episode.mean_needed_slip()),
+    ("episode_energy_j", |i| i.episode.energy_j),
+];
+type Count = (&'static str, fn(&StepInfo) -> u64);
+const COUNT_INFO: [Count; 3] = [
+    ("obs_clipped", |i| u64::from(i.obs_clipped)),
+    ("episode_steps", |i| i.episode.steps),
+    ("episode_obs_clipped", |i| i.episode.obs_clipped),
+];
+type Triple = (&'static str, fn(&StepInfo) -> [f64; 3]);
+const TRIPLE_INFO: [Triple; 5] = [
+    ("slips", |i| i.slips),
+    ("normal_loads_n", |i| i.normal_loads_n),
+    ("torques_nm", |i| i.torques_nm),
+    ("episode_peak_slip", |i| i.episode.peak_slip()),
+    ("episode_mean_slip", |i| i.episode.mean_slip()),
+];
+
 fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    let t = &info.reward_terms;
-    d.set_item("reward_progress", t.progress)?;
-    d.set_item("reward_slip_excess", t.slip_excess)?;
-    d.set_item("reward_slip_spread", t.slip_spread)?;
-    d.set_item("reward_energy", t.energy)?;
-    d.set_item("reward_termination", t.termination)?;
-    d.set_item("slips", PyArray1::from_slice(py, &info.slips))?;
-    d.set_item(
-        "normal_loads_n",
-        PyArray1::from_slice(py, &info.normal_loads_n),
-    )?;
-    d.set_item("torques_nm", PyArray1::from_slice(py, &info.torques_nm))?;
-    d.set_item("energy_j", info.energy_j)?;
-    d.set_item("energy_absolute_j", info.energy_absolute_j)?;
-    d.set_item("distance_m", info.distance_m)?;
-    d.set_item("time_s", info.time_s)?;
-    d.set_item("body_speed_m_s", info.body_speed_m_s)?;
+    for (key, f) in SCALAR_INFO {
+        d.set_item(key, f(info))?;
+    }
+    for (key, f) in COUNT_INFO {
+        d.set_item(key, f(info))?;
+    }
+    for (key, f) in TRIPLE_INFO {
+        d.set_item(key, PyArray1::from_slice(py, &f(info)))?;
+    }
     d.set_item("end_reason", info.end_reason.name())?;
     Ok(d)
 }
@@ -414,40 +448,21 @@ impl PyVecEnv {
 fn infos_of<'py>(py: Python<'py>, rows: &[StepInfo]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let n = rows.len();
-    let col = |f: fn(&StepInfo) -> f64| PyArray1::from_iter(py, rows.iter().map(f));
-    let triple = |f: fn(&StepInfo) -> [f64; 3]| -> PyResult<Bound<'py, PyArray2<f64>>> {
-        PyArray1::from_iter(py, rows.iter().flat_map(f)).reshape([n, 3])
-    };
     let mask = PyArray1::from_vec(py, vec![true; n]);
     let put = |key: &str, value: Bound<'py, PyAny>| -> PyResult<()> {
         d.set_item(key, value)?;
         d.set_item(format!("_{key}"), mask.clone())
     };
-    put(
-        "reward_progress",
-        col(|i| i.reward_terms.progress).into_any(),
-    )?;
-    put(
-        "reward_slip_excess",
-        col(|i| i.reward_terms.slip_excess).into_any(),
-    )?;
-    put(
-        "reward_slip_spread",
-        col(|i| i.reward_terms.slip_spread).into_any(),
-    )?;
-    put("reward_energy", col(|i| i.reward_terms.energy).into_any())?;
-    put(
-        "reward_termination",
-        col(|i| i.reward_terms.termination).into_any(),
-    )?;
-    put("slips", triple(|i| i.slips)?.into_any())?;
-    put("normal_loads_n", triple(|i| i.normal_loads_n)?.into_any())?;
-    put("torques_nm", triple(|i| i.torques_nm)?.into_any())?;
-    put("energy_j", col(|i| i.energy_j).into_any())?;
-    put("energy_absolute_j", col(|i| i.energy_absolute_j).into_any())?;
-    put("distance_m", col(|i| i.distance_m).into_any())?;
-    put("time_s", col(|i| i.time_s).into_any())?;
-    put("body_speed_m_s", col(|i| i.body_speed_m_s).into_any())?;
+    for (key, f) in SCALAR_INFO {
+        put(key, PyArray1::from_iter(py, rows.iter().map(f)).into_any())?;
+    }
+    for (key, f) in COUNT_INFO {
+        put(key, PyArray1::from_iter(py, rows.iter().map(f)).into_any())?;
+    }
+    for (key, f) in TRIPLE_INFO {
+        let array = PyArray1::from_iter(py, rows.iter().flat_map(f)).reshape([n, 3])?;
+        put(key, array.into_any())?;
+    }
     let reasons = PyList::new(py, rows.iter().map(|i| i.end_reason.name()))?;
     let np = py.import("numpy")?;
     put("end_reason", np.call_method1("array", (reasons,))?)?;

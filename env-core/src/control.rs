@@ -9,7 +9,9 @@
 //! baselines' policy helpers use it to act on single and vector envs.
 
 use crate::error::{CoreError, Result};
+use crate::observation::VectorSpec;
 use crate::rover::{NUM_WHEELS, RoverConfig, RoverOutputs};
+use crate::terramechanics::WongReece;
 
 /// Number of always-present observation components (the measured part of the observation).
 pub const MEASURED_OBS: usize = 14;
@@ -37,9 +39,10 @@ pub struct Measurements {
 }
 
 impl Measurements {
-    /// Parses the measured components of an observation vector (at least [`MEASURED_OBS`] long;
-    /// the privileged components after them are ignored). Fails on a short or non-finite vector.
-    pub fn from_observation(obs: &[f32]) -> Result<Self> {
+    /// Parses the measured components of an observation vector laid out by `spec` (at least
+    /// [`MEASURED_OBS`] long; the privileged components after them are ignored), undoing its
+    /// normalisation. Fails on a short or non-finite vector.
+    pub fn from_observation(obs: &[f32], spec: &VectorSpec) -> Result<Self> {
         if obs.len() < MEASURED_OBS {
             return Err(CoreError::input(
                 "observation",
@@ -55,7 +58,16 @@ impl Measurements {
                 format!("element {i} is {} (must be finite)", obs[i]),
             ));
         }
-        let o = |i: usize| f64::from(obs[i]);
+        if spec.len() < MEASURED_OBS {
+            return Err(CoreError::input(
+                "spec",
+                format!(
+                    "has {} components, at least {MEASURED_OBS} expected",
+                    spec.len()
+                ),
+            ));
+        }
+        let o = |i: usize| spec.physical(i, f64::from(obs[i]));
         Ok(Self::from_vector(&std::array::from_fn(o)))
     }
 
@@ -85,6 +97,9 @@ pub struct ControlInput<'a> {
     /// The episode's rover (torque limit, wheel radius, spin inertia), so controllers need no
     /// copy of the config and follow randomised parameters.
     pub rover: &'a RoverConfig,
+    /// The wheel–soil model of each of the terrain's soils (index = a wheel's `soil_index`): the
+    /// privileged soil knowledge of model-based controllers.
+    pub models: &'a [WongReece],
     /// The env step the torques are held for, s.
     pub dt_s: f64,
 }

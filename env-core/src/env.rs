@@ -2,28 +2,23 @@
 //! with the observation, reward and episode ends of a [`ScenarioConfig`].
 //!
 //! # Observation
-//! A flat `f32` vector; [`Env::observation_spec`] names every component with its unit and bounds
-//! (the Python spaces and the docs are built from it). Always present, in order: wheel spin rates
-//! (3), applied motor torques (3), body pitch and pitch rate, bogie angle, estimated body speed,
-//! slip ratios from that estimate (3), the commanded speed. Then the privileged terms selected by
+//! A flat `f32` vector; [`Env::observation_spec`] names every component with its unit, bounds and
+//! normalisation ([`crate::observation`]; the Python spaces and the docs are built from it).
+//! Always present, in order: wheel spin rates (3), applied motor torques (3), body pitch and pitch
+//! rate, bogie angle, estimated body speed, slip ratios from that estimate (3), the commanded
+//! speed. Then the privileged terms selected by
 //! [`PrivilegedConfig`](crate::scenario::PrivilegedConfig). Sensor noise (seeded) is added to the
 //! measured terms; the estimated slip uses the noisy speed and spin rates. Every component is
-//! clipped to its (finite, generous) bounds.
+//! clipped to its operating envelope, and the clipped components are counted in the step info.
 //!
 //! # Action
 //! Three values in [−1, 1] (one per wheel; finite values outside are clipped), scaled by the motor
 //! torque limit; in `residual` mode added to the base controller's torque. The torque is held over
 //! the env step's substeps; the motor envelope applies at every substep.
 //!
-//! # Reward (each term O(1) per step, weights in [`RewardConfig`](crate::scenario::RewardConfig))
-//! - `progress` = w_p · clip(Δx / (v* Δt), −1, 1): +w_p per step at the commanded speed v*;
-//! - `slip_excess` = −w_e · mean max(|λᵢ| − λ_tol, 0)/(1 − λ_tol);
-//! - `slip_spread` = −w_s · mean |λᵢ − λ̄| / 0.5;
-//! - `energy` = −w_E · ΔE⁺ / (3 T_max (v*/r) Δt): the step's motor energy over what three motors
-//!   at full torque and the commanded wheel rate would spend;
-//! - `termination` = −w_t once when the episode ends by tip-over or immobilisation.
-//!
-//! The slips in the reward are the true ones (the simulator's).
+//! # Reward
+//! See [`crate::reward`]: progress on new ground, arrival at the goal, failure, energy per metre,
+//! slip beyond the terrain's need ([`crate::traction`]) and slip spread, each in the step info.
 //!
 //! # Episode ends
 //! Terminated: goal distance reached, tip-over (|pitch| beyond the limit), or immobilised (less
@@ -39,60 +34,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::{ControlInput, Controller, MEASURED_OBS, Measurements};
 use crate::error::{CoreError, Result};
+use crate::metrics::{EpisodeStats, StepRecord};
+use crate::observation::MAX_OBS;
+pub use crate::observation::{Component, VectorSpec, action_spec, observation_spec};
+pub use crate::reward::RewardTerms;
+use crate::reward::{Slides, StepOutcome, reward_terms};
 use crate::rover::{NUM_WHEELS, Rover};
 use crate::scenario::{ActionMode, ScenarioConfig};
 use crate::terrain::Terrain;
-
-/// One component of an observation or action vector.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Component {
-    /// Name, e.g. `spin_rate_front`.
-    pub name: String,
-    /// Unit, e.g. `rad/s` (`1` for dimensionless).
-    pub unit: String,
-    /// Lower bound (may be −∞).
-    pub low: f64,
-    /// Upper bound (may be +∞).
-    pub high: f64,
-    /// One-line description.
-    pub description: String,
-}
-
-/// The layout of a vector: its components in order.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub struct VectorSpec {
-    /// Components, in vector order.
-    pub components: Vec<Component>,
-}
-
-impl VectorSpec {
-    /// Number of components.
-    pub fn len(&self) -> usize {
-        self.components.len()
-    }
-
-    /// True when there are no components.
-    pub fn is_empty(&self) -> bool {
-        self.components.is_empty()
-    }
-
-    /// One component per wheel, named `{prefix}_front`, `{prefix}_middle`, `{prefix}_rear`.
-    fn push_per_wheel(&mut self, prefix: &str, unit: &str, low: f64, high: f64, description: &str) {
-        for wheel in ["front", "middle", "rear"] {
-            self.push(&format!("{prefix}_{wheel}"), unit, low, high, description);
-        }
-    }
-
-    fn push(&mut self, name: &str, unit: &str, low: f64, high: f64, description: &str) {
-        self.components.push(Component {
-            name: name.into(),
-            unit: unit.into(),
-            low,
-            high,
-            description: description.into(),
-        });
-    }
-}
+use crate::traction::{TractionTable, needed_slip};
 
 /// Why an episode ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -132,28 +82,6 @@ impl EndReason {
     }
 }
 
-/// The reward's terms; they add up to the reward.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct RewardTerms {
-    /// Progress at the commanded speed.
-    pub progress: f64,
-    /// Excess-slip penalty (≤ 0).
-    pub slip_excess: f64,
-    /// Slip-spread penalty (≤ 0).
-    pub slip_spread: f64,
-    /// Energy penalty (≤ 0).
-    pub energy: f64,
-    /// End-of-episode penalty (≤ 0).
-    pub termination: f64,
-}
-
-impl RewardTerms {
-    /// The reward: the sum of the terms.
-    pub fn total(&self) -> f64 {
-        self.progress + self.slip_excess + self.slip_spread + self.energy + self.termination
-    }
-}
-
 /// Per-step information (Gymnasium's `info`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct StepInfo {
@@ -161,6 +89,8 @@ pub struct StepInfo {
     pub reward_terms: RewardTerms,
     /// True slip ratio of each wheel.
     pub slips: [f64; NUM_WHEELS],
+    /// The slip the terrain needs now ([`crate::traction::needed_slip`]).
+    pub needed_slip: f64,
     /// Normal load of each wheel, N.
     pub normal_loads_n: [f64; NUM_WHEELS],
     /// Motor torque applied to each wheel, N·m.
@@ -175,8 +105,12 @@ pub struct StepInfo {
     pub time_s: f64,
     /// Body speed, m/s.
     pub body_speed_m_s: f64,
+    /// Observation components clipped to their bounds in this observation.
+    pub obs_clipped: u32,
     /// Why the episode ended (or `Running`).
     pub end_reason: EndReason,
+    /// The episode's statistics so far (return, energy per metre, slip excess, ...).
+    pub episode: EpisodeStats,
 }
 
 /// Draws a randomised reset may make before it reports the last draw's error.
@@ -185,6 +119,17 @@ pub const MAX_DRAWS: usize = 32;
 /// Number of always-present observation components.
 const BASE_OBS: usize = MEASURED_OBS;
 
+/// The traction tables of a rover's soils ([`crate::traction`]), one per soil index.
+fn traction_tables(rover: &Rover) -> Result<Arc<[TractionTable]>> {
+    let c = rover.config();
+    let static_load = c.side_mass_kg() * c.gravity_m_s2 / NUM_WHEELS as f64;
+    rover
+        .models()
+        .iter()
+        .map(|m| TractionTable::new(m, static_load))
+        .collect()
+}
+
 /// The single environment.
 #[derive(Debug, Clone)]
 pub struct Env {
@@ -192,6 +137,8 @@ pub struct Env {
     /// The terrain built at construction (used when the randomisation draws nothing terrain-wise).
     base_terrain: Arc<Terrain>,
     rover: Rover,
+    /// The traction table of each of the rover's soils (for the needed slip).
+    traction: Arc<[TractionTable]>,
     rng: ChaCha8Rng,
     /// The base controller of `residual` mode (None in `torque` mode).
     base: Option<Box<dyn Controller>>,
@@ -208,7 +155,6 @@ pub struct Env {
     progress_ring: Vec<f32>,
     ring_head: usize,
     ring_len: usize,
-    steps: u64,
     last_torques: [f64; NUM_WHEELS],
     last_info: StepInfo,
     ended: EndReason,
@@ -280,6 +226,7 @@ impl Env {
             _ => {}
         }
         let rover = Rover::new(scenario.rover, base_terrain.clone(), scenario.start_x_m)?;
+        let traction = traction_tables(&rover)?;
         let ring = (scenario.episode.immobile_time_s / scenario.control_dt_s()).ceil() as usize + 1;
         Ok(Self {
             obs_spec,
@@ -288,6 +235,7 @@ impl Env {
             scenario,
             base_terrain,
             rover,
+            traction,
             rng: ChaCha8Rng::seed_from_u64(0),
             base,
             measured: Measurements::default(),
@@ -296,7 +244,6 @@ impl Env {
             progress_ring: vec![0.0; ring.max(2)],
             ring_head: 0,
             ring_len: 0,
-            steps: 0,
             last_torques: [0.0; NUM_WHEELS],
             last_info: StepInfo::default(),
             ended: EndReason::Running,
@@ -320,6 +267,7 @@ impl Env {
             measured: &self.measured,
             privileged: self.rover.outputs(),
             rover: &self.episode_scenario.rover,
+            models: self.rover.models(),
             dt_s: self.episode_scenario.control_dt_s(),
         }
     }
@@ -355,9 +303,19 @@ impl Env {
         &self.rover
     }
 
+    /// The traction tables of the current episode's soils (index = soil index).
+    pub fn traction_tables(&self) -> &[TractionTable] {
+        &self.traction
+    }
+
     /// The last step's info (or the reset's).
     pub fn info(&self) -> &StepInfo {
         &self.last_info
+    }
+
+    /// The statistics of the current episode so far.
+    pub fn episode_stats(&self) -> &EpisodeStats {
+        &self.last_info.episode
     }
 
     /// Why the current episode ended, or `Running`.
@@ -378,8 +336,9 @@ impl Env {
         if self.scenario.randomization.is_active() {
             // A new terrain or rover: rebuild (allocates; fixed scenarios never come here). A draw
             // whose fields clash (e.g. a ditch too deep for its drawn width) is redrawn.
-            let (episode, rover) = self.draw_episode(&mut rng)?;
+            let (episode, rover, traction) = self.draw_episode(&mut rng)?;
             self.rover = rover;
+            self.traction = traction;
             self.episode_scenario = episode;
         } else {
             let snapshot = self.rover.snapshot();
@@ -399,19 +358,26 @@ impl Env {
         self.ring_head = 0;
         self.ring_len = 0;
         self.push_progress(self.start_x_m);
-        self.steps = 0;
         self.last_torques = [0.0; NUM_WHEELS];
         self.ended = EndReason::Running;
         self.has_reset = true;
-        self.last_info = self.info_now(RewardTerms::default());
-        self.write_observation(obs);
+        let needed = needed_slip(&self.traction, &self.rover.outputs().wheels);
+        self.last_info = self.info_now(RewardTerms::default(), needed, EpisodeStats::default());
+        let clipped = self.write_observation(obs);
+        self.last_info.obs_clipped = clipped;
+        self.last_info.episode.obs_clipped = u64::from(clipped);
         Ok(())
     }
 
     /// Draws a randomised episode: the scenario's ranges (uniform, lo + u (hi − lo)), the terrain
-    /// seed, the terrain and the rover placed at rest. Up to [`MAX_DRAWS`] draws, for ranges whose
-    /// fields constrain each other; the last error if none builds.
-    fn draw_episode(&self, rng: &mut ChaCha8Rng) -> Result<(Arc<ScenarioConfig>, Rover)> {
+    /// seed, the terrain, the rover placed at rest and its traction tables (the current ones when
+    /// the soils and the wheel are unchanged). Up to [`MAX_DRAWS`] draws, for ranges whose fields
+    /// constrain each other; the last error if none builds.
+    #[allow(clippy::type_complexity)]
+    fn draw_episode(
+        &self,
+        rng: &mut ChaCha8Rng,
+    ) -> Result<(Arc<ScenarioConfig>, Rover, Arc<[TractionTable]>)> {
         let randomization = &self.scenario.randomization;
         let mut last_error = None;
         for _ in 0..MAX_DRAWS {
@@ -435,7 +401,17 @@ impl Env {
                         self.base_terrain.clone()
                     };
                     let rover = Rover::new(episode.rover, terrain, episode.start_x_m)?;
-                    Ok((Arc::new(episode), rover))
+                    let same_models = rover.config().wheel == self.rover.config().wheel
+                        && rover.config().side_mass_kg() * rover.config().gravity_m_s2
+                            == self.rover.config().side_mass_kg()
+                                * self.rover.config().gravity_m_s2
+                        && rover.terrain().soils() == self.rover.terrain().soils();
+                    let traction = if same_models {
+                        self.traction.clone()
+                    } else {
+                        traction_tables(&rover)?
+                    };
+                    Ok((Arc::new(episode), rover, traction))
                 });
             match attempt {
                 Ok(done) => return Ok(done),
@@ -498,12 +474,12 @@ impl Env {
         let sc = Arc::clone(&self.episode_scenario);
         let limit = sc.rover.motor_torque_limit_nm;
         let dt = sc.control_dt_s();
-        let v_cmd = sc.control.commanded_speed_m_s;
         let base = match self.base.as_mut() {
             Some(base) => base.torques(&ControlInput {
                 measured: &self.measured,
                 privileged: self.rover.outputs(),
                 rover: &sc.rover,
+                models: self.rover.models(),
                 dt_s: dt,
             }),
             None => [0.0; NUM_WHEELS],
@@ -514,7 +490,6 @@ impl Env {
         }
         // On a simulation error, put the rover back so the env is unchanged.
         let snapshot = self.rover.snapshot();
-        let x_before = snapshot.state.pose.x_m;
         let e_before = snapshot.state.energy.positive_j;
         for _ in 0..sc.control.substeps {
             if let Err(e) = self.rover.step(&torques, sc.control.physics_dt_s) {
@@ -527,13 +502,13 @@ impl Env {
         }
         // Observation, reward, info and the controllers all see the end-of-step state.
         self.rover.refresh_outputs();
-        self.steps += 1;
         self.last_torques = [0, 1, 2].map(|i| self.rover.outputs().wheels[i].motor_torque_nm);
         let state = *self.rover.state();
         self.push_progress(state.pose.x_m);
 
         let ep = &sc.episode;
-        let reason = if state.pose.x_m - self.start_x_m >= ep.goal_distance_m {
+        let distance = state.pose.x_m - self.start_x_m;
+        let reason = if distance >= ep.goal_distance_m {
             EndReason::Goal
         } else if state.pose.pitch_rad.abs() > ep.tipover_pitch_deg.to_radians() {
             EndReason::TipOver
@@ -545,33 +520,41 @@ impl Env {
             EndReason::Running
         };
 
-        let rw = &sc.reward;
-        let slips = self.rover.outputs().wheels.map(|w| w.slip);
-        let mean_slip = slips.iter().sum::<f64>() / NUM_WHEELS as f64;
-        let tol = rw.slip_tolerance;
-        let excess = slips
-            .iter()
-            .map(|s| (s.abs() - tol).max(0.0) / (1.0 - tol))
-            .sum::<f64>()
-            / NUM_WHEELS as f64;
-        let spread =
-            slips.iter().map(|s| (s - mean_slip).abs()).sum::<f64>() / NUM_WHEELS as f64 / 0.5;
-        let r = sc.rover.wheel.radius_m;
-        let reference_energy = NUM_WHEELS as f64 * limit * (v_cmd / r) * dt;
-        let terms = RewardTerms {
-            progress: rw.progress * ((state.pose.x_m - x_before) / (v_cmd * dt)).clamp(-1.0, 1.0),
-            slip_excess: -rw.slip_excess * excess,
-            slip_spread: -rw.slip_spread * spread,
-            energy: -rw.energy * (state.energy.positive_j - e_before) / reference_energy,
-            termination: if matches!(reason, EndReason::TipOver | EndReason::Immobilised) {
-                -rw.termination
-            } else {
-                0.0
+        let wheels = self.rover.outputs().wheels;
+        let needed = needed_slip(&self.traction, &wheels);
+        let furthest_before = self.last_info.episode.furthest_m;
+        let furthest = furthest_before.max(distance);
+        let slides = Slides::of(&wheels, needed, sc.rover.wheel.radius_m, dt);
+        let terms = reward_terms(
+            &sc.reward,
+            &StepOutcome {
+                furthest_before_m: furthest_before,
+                furthest_after_m: furthest,
+                energy_j: state.energy.positive_j - e_before,
+                slides,
+                end: reason,
+                goal_distance_m: ep.goal_distance_m,
+                commanded_speed_m_s: sc.control.commanded_speed_m_s,
+                dt_s: dt,
+                weight_n: sc.rover.side_mass_kg() * sc.rover.gravity_m_s2,
             },
-        };
+        );
+        let mut stats = self.last_info.episode;
+        stats.push(&StepRecord {
+            reward: terms.total(),
+            time_s: state.time_s,
+            furthest_m: furthest,
+            energy_j: state.energy.positive_j,
+            slips: wheels.map(|w| w.slip),
+            needed_slip: needed,
+            slides,
+            reached_goal: reason == EndReason::Goal,
+        });
         self.ended = reason;
-        self.last_info = self.info_now(terms);
-        self.write_observation(obs);
+        self.last_info = self.info_now(terms, needed, stats);
+        let clipped = self.write_observation(obs);
+        self.last_info.obs_clipped = clipped;
+        self.last_info.episode.obs_clipped += u64::from(clipped);
         Ok((
             terms.total(),
             reason.is_terminal(),
@@ -598,12 +581,13 @@ impl Env {
         newest - oldest < self.episode_scenario.episode.immobile_distance_m
     }
 
-    fn info_now(&self, terms: RewardTerms) -> StepInfo {
+    fn info_now(&self, terms: RewardTerms, needed_slip: f64, episode: EpisodeStats) -> StepInfo {
         let s = self.rover.state();
         let o = self.rover.outputs();
         StepInfo {
             reward_terms: terms,
             slips: o.wheels.map(|w| w.slip),
+            needed_slip,
             normal_loads_n: o.wheels.map(|w| w.normal_load_n),
             torques_nm: self.last_torques,
             energy_j: s.energy.positive_j,
@@ -611,11 +595,15 @@ impl Env {
             distance_m: s.pose.x_m - self.start_x_m,
             time_s: s.time_s,
             body_speed_m_s: o.body_speed_m_s,
+            obs_clipped: 0,
             end_reason: self.ended,
+            episode,
         }
     }
 
-    fn write_observation(&mut self, obs: &mut [f32]) {
+    /// Writes the observation of the current state into `obs` and keeps its measured part (in
+    /// physical units, as clipped) for the controllers; returns the number of clipped components.
+    fn write_observation(&mut self, obs: &mut [f32]) -> u32 {
         let sc = &self.episode_scenario;
         let noise = sc.observation.noise;
         let o = *self.rover.outputs();
@@ -635,7 +623,7 @@ impl Env {
         let pitch = o.pitch_rad + gauss(noise.angle_rad);
         let pitch_rate = o.pitch_rate_rad_s + gauss(noise.pitch_rate_rad_s);
         let bogie = o.bogie_rad + gauss(noise.angle_rad);
-        let mut v = [0.0f64; BASE_OBS];
+        let mut v = [0.0f64; MAX_OBS];
         v[0..3].copy_from_slice(&spin_meas);
         v[3..6].copy_from_slice(&self.last_torques);
         v[6] = pitch;
@@ -648,16 +636,10 @@ impl Env {
             v[10 + i] = ((rim - speed) / rim.abs().max(speed.abs()).max(eps)).clamp(-1.0, 1.0);
         }
         v[13] = sc.control.commanded_speed_m_s;
-        let spec = &self.obs_spec.components;
-        for ((o, x), c) in obs.iter_mut().zip(v.iter_mut()).zip(spec) {
-            *o = x.clamp(c.low, c.high) as f32;
-            *x = f64::from(*o);
-        }
-        self.measured = Measurements::from_vector(&v);
         let mut k = BASE_OBS;
         let p = sc.observation.privileged;
         let mut put = |x: f64| {
-            obs[k] = x.clamp(spec[k].low, spec[k].high) as f32;
+            v[k] = x;
             k += 1;
         };
         if p.normal_loads {
@@ -680,6 +662,10 @@ impl Env {
             put(soil.friction_angle_rad());
             put(soil.shear_modulus_m);
         }
+        let n = self.obs_spec.len();
+        let clipped = self.obs_spec.emit(&mut v[..n], obs);
+        self.measured = Measurements::from_vector(&std::array::from_fn(|i| v[i]));
+        clipped
     }
 }
 
@@ -688,140 +674,4 @@ fn standard_normal(rng: &mut ChaCha8Rng) -> f64 {
     let u1: f64 = 1.0 - rng.random::<f64>(); // (0, 1]
     let u2: f64 = rng.random::<f64>();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
-/// The observation layout of a scenario. Bounds are finite (Gymnasium's checker expects them) and
-/// generous: a value beyond them is clipped to them (documented per component).
-pub fn observation_spec(sc: &ScenarioConfig) -> VectorSpec {
-    use std::f64::consts::{FRAC_PI_2, PI};
-    let limit = sc.rover.motor_torque_limit_nm;
-    let r = sc.rover.wheel.radius_m;
-    let weight = sc.rover.side_mass_kg() * sc.rover.gravity_m_s2;
-    let mut s = VectorSpec::default();
-    s.push_per_wheel(
-        "spin_rate",
-        "rad/s",
-        -100.0,
-        100.0,
-        "wheel spin rate relative to its link, forward positive (measured; clipped to ±100)",
-    );
-    s.push_per_wheel(
-        "torque",
-        "N·m",
-        -limit,
-        limit,
-        "motor torque applied over the last step",
-    );
-    s.push(
-        "pitch",
-        "rad",
-        -PI,
-        PI,
-        "body pitch, nose-up positive (measured)",
-    );
-    s.push(
-        "pitch_rate",
-        "rad/s",
-        -10.0,
-        10.0,
-        "body pitch rate (measured; clipped to ±10)",
-    );
-    s.push(
-        "bogie_angle",
-        "rad",
-        -FRAC_PI_2,
-        FRAC_PI_2,
-        "bogie angle relative to the rocker (measured)",
-    );
-    s.push(
-        "speed_estimate",
-        "m/s",
-        -5.0,
-        5.0,
-        "estimated body speed along the body's axis (clipped to ±5)",
-    );
-    s.push_per_wheel(
-        "slip_estimate",
-        "1",
-        -1.0,
-        1.0,
-        "slip ratio from the speed estimate and the wheel's spin rate",
-    );
-    s.push(
-        "commanded_speed",
-        "m/s",
-        0.0,
-        1.0,
-        "the commanded body speed",
-    );
-    let p = sc.observation.privileged;
-    if p.normal_loads {
-        s.push_per_wheel(
-            "normal_load",
-            "N",
-            0.0,
-            10.0 * weight,
-            "true normal load (privileged; clipped to 10 m0 g)",
-        );
-    }
-    if p.true_slips {
-        s.push_per_wheel("slip", "1", -1.0, 1.0, "true slip ratio (privileged)");
-    }
-    if p.sinkages {
-        s.push_per_wheel(
-            "sinkage",
-            "m",
-            0.0,
-            2.0 * r,
-            "sinkage (privileged; clipped to 2 r)",
-        );
-    }
-    if p.terrain_slopes {
-        s.push_per_wheel(
-            "terrain_slope",
-            "rad",
-            -PI,
-            PI,
-            "contact angle of the terrain under the wheel, climbing positive (privileged)",
-        );
-    }
-    if p.soil {
-        s.push(
-            "soil_cohesion",
-            "Pa",
-            0.0,
-            1e6,
-            "cohesion of the soil under the middle wheel (privileged)",
-        );
-        s.push(
-            "soil_friction_angle",
-            "rad",
-            0.0,
-            FRAC_PI_2,
-            "friction angle of the soil under the middle wheel (privileged)",
-        );
-        s.push(
-            "soil_shear_modulus",
-            "m",
-            0.0,
-            1.0,
-            "shear deformation modulus K under the middle wheel (privileged; clipped to 1 m)",
-        );
-    }
-    s
-}
-
-/// The action layout of a scenario.
-pub fn action_spec(sc: &ScenarioConfig) -> VectorSpec {
-    let what = match sc.control.action_mode {
-        ActionMode::Torque => "motor torque",
-        ActionMode::Residual => "residual added to the base controller's torque",
-    };
-    let mut s = VectorSpec::default();
-    let description = format!(
-        "{what}, as a fraction of the {} N·m limit",
-        sc.rover.motor_torque_limit_nm
-    );
-    s.push_per_wheel("torque", "1", -1.0, 1.0, &description);
-    s
 }

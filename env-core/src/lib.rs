@@ -13,6 +13,11 @@
 //! - [`scenario`]: the scenario config (JSON) and the built-in scenarios;
 //! - [`control`]: the controller interface (measurements, privileged state, the trait);
 //! - [`mod@env`]: the single environment: observation, action, reward, episode ends;
+//! - [`observation`]: the observation and action layouts: bounds, units, normalisation;
+//! - [`reward`]: the reward's terms (progress on new ground, arrival, failure, energy per metre,
+//!   slip beyond the terrain's need);
+//! - [`traction`]: the slip the terrain needs (the reference of the reward's slip term);
+//! - [`metrics`]: episode statistics accumulated as the env steps;
 //! - [`vec_env`]: N sub-envs stepped in parallel with Gymnasium's autoreset modes;
 //! - [`drive`]: scripted drivers (speed hold) for examples and tests;
 //! - [`error`]: the crate's one error type.
@@ -23,12 +28,16 @@ pub mod control;
 pub mod drive;
 pub mod env;
 pub mod error;
+pub mod metrics;
+pub mod observation;
 pub mod quadrature;
+pub mod reward;
 pub mod rover;
 pub mod scenario;
 pub mod soil;
 pub mod terrain;
 pub mod terramechanics;
+pub mod traction;
 pub mod vec_env;
 pub mod wheel;
 

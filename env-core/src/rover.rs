@@ -467,6 +467,8 @@ pub struct WheelOutput {
     pub contact_angle_rad: f64,
     /// Number of contact regions (0 = airborne).
     pub contacts: usize,
+    /// Index into [`Terrain::soils`] of the soil under the deepest contact (0 when airborne).
+    pub soil_index: usize,
     /// Motor torque applied, N·m (after the limit; the holding torque for a locked wheel is not
     /// modelled and reported as 0).
     pub motor_torque_nm: f64,
@@ -618,6 +620,11 @@ impl Rover {
     /// The terrain.
     pub fn terrain(&self) -> &Arc<Terrain> {
         &self.terrain
+    }
+
+    /// The wheel–soil model of each soil of the terrain (index = [`WheelOutput::soil_index`]).
+    pub fn models(&self) -> &Arc<[WongReece]> {
+        &self.models
     }
 
     /// The current state.
@@ -1005,6 +1012,7 @@ impl Rover {
                     out.entry_angle_rad = w.entry_angle_rad;
                     out.contact_angle_rad = -n.x.atan2(n.y);
                     out.tangential_speed_m_s = v_t;
+                    out.soil_index = contact.soil_index;
                 }
                 out.normal_load_n += w.normal_n;
                 out.drawbar_pull_n += w.tangential_n;

@@ -32,6 +32,7 @@ pub enum ActionMode {
 #[serde(deny_unknown_fields, default)]
 pub struct ControlConfig {
     /// Commanded body speed, m/s. Default 200 m/h = 0.0556 m/s (the paper's). Allowed (0, 1].
+    /// The one control field that may be drawn per reset (`randomization.ranges`).
     pub commanded_speed_m_s: f64,
     /// Physics step, s. Default 0.005. Allowed [1e-5, 0.05] (the integrator is accurate to 0.6% up
     /// to 50 ms, see README's dt sweep).
@@ -85,46 +86,55 @@ pub struct NoiseConfig {
     pub pitch_rate_rad_s: f64,
 }
 
-/// What the observation contains beyond the always-present sensor terms.
+/// What the observation contains beyond the always-present sensor terms, and its scaling.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObservationConfig {
-    /// Privileged terms to append.
+    /// Privileged terms to append. Default none (the sensor-only observation).
     pub privileged: PrivilegedConfig,
-    /// Sensor noise.
+    /// Sensor noise. Default none.
     pub noise: NoiseConfig,
+    /// Emit every component as (x − offset)/scale, so its operating range is near [−1, 1] (the
+    /// offsets and scales are in the observation spec; see `observation`). Default false
+    /// (physical units).
+    pub normalize: bool,
 }
 
-/// Reward weights and scales (SPEC.md §7). Each term is O(1) per step; see `env` for formulas.
+/// Reward weights (SPEC.md §7; the terms and their scales are in the `reward` module). Each
+/// per-step term is O(1) at the commanded speed; arrival and failure are paid once.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
-    /// Weight of progress: +1 per step at the commanded speed (clipped to [−1, 1]). Default 1.0.
+    /// Weight of progress on new ground: +1 per step at the commanded speed, dimensionless.
+    /// Default 1. Allowed [0, 1e6].
     pub progress: f64,
-    /// Weight of the excess-slip penalty: mean over wheels of max(|λ| − tolerance, 0)/(1 −
-    /// tolerance), in [0, 1]. Default 0.5.
-    pub slip_excess: f64,
-    /// Weight of the slip-spread penalty: mean |λᵢ − λ̄| / 0.5, in [0, ~1]. Default 0.5.
-    pub slip_spread: f64,
-    /// Weight of the energy penalty: motor energy E⁺ spent in the step over the energy of all three
-    /// motors at full torque and the commanded speed's wheel rate, about [0, 1]. Default 0.2.
+    /// Arrival bonus at the goal, in units of the whole goal distance's progress (D/(v* Δt)
+    /// steps): 2 makes arriving worth twice the progress it took. Default 2. Allowed [0, 1e6].
+    pub arrival: f64,
+    /// Failure penalty at a tip-over or immobilisation, per reference step of the distance left
+    /// to the goal (≥ `progress` makes a failure cost at least the progress it forfeits).
+    /// Default 1. Allowed [0, 1e6].
+    pub failure: f64,
+    /// Weight of the energy term: the step's motor energy per metre at the commanded speed over
+    /// the side's weight (a cost of transport). Default 1. Allowed [0, 1e6].
     pub energy: f64,
-    /// Penalty on a tip-over or an immobilised end (once, at the end). Default 1.0.
-    pub termination: f64,
-    /// Slip magnitude tolerated before the excess penalty starts (dimensionless). Default 0.3
-    /// (about what an 8° slope needs with this soil and wheel). Allowed [0, 1).
-    pub slip_tolerance: f64,
+    /// Weight of the slip-excess term: the rims' slide beyond the needed slip per metre at the
+    /// commanded speed, per wheel. Default 1. Allowed [0, 1e6].
+    pub slip_excess: f64,
+    /// Weight of the slip-spread term: the rims' slide at |λᵢ − λ̄| per metre at the commanded
+    /// speed, per wheel. Default 0.25. Allowed [0, 1e6].
+    pub slip_spread: f64,
 }
 
 impl Default for RewardConfig {
     fn default() -> Self {
         Self {
             progress: 1.0,
-            slip_excess: 0.5,
-            slip_spread: 0.5,
-            energy: 0.2,
-            termination: 1.0,
-            slip_tolerance: 0.3,
+            arrival: 2.0,
+            failure: 1.0,
+            energy: 1.0,
+            slip_excess: 1.0,
+            slip_spread: 0.25,
         }
     }
 }
@@ -226,7 +236,7 @@ impl Default for ScenarioConfig {
 pub const MAX_WINDOW_STEPS: f64 = 1e6;
 
 /// Config paths that fix the sizes of the observation space or the env's buffers, and so cannot be
-/// randomised per reset.
+/// randomised per reset (but see [`RANDOMISABLE_CONTROL`]).
 const FIXED_PER_ENV: [&str; 6] = [
     "control.",
     "observation.",
@@ -235,6 +245,14 @@ const FIXED_PER_ENV: [&str; 6] = [
     "rover.motor_torque_limit_nm",
     "rover.quadrature_points",
 ];
+
+/// The one `control.` field that may be drawn per reset: the command, whose observation bounds
+/// follow its range.
+pub const RANDOMISABLE_CONTROL: &str = "control.commanded_speed_m_s";
+
+/// The range of the commanded speed drawn per reset by the `rough` scenario, m/s (150 to
+/// 250 m/h, the paper's 200 m/h ± 25%).
+pub const ROUGH_SPEED_RANGE_M_S: [f64; 2] = [150.0 / 3600.0, 250.0 / 3600.0];
 
 /// The names of the built-in scenarios.
 pub const BUILTIN_SCENARIOS: [&str; 4] = ["flat", "paper-slope", "paper-ditch", "rough"];
@@ -248,8 +266,9 @@ impl ScenarioConfig {
     /// - `paper-ditch`: the paper's ditch experiment: a trapezoidal ditch 0.10 m deep, 0.60 m wide
     ///   at the top, with 30° walls, its near edge 1.0 m ahead of the rocker pivot (the front wheel
     ///   reaches it after about 9 s); the default rover climbs out at the 5 N·m limit; 70 s;
-    /// - `rough`: seeded rough terrain with rocks over 30 m, the terrain's shape and the soil's
-    ///   cohesion, friction angle and shear modulus drawn at every reset; goal 10 m, 300 s.
+    /// - `rough`: seeded rough terrain with rocks over 30 m, the terrain's shape, the soil's
+    ///   cohesion, friction angle and shear modulus and the commanded speed (150–250 m/h) drawn
+    ///   at every reset; goal 10 m, 300 s.
     pub fn builtin(name: &str) -> Result<Self> {
         let mut s = Self {
             name: name.to_string(),
@@ -289,6 +308,7 @@ impl ScenarioConfig {
                     ("terrain.soil.cohesion_pa".to_string(), [100.0, 800.0]),
                     ("terrain.soil.friction_angle_deg".to_string(), [30.0, 40.0]),
                     ("terrain.soil.shear_modulus_m".to_string(), [0.012, 0.036]),
+                    (RANDOMISABLE_CONTROL.to_string(), ROUGH_SPEED_RANGE_M_S),
                 ]
                 .into_iter()
                 .collect();
@@ -383,21 +403,14 @@ impl ScenarioConfig {
         let r = &self.reward;
         for (name, v) in [
             ("reward.progress", r.progress),
+            ("reward.arrival", r.arrival),
+            ("reward.failure", r.failure),
+            ("reward.energy", r.energy),
             ("reward.slip_excess", r.slip_excess),
             ("reward.slip_spread", r.slip_spread),
-            ("reward.energy", r.energy),
-            ("reward.termination", r.termination),
         ] {
-            check_range(name, v, -1e6, true, 1e6, true)?;
+            check_range(name, v, 0.0, true, 1e6, true)?;
         }
-        check_range(
-            "reward.slip_tolerance",
-            r.slip_tolerance,
-            0.0,
-            true,
-            1.0,
-            false,
-        )?;
         let e = &self.episode;
         check_range(
             "episode.goal_distance_m",
@@ -479,7 +492,10 @@ impl ScenarioConfig {
                     format!("range [{lo}, {hi}] is too wide"),
                 ));
             }
-            if let Some(prefix) = FIXED_PER_ENV.iter().find(|p| key.starts_with(*p)) {
+            if let Some(prefix) = FIXED_PER_ENV
+                .iter()
+                .find(|p| key.starts_with(*p) && key != RANDOMISABLE_CONTROL)
+            {
                 return Err(CoreError::config(
                     field,
                     format!(
@@ -521,6 +537,18 @@ impl ScenarioConfig {
             crate::rover::Rover::new(cfg.rover, terrain, cfg.start_x_m).map_err(invalid)?;
         }
         Ok(())
+    }
+
+    /// The commanded speed's range over episodes, m/s: its randomisation range if it has one,
+    /// else its value twice.
+    pub fn commanded_speed_range(&self) -> (f64, f64) {
+        match self.randomization.ranges.get(RANDOMISABLE_CONTROL) {
+            Some([lo, hi]) => (*lo, *hi),
+            None => {
+                let v = self.control.commanded_speed_m_s;
+                (v, v)
+            }
+        }
     }
 
     /// control_dt = substeps × physics_dt, s.
@@ -643,6 +671,10 @@ mod tests {
             })
             .unwrap();
         drawn.validate().unwrap();
-        assert_eq!(drawn.terrain.soil.cohesion_pa, Some(450.0));
+        // Keys are drawn in order: the commanded speed at the middle of its range, the cohesion
+        // at the lower end of [100, 800].
+        let [lo, hi] = ROUGH_SPEED_RANGE_M_S;
+        assert!((drawn.control.commanded_speed_m_s - 0.5 * (lo + hi)).abs() < 1e-15);
+        assert_eq!(drawn.terrain.soil.cohesion_pa, Some(100.0));
     }
 }

@@ -9,8 +9,10 @@
 //!   step t; the returned observation is the reset one, the final observation and info are kept
 //!   ([`VecEnv::final_observations`], [`VecEnv::final_info`], flagged by
 //!   [`VecEnv::has_final`]); reward and flags are those of the final step.
-//! - `Disabled`: nothing resets by itself; stepping a sub-env whose episode has ended is an error
-//!   until it is reset through [`VecEnv::reset`] with a mask.
+//! - `Disabled`: nothing resets by itself. A sub-env whose episode has ended is frozen and costs no
+//!   physics: its action is ignored, its observation and info stay the final ones, its reward is
+//!   0 and its terminated/truncated flags stay as they were at the end, until it is reset through
+//!   [`VecEnv::reset`] with a mask. (An evaluation steps every sub-env until all have ended.)
 //!
 //! Sub-env i is seeded with `seed + i`, so its trajectory does not depend on N or on the number of
 //! threads: results are bit-identical for any thread count. A step allocates nothing (for
@@ -191,6 +193,12 @@ impl VecEnv {
         self.step_time.as_secs_f64()
     }
 
+    /// Runs `f` on the vector env's thread pool (for work over the sub-envs done beside the step,
+    /// such as computing their policies' actions in parallel).
+    pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        self.pool.install(f)
+    }
+
     /// Sub-env `i` (read-only).
     pub fn env(&self, i: usize) -> Option<&Env> {
         self.envs.get(i)
@@ -307,9 +315,9 @@ impl VecEnv {
 
     /// Steps every sub-env with its row of `actions` (N × 3, row-major, each in [−1, 1]).
     ///
-    /// Every action is checked before anything is stepped: a wrong length, a NaN or inf, a step
-    /// before the first reset, or (DISABLED) a step of an ended sub-env is an error that changes
-    /// nothing. A simulation error in sub-env i leaves that sub-env unchanged and is returned
+    /// Every action is checked before anything is stepped: a wrong length, a NaN or inf or a step
+    /// before the first reset is an error that changes nothing. (DISABLED: ended sub-envs are
+    /// frozen, see the module docs.) A simulation error in sub-env i leaves that sub-env unchanged and is returned
     /// after the others have stepped.
     pub fn step(&mut self, actions: &[f64]) -> Result<()> {
         let n = self.envs.len();
@@ -337,21 +345,6 @@ impl VecEnv {
         if !self.has_reset {
             return Err(CoreError::input("step", "call reset before the first step"));
         }
-        if self.mode == AutoresetMode::Disabled
-            && let Some(i) = self
-                .envs
-                .iter()
-                .position(|e| e.end_reason() != EndReason::Running)
-        {
-            return Err(CoreError::input(
-                "step",
-                format!(
-                    "sub-env {i} has ended ({}); with autoreset disabled, reset it first \
-                     (reset with a mask)",
-                    self.envs[i].end_reason().name()
-                ),
-            ));
-        }
         let d = self.obs_dim;
         let mode = self.mode;
         let errors = &mut self.errors;
@@ -374,6 +367,12 @@ impl VecEnv {
                     )| {
                         *err = None;
                         slot.has_final = false;
+                        if mode == AutoresetMode::Disabled && env.end_reason() != EndReason::Running
+                        {
+                            // Frozen until reset: no physics, reward 0, the end's flags kept.
+                            *reward = 0.0;
+                            return;
+                        }
                         if mode == AutoresetMode::NextStep && slot.needs_reset {
                             if let Err(e) = env.reset(None, obs) {
                                 *err = Some(e);

@@ -162,7 +162,7 @@ fn same_step_autoreset_keeps_the_final_observation_and_info() {
 }
 
 #[test]
-fn disabled_autoreset_refuses_to_step_an_ended_sub_env_until_it_is_reset() {
+fn disabled_autoreset_freezes_an_ended_sub_env_at_no_cost_until_it_is_reset() {
     let sc = scenario("flat", r#"{"episode": {"time_limit_s": 0.25}}"#);
     let mut v = VecEnv::new(sc, 2, 1, AutoresetMode::Disabled).unwrap();
     v.reset(Some(1), None).unwrap();
@@ -172,20 +172,23 @@ fn disabled_autoreset_refuses_to_step_an_ended_sub_env_until_it_is_reset() {
     }
     assert!(v.truncated()[0] && v.truncated()[1]);
     let before = v.observations().to_vec();
-    let err = v.step(&a).unwrap_err().to_string();
-    assert!(err.contains("sub-env 0 has ended"), "{err}");
-    assert_eq!(
-        v.observations(),
-        &before[..],
-        "the failed step changed nothing"
-    );
-    // Reset only sub-env 0: sub-env 1 is still ended, so stepping still fails, naming it.
-    v.reset(None, Some(&[true, false])).unwrap();
-    let err = v.step(&a).unwrap_err().to_string();
-    assert!(err.contains("sub-env 1 has ended"), "{err}");
-    v.reset(None, Some(&[false, true])).unwrap();
+    let info = *v.info(0).unwrap();
+    let info_1 = *v.info(1).unwrap();
+    // Stepping ended sub-envs is no error and no physics: everything stays as at the end, the
+    // flags too, and the reward is 0.
     v.step(&a).unwrap();
-    assert!(!v.truncated()[0] && !v.truncated()[1]);
+    assert_eq!(v.observations(), &before[..]);
+    assert_eq!(*v.info(0).unwrap(), info);
+    assert!(v.truncated()[0] && v.truncated()[1]);
+    assert_eq!(v.rewards(), &[0.0, 0.0]);
+    // Reset only sub-env 0: it steps again while sub-env 1 stays frozen at its end.
+    v.reset(None, Some(&[true, false])).unwrap();
+    v.step(&a).unwrap();
+    assert!(!v.truncated()[0] && v.truncated()[1]);
+    assert!((v.info(0).unwrap().time_s - 0.05).abs() < 1e-9);
+    let d = v.observation_spec().len();
+    assert_eq!(&v.observations()[d..], &before[d..]);
+    assert_eq!(*v.info(1).unwrap(), info_1);
 }
 
 #[test]
@@ -211,6 +214,7 @@ fn reward_terms_add_up_and_zero_torque_on_the_slope_ends_immobilised() {
     let mut env = Env::new(sc.clone()).unwrap();
     let mut obs = vec![0.0; env.observation_spec().len()];
     env.reset(Some(0), &mut obs).unwrap();
+    let step_m = sc.control.commanded_speed_m_s * sc.control_dt_s();
     let mut steps = 0;
     loop {
         let (reward, te, tr) = env.step(&[0.0; 3], &mut obs).unwrap();
@@ -223,27 +227,39 @@ fn reward_terms_add_up_and_zero_torque_on_the_slope_ends_immobilised() {
             assert!(te && !tr);
             assert_eq!(info.end_reason, EndReason::Immobilised);
             assert!(info.distance_m < 0.02, "distance {}", info.distance_m);
-            assert!(info.reward_terms.termination < 0.0);
+            // The failure costs the progress it forfeits: the whole goal distance, less the
+            // ground covered.
+            let forfeited = (sc.episode.goal_distance_m - info.episode.furthest_m) / step_m;
+            assert!(
+                info.reward_terms.failure <= -forfeited + 1e-9,
+                "{} vs {forfeited}",
+                info.reward_terms.failure
+            );
+            assert!((info.episode.reward_sum - env.episode_stats().reward_sum).abs() == 0.0);
             break;
         }
     }
     let control_dt = sc.control_dt_s();
     assert_eq!(steps, (10.0 / control_dt).round() as usize);
-    // Driving at full torque it climbs instead and earns progress.
+    // Driving at full torque it climbs instead and earns progress: one unit per commanded step's
+    // worth of new ground, whatever the speed.
     env.reset(Some(0), &mut obs).unwrap();
     let mut total = 0.0;
+    let mut sum = 0.0;
     for _ in 0..100 {
         let (r, te, tr) = env.step(&[1.0; 3], &mut obs).unwrap();
         total += env.info().reward_terms.progress;
+        sum += r;
         assert!(r.is_finite() && !te && !tr);
     }
-    // 100 steps of 0.05 s; faster than the commanded speed, the progress term is capped at 1.
-    assert!(total > 50.0, "progress {total}");
+    let furthest = env.episode_stats().furthest_m;
+    assert!(furthest > 0.2, "distance {furthest}");
     assert!(
-        env.info().distance_m > 0.2,
-        "distance {}",
-        env.info().distance_m
+        (total - furthest / step_m).abs() < 1e-9 * total,
+        "progress {total}"
     );
+    assert!((env.episode_stats().reward_sum - sum).abs() < 1e-9 * sum.abs());
+    assert_eq!(env.episode_stats().steps, 100);
 }
 
 #[test]
@@ -343,7 +359,8 @@ fn observation_spec_describes_the_vector_and_bounds_hold() {
         env.step(&action(0, t), &mut obs).unwrap();
         for (c, &x) in spec.components.iter().zip(&obs) {
             assert!(
-                x.is_finite() && f64::from(x) >= c.low && f64::from(x) <= c.high,
+                // As the float32 Box checks it.
+                x.is_finite() && x >= c.low as f32 && x <= c.high as f32,
                 "{} = {x}",
                 c.name
             );
@@ -404,6 +421,10 @@ fn bad_randomisation_is_refused_when_the_env_is_built() {
     for (ranges, words) in [
         (r#"{"terrain.soil.k_c": [-1e308, 1e308]}"#, "too wide"),
         (r#"{"control.substeps": [5, 10]}"#, "cannot be randomised"),
+        (
+            r#"{"control.commanded_speed_m_s": [0.0, 0.1]}"#,
+            "lower end",
+        ),
         (
             r#"{"rover.motor_torque_limit_nm": [4, 6]}"#,
             "cannot be randomised",
@@ -483,4 +504,83 @@ fn an_unseeded_first_vector_reset_still_gives_distinct_sub_envs() {
             .to_string()
             .contains("overflows")
     );
+}
+
+#[test]
+fn the_commanded_speed_is_drawn_per_episode_and_observed() {
+    let sc = ScenarioConfig::builtin("rough").unwrap();
+    let (lo, hi) = sc.commanded_speed_range();
+    let mut env = Env::new(sc).unwrap();
+    let mut obs = vec![0.0; env.observation_spec().len()];
+    let mut seen = Vec::new();
+    for seed in 0..20 {
+        env.reset(Some(seed), &mut obs).unwrap();
+        let v = env.episode_scenario().control.commanded_speed_m_s;
+        assert!((lo..=hi).contains(&v), "{v}");
+        // The observation carries it, and so do the controllers' measurements.
+        assert_eq!(obs[13], v as f32);
+        assert_eq!(env.measurements().commanded_speed_m_s, f64::from(v as f32));
+        seen.push(v);
+    }
+    let spread = seen.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+        - seen.iter().cloned().fold(f64::INFINITY, f64::min);
+    assert!(spread > 0.5 * (hi - lo), "drawn speeds span {spread}");
+}
+
+#[test]
+fn normalised_observations_are_the_physical_ones_rescaled_and_change_nothing_else() {
+    let privileged = r#"{"observation": {"privileged": {"normal_loads": true, "true_slips": true,
+        "sinkages": true, "terrain_slopes": true, "soil": true}}}"#;
+    let physical = scenario("rough", privileged);
+    let mut normalised = physical.clone();
+    normalised.observation.normalize = true;
+    let mut a = Env::new(physical).unwrap();
+    let mut b = Env::new(normalised).unwrap();
+    let spec = b.observation_spec().clone();
+    let (mut oa, mut ob) = (vec![0.0; spec.len()], vec![0.0; spec.len()]);
+    a.reset(Some(3), &mut oa).unwrap();
+    b.reset(Some(3), &mut ob).unwrap();
+    for t in 0..100 {
+        let (ra, _, _) = a.step(&action(0, t), &mut oa).unwrap();
+        let (rb, _, _) = b.step(&action(0, t), &mut ob).unwrap();
+        assert_eq!(ra.to_bits(), rb.to_bits());
+        assert_eq!(a.measurements(), b.measurements());
+        for (i, c) in spec.components.iter().enumerate() {
+            let back = spec.physical(i, f64::from(ob[i]));
+            let tol = 1e-6 * c.scale.max(f64::from(oa[i]).abs());
+            assert!(
+                (back - f64::from(oa[i])).abs() <= tol,
+                "{}: {back} vs {}",
+                c.name,
+                oa[i]
+            );
+        }
+    }
+    // The operating range is O(1): on this rough drive every component stays within ±20.
+    assert!(ob.iter().all(|x| x.abs() < 20.0), "{ob:?}");
+}
+
+#[test]
+fn clipping_to_the_envelope_is_counted() {
+    // Motors with a low no-load speed bound the spin rates at ±0.3 rad/s; rolling down a 12°
+    // slope the wheels spin faster than that (about 1.8 rad/s after 5 s).
+    let sc = scenario(
+        "flat",
+        r#"{"rover": {"motor_no_load_speed_rad_s": 0.3},
+            "terrain": {"profile": {"family": "slope", "run_in_m": -5, "angle_deg": -12}}}"#,
+    );
+    let mut env = Env::new(sc).unwrap();
+    let mut obs = vec![0.0; env.observation_spec().len()];
+    env.reset(Some(0), &mut obs).unwrap();
+    let mut clipped_steps = 0;
+    for _ in 0..100 {
+        env.step(&[0.0; 3], &mut obs).unwrap();
+        let info = env.info();
+        if info.obs_clipped > 0 {
+            clipped_steps += 1;
+            assert!(obs[..3].iter().any(|x| x.abs() == 0.3));
+        }
+    }
+    assert!(clipped_steps > 0);
+    assert!(env.episode_stats().obs_clipped >= clipped_steps);
 }

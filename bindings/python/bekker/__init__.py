@@ -3,8 +3,10 @@
 The physics lives in a Rust core (``bekker._native``); this package is its Python face.
 
 - :class:`RoverEnv` / :class:`RoverVectorEnv`: the Gymnasium environments; importing bekker
-  registers one id per built-in scenario (``bekker/Flat-v0``, ``bekker/PaperSlope-v0``,
-  ``bekker/PaperDitch-v0``, ``bekker/Rough-v0``) for ``gymnasium.make`` and ``gymnasium.make_vec``.
+  registers one id per built-in scenario (``bekker/Flat-v1``, ``bekker/PaperSlope-v1``,
+  ``bekker/PaperDitch-v1``, ``bekker/Rough-v1``) for ``gymnasium.make`` and ``gymnasium.make_vec``.
+  (The ``-v0`` versions, with the earlier reward and observation bounds, are retired: Gymnasium
+  names the ``-v1`` successor when one asks for them.)
 - :mod:`bekker.baselines`: the reference controllers (velocity PID, kn, the paper's SMC) as
   policies on the single and the vector env, and closed-loop rollouts.
 - :mod:`bekker.terramechanics`: the Wong–Reece wheel–soil model, vectorised over numpy arrays.
@@ -30,10 +32,10 @@ from bekker.errors import (
 
 #: Gymnasium id of each built-in scenario.
 ENV_IDS: dict[str, str] = {
-    "flat": "bekker/Flat-v0",
-    "paper-slope": "bekker/PaperSlope-v0",
-    "paper-ditch": "bekker/PaperDitch-v0",
-    "rough": "bekker/Rough-v0",
+    "flat": "bekker/Flat-v1",
+    "paper-slope": "bekker/PaperSlope-v1",
+    "paper-ditch": "bekker/PaperDitch-v1",
+    "rough": "bekker/Rough-v1",
 }
 
 for _scenario, _env_id in ENV_IDS.items():

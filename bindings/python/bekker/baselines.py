@@ -4,7 +4,7 @@ vector env.
 Each factory binds a controller to an env and returns a :class:`Policy`; calling it with the env's
 observation gives the action for ``env.step``::
 
-    env = gymnasium.make("bekker/PaperSlope-v0")
+    env = gymnasium.make("bekker/PaperSlope-v1")
     policy = bekker.baselines.smc(env)
     obs, info = env.reset(seed=0)
     while True:

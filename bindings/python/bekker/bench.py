@@ -2,7 +2,7 @@
 
 Measured side by side on the same machine, each with a warm-up and repeated trials (medians):
 
-- single env through ``gymnasium.make``: ``bekker/PaperSlope-v0`` against Gymnasium's
+- single env through ``gymnasium.make``: ``bekker/PaperSlope-v1`` against Gymnasium's
   ``HalfCheetah-v5`` (MuJoCo) and ``Pendulum-v1``, env-steps/s with random actions (drawn before the
   timing, the same for every env);
 - vector env through ``gymnasium.make_vec`` (N = 64, 256, 1024; the Rust batch with 1 and 2
@@ -40,7 +40,7 @@ from bekker import _native
 
 __all__ = ["Results", "main", "run"]
 
-BEKKER_ID = "bekker/PaperSlope-v0"
+BEKKER_ID = "bekker/PaperSlope-v1"
 PEERS = ("HalfCheetah-v5", "Pendulum-v1")
 VECTOR_SIZES = (64, 256, 1024)
 
