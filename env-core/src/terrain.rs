@@ -103,6 +103,15 @@ const fn default_ditch_top_width_m() -> f64 {
 const fn default_ditch_wall_angle_deg() -> f64 {
     45.0
 }
+const fn default_step_start_m() -> f64 {
+    1.5
+}
+const fn default_step_height_m() -> f64 {
+    0.05
+}
+const fn default_step_face_angle_deg() -> f64 {
+    45.0
+}
 const fn default_rough_amplitude_m() -> f64 {
     0.02
 }
@@ -161,6 +170,21 @@ pub enum TerrainFamily {
         /// Allowed (0, 90]. With the defaults the bottom is 0.3 m wide, one wheel diameter.
         #[serde(default = "default_ditch_wall_angle_deg")]
         wall_angle_deg: f64,
+    },
+    /// A single step (a ledge): level ground up to `start_m`, a face rising `height_m` (falling,
+    /// for a negative height) at `face_angle_deg`, then level ground at the new height.
+    Step {
+        /// x of the foot of the face, m. Default 1.5. Allowed [−1e6, 1e6].
+        #[serde(default = "default_step_start_m")]
+        start_m: f64,
+        /// Height of the step, m; negative steps down. Default 0.05 (a third of the default
+        /// wheel's radius). Allowed [−1, 1].
+        #[serde(default = "default_step_height_m")]
+        height_m: f64,
+        /// Angle of the face from the horizontal, degrees; 90 is a vertical face. Default 45.
+        /// Allowed (0, 90].
+        #[serde(default = "default_step_face_angle_deg")]
+        face_angle_deg: f64,
     },
     /// Seeded procedural roughness plus rocks, flat outside [`flat_start_m`, `length_m`].
     ///
@@ -237,6 +261,7 @@ impl TerrainFamily {
             Self::Flat {} => "flat",
             Self::Slope { .. } => "slope",
             Self::Ditch { .. } => "ditch",
+            Self::Step { .. } => "step",
             Self::Rough { .. } => "rough",
             Self::Profile { .. } => "profile",
         }
@@ -284,6 +309,15 @@ impl TerrainFamily {
                     ));
                 }
                 Ok(())
+            }
+            Self::Step {
+                start_m,
+                height_m,
+                face_angle_deg,
+            } => {
+                check_range(&f("start_m"), start_m, -lim, true, lim, true)?;
+                check_range(&f("height_m"), height_m, -1.0, true, 1.0, true)?;
+                check_range(&f("face_angle_deg"), face_angle_deg, 0.0, false, 90.0, true)
             }
             Self::Rough {
                 amplitude_m,
@@ -404,6 +438,17 @@ impl TerrainFamily {
                 v.dedup(); // a V-ditch has one bottom vertex
                 (v, 0.0, 0.0)
             }
+            Self::Step {
+                start_m,
+                height_m,
+                face_angle_deg,
+            } => {
+                if height_m == 0.0 {
+                    return (vec![[start_m, 0.0], [start_m + 1.0, 0.0]], 0.0, 0.0);
+                }
+                let run = ditch_wall_run_m(height_m.abs(), face_angle_deg);
+                (vec![[start_m, 0.0], [start_m + run, height_m]], 0.0, 0.0)
+            }
             Self::Rough {
                 amplitude_m,
                 wavelength_m,
@@ -427,8 +472,8 @@ impl TerrainFamily {
     }
 }
 
-/// Horizontal run of a ditch wall, m: depth / tan(angle), exactly 0 for a vertical wall (where
-/// tan(90°) in floating point would leave a 1e-17 m sliver).
+/// Horizontal run of a ditch wall or a step's face, m: depth / tan(angle), exactly 0 for a
+/// vertical wall (where tan(90°) in floating point would leave a 1e-17 m sliver).
 fn ditch_wall_run_m(depth_m: f64, wall_angle_deg: f64) -> f64 {
     if wall_angle_deg >= 90.0 {
         0.0

@@ -186,6 +186,55 @@ fn gentle_concave_kink_is_one_contact() {
 }
 
 // ---------------------------------------------------------------------------------------------
+// step
+
+#[test]
+fn step_heights_and_the_face_against_a_wheel() {
+    // A 0.1 m step at x = 1 with a 45° face: up from 1.0 to 1.1, level at 0.1 beyond.
+    let t = build(TerrainFamily::Step {
+        start_m: 1.0,
+        height_m: 0.1,
+        face_angle_deg: 45.0,
+    });
+    for (x, h) in [(0.0, 0.0), (1.0, 0.0), (1.05, 0.05), (1.1, 0.1), (5.0, 0.1)] {
+        assert_close(t.height(x), h, 1e-12, &format!("h({x})"));
+    }
+    assert_close(t.slope_angle(1.05), 45f64.to_radians(), 1e-12, "face");
+    // A wheel at the foot of the face, centred on level ground: the face pushes it back along
+    // the face's normal (−sin 45°, cos 45°).
+    let c = contacts(&t, 0.95, R - 0.005, R);
+    assert!(
+        c.iter()
+            .any(|k| (k.normal_w[0] + 45f64.to_radians().sin()).abs() < 1e-9)
+    );
+    // Down steps and vertical faces are steps too; a zero height is level ground.
+    let down = build(TerrainFamily::Step {
+        start_m: 1.0,
+        height_m: -0.05,
+        face_angle_deg: 90.0,
+    });
+    assert_eq!(down.height(0.999_999), 0.0);
+    assert_eq!(down.height(1.0), -0.05);
+    let none = build(TerrainFamily::Step {
+        start_m: 1.0,
+        height_m: 0.0,
+        face_angle_deg: 30.0,
+    });
+    assert_eq!(none.height(3.0), 0.0);
+    // Out-of-range fields are named.
+    let bad = TerrainFamily::Step {
+        start_m: 1.0,
+        height_m: 0.1,
+        face_angle_deg: 0.0,
+    };
+    let err = bad
+        .validate("terrain.profile", 0.005)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("terrain.profile.face_angle_deg"), "{err}");
+}
+
+// ---------------------------------------------------------------------------------------------
 // ditch
 
 /// Vertical walls at x = 1 and x = 2, bottom at z = −0.2.
