@@ -121,7 +121,12 @@ def test_controller_configs_fill_defaults_and_name_bad_fields() -> None:
     assert cfg["strategy"] == "limiter"
     assert cfg["pid"]["kp"] == 50
     assert cfg["pid"]["ki"] == 40
-    assert set(baselines.CONTROLLERS) == {"velocity_pid", "velocity_pid_kn", "smc"}
+    assert set(baselines.CONTROLLERS) == {
+        "velocity_pid",
+        "velocity_pid_kn",
+        "smc",
+        "energy_optimal",
+    }
     with pytest.raises(ConfigError, match="mpc"):
         baselines.controller_config("mpc")
     with pytest.raises(ConfigError, match=r"smc\.pid\.kq"):

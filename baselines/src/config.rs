@@ -4,6 +4,8 @@
 //! {"kind": "velocity_pid", "pid": {"kp": 100}}
 //! {"kind": "velocity_pid_kn"}
 //! {"kind": "smc", "strategy": "cascade", "k": 6}
+//! {"kind": "smc", "sensing": "sensors"}
+//! {"kind": "energy_optimal"}
 //! ```
 //! Unknown fields are refused with their path.
 
@@ -12,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use bekker_env_core::control::Controller;
 use bekker_env_core::{CoreError, Result};
 
+use crate::allocation::{EnergyOptimal, EnergyOptimalConfig};
 use crate::pid::{PidGains, VelocityPid, VelocityPidKn};
 use crate::smc::{Smc, SmcConfig};
 
@@ -33,11 +36,14 @@ pub enum ControllerConfig {
     VelocityPidKn(PidConfig),
     /// [`Smc`]: the paper's sliding-mode traction coordinating controller.
     Smc(SmcConfig),
+    /// [`EnergyOptimal`]: the velocity PID's traction demand at the least motor power.
+    EnergyOptimal(EnergyOptimalConfig),
 }
 
 impl ControllerConfig {
     /// The names of the controllers, as in `kind`.
-    pub const NAMES: [&'static str; 3] = ["velocity_pid", "velocity_pid_kn", "smc"];
+    pub const NAMES: [&'static str; 4] =
+        ["velocity_pid", "velocity_pid_kn", "smc", "energy_optimal"];
 
     /// The controller's name (its `kind`).
     pub fn name(&self) -> &'static str {
@@ -45,6 +51,7 @@ impl ControllerConfig {
             Self::VelocityPid(_) => "velocity_pid",
             Self::VelocityPidKn(_) => "velocity_pid_kn",
             Self::Smc(_) => "smc",
+            Self::EnergyOptimal(_) => "energy_optimal",
         }
     }
 
@@ -54,6 +61,7 @@ impl ControllerConfig {
             "velocity_pid" => Ok(Self::VelocityPid(PidConfig::default())),
             "velocity_pid_kn" => Ok(Self::VelocityPidKn(PidConfig::default())),
             "smc" => Ok(Self::Smc(SmcConfig::default())),
+            "energy_optimal" => Ok(Self::EnergyOptimal(EnergyOptimalConfig::default())),
             other => Err(CoreError::config(
                 "kind",
                 format!(
@@ -103,6 +111,7 @@ impl ControllerConfig {
             Self::VelocityPid(_) => Self::VelocityPid(parse(&kind, value)?),
             Self::VelocityPidKn(_) => Self::VelocityPidKn(parse(&kind, value)?),
             Self::Smc(_) => Self::Smc(parse(&kind, value)?),
+            Self::EnergyOptimal(_) => Self::EnergyOptimal(parse(&kind, value)?),
         };
         Ok(config)
     }
@@ -128,6 +137,7 @@ impl ControllerConfig {
             Self::VelocityPid(c) => Box::new(VelocityPid::new(c.pid, 1.0)?),
             Self::VelocityPidKn(c) => Box::new(VelocityPidKn::new(c.pid, 1.0)?),
             Self::Smc(c) => Box::new(Smc::new(*c)?),
+            Self::EnergyOptimal(c) => Box::new(EnergyOptimal::new(*c)?),
         })
     }
 }

@@ -10,18 +10,22 @@
 //!   ([`VelocityPidKn`]);
 //! - [`smc`]: the paper's sliding-mode traction coordinating controller ([`Smc`]), with the slip
 //!   dynamics λ̇ = f + B u derived for this model;
+//! - [`allocation`]: model-based torque allocation over each wheel's traction curves, and the
+//!   `energy_optimal` reference ([`EnergyOptimal`]), the bound on what allocation can save;
 //! - [`config`]: one serde config naming any of them ([`ControllerConfig`]);
 //! - [`policy`]: controllers as policies, one copy per sub-env, reset with each episode;
 //! - [`rollout`]: closed-loop episodes, their time series and metrics.
 
+pub mod allocation;
 pub mod config;
 pub mod pid;
 pub mod policy;
 pub mod rollout;
 pub mod smc;
 
+pub use allocation::{EnergyOptimal, EnergyOptimalConfig};
 pub use bekker_env_core as core;
 pub use config::ControllerConfig;
 pub use pid::{PidGains, VelocityPid, VelocityPidKn};
 pub use policy::Policy;
-pub use smc::{Smc, SmcConfig, Strategy, Surface};
+pub use smc::{Sensing, Smc, SmcConfig, Strategy, Surface};

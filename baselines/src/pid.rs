@@ -15,6 +15,19 @@ use bekker_env_core::control::{ControlInput, Controller};
 use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
+/// Whether a controller that hands over to the velocity PID near rest acts now: from
+/// `fraction` × the commanded speed up, and until the speed falls below half that (hysteresis).
+/// Slip is ill-defined near rest (any spin at v = 0 is λ = 1), so the slip-based and model-based
+/// controllers here act only while the rover moves; the PID with kn starts it and frees it.
+pub fn engaged(was_engaged: bool, speed_m_s: f64, commanded_m_s: f64, fraction: f64) -> bool {
+    let engage = fraction * commanded_m_s;
+    if was_engaged {
+        speed_m_s >= 0.5 * engage
+    } else {
+        speed_m_s >= engage
+    }
+}
+
 /// PID gains on the body-speed error e = v* − v (m/s).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

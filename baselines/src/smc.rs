@@ -78,7 +78,7 @@ use bekker_env_core::control::{ControlInput, Controller};
 use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
-use crate::pid::{PidGains, VelocityPid, VelocityPidKn};
+use crate::pid::{PidGains, VelocityPid, VelocityPidKn, engaged};
 
 /// The sliding surface (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -102,6 +102,22 @@ pub enum Strategy {
     Limiter,
     /// The speed PI sets the slip target; the SMC tracks it.
     Cascade,
+}
+
+/// What the SMC reads of each wheel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Sensing {
+    /// The simulator's true state (default): each wheel's slip, absolute spin rate, axle speed
+    /// along its contact, soil torque, contact and normal load.
+    #[default]
+    Privileged,
+    /// The observation alone, as a rover without load cells or a terrain model has it: the slips
+    /// estimated from the speed estimate and the spin rates, the speed estimate for every axle,
+    /// the soil torque estimated from the wheel's spin dynamics, T̂_s = u − I_w ω̇ (u the torque
+    /// applied over the last step, ω̇ the differenced spin rate, filtered), every wheel taken in
+    /// contact, no link rate, and no loads, so the kn split is equal.
+    Sensors,
 }
 
 /// Gains of the cascade strategy's outer speed loop, whose output is the slip command.
@@ -134,6 +150,9 @@ pub struct SmcConfig {
     pub surface: Surface,
     /// The combination with the velocity PID and kn. Default `additive`.
     pub strategy: Strategy,
+    /// What it reads of each wheel: the privileged state or the sensors only. Default
+    /// `privileged`.
+    pub sensing: Sensing,
     /// The velocity PID (additive and limiter strategies). Default [`PidGains::default`].
     pub pid: PidGains,
     /// The cascade strategy's speed loop.
@@ -170,6 +189,7 @@ impl Default for SmcConfig {
         Self {
             surface: Surface::default(),
             strategy: Strategy::default(),
+            sensing: Sensing::default(),
             pid: PidGains::default(),
             cascade: CascadeGains::default(),
             r1: 1.0,
@@ -317,13 +337,34 @@ struct SmcState {
     surface: [f64; NUM_WHEELS],
     /// The last call's data are valid for differencing.
     primed: bool,
+    /// Sensors: the spin rates of the last call, rad/s, and whether they are valid.
+    last_spin: [f64; NUM_WHEELS],
+    spin_primed: bool,
+    /// Sensors: the filtered soil-torque estimates, N·m.
+    soil_torque_estimate: [f64; NUM_WHEELS],
+}
+
+/// What the SMC knows of one wheel at a call (see [`Sensing`]).
+#[derive(Debug, Clone, Copy)]
+struct WheelView {
+    slip: f64,
+    /// r ω_abs, m/s.
+    rim_m_s: f64,
+    /// Axle speed along the contact, m/s.
+    axle_m_s: f64,
+    soil_torque_nm: f64,
+    load_n: f64,
+    in_contact: bool,
+    /// The carrying link's pitch rate, rad/s.
+    link_rate_rad_s: f64,
 }
 
 /// The sliding-mode traction coordinating controller (see the module docs).
 ///
-/// Privileged state read: each wheel's true slip, absolute spin rate, axle speed along the
-/// contact, soil torque, contact count and normal load (kn); the spin rate relative to the link
-/// (to get the link rate). From the observation: the speed estimate and the commanded speed.
+/// Privileged state read (with [`Sensing::Privileged`], the default): each wheel's true slip,
+/// absolute spin rate, axle speed along the contact, soil torque, contact count and normal load
+/// (kn); the spin rate relative to the link (to get the link rate). From the observation: the
+/// speed estimate and the commanded speed (and, with [`Sensing::Sensors`], everything else).
 #[derive(Debug, Clone)]
 pub struct Smc {
     config: SmcConfig,
@@ -381,13 +422,48 @@ impl Controller for Smc {
         let rover = input.rover;
         let limit = rover.motor_torque_limit_nm;
         let r = rover.wheel.radius_m;
-        let wheels = &input.privileged.wheels;
+        let iw = rover.wheel_spin_inertia_kg_m2;
         let st = &mut self.state;
+        let alpha = dt / (c.rate_filter_s + dt);
+        let m = input.measured;
+        let wheels: [WheelView; NUM_WHEELS] = match c.sensing {
+            Sensing::Privileged => input.privileged.wheels.map(|w| WheelView {
+                slip: w.slip,
+                rim_m_s: r * w.absolute_spin_rate_rad_s,
+                axle_m_s: w.tangential_speed_m_s,
+                soil_torque_nm: w.soil_torque_nm,
+                load_n: w.normal_load_n,
+                in_contact: w.contacts > 0,
+                link_rate_rad_s: w.spin_rate_rad_s - w.absolute_spin_rate_rad_s,
+            }),
+            Sensing::Sensors => {
+                // T̂_s = u − I_w ω̇ over the last step, first-order filtered.
+                for i in 0..NUM_WHEELS {
+                    let spin = m.spin_rate_rad_s[i];
+                    let raw = if st.spin_primed && dt > 0.0 {
+                        m.torque_nm[i] - iw * (spin - st.last_spin[i]) / dt
+                    } else {
+                        m.torque_nm[i]
+                    };
+                    st.soil_torque_estimate[i] += alpha * (raw - st.soil_torque_estimate[i]);
+                    st.last_spin[i] = spin;
+                }
+                st.spin_primed = true;
+                std::array::from_fn(|i| WheelView {
+                    slip: m.slip_estimate[i],
+                    rim_m_s: r * m.spin_rate_rad_s[i],
+                    axle_m_s: m.speed_estimate_m_s,
+                    soil_torque_nm: st.soil_torque_estimate[i],
+                    load_n: 1.0,
+                    in_contact: true,
+                    link_rate_rad_s: 0.0,
+                })
+            }
+        };
 
         // Rates of the axle speeds and link pitch rates by filtered backward differences.
-        let alpha = dt / (c.rate_filter_s + dt);
-        let link_rate = wheels.map(|w| w.spin_rate_rad_s - w.absolute_spin_rate_rad_s);
-        let axle_speed = wheels.map(|w| w.tangential_speed_m_s);
+        let link_rate = wheels.map(|w| w.link_rate_rad_s);
+        let axle_speed = wheels.map(|w| w.axle_m_s);
         for i in 0..NUM_WHEELS {
             if st.primed && dt > 0.0 {
                 let dv = (axle_speed[i] - st.last_axle_speed[i]) / dt;
@@ -399,14 +475,13 @@ impl Controller for Smc {
         st.last_axle_speed = axle_speed;
         st.last_link_rate = link_rate;
 
-        let iw = rover.wheel_spin_inertia_kg_m2;
         let eps = rover.slip_velocity_epsilon_m_s;
         let dynamics: [SlipDynamics; NUM_WHEELS] = std::array::from_fn(|i| {
             let w = &wheels[i];
-            let rim = r * w.absolute_spin_rate_rad_s;
+            let rim = w.rim_m_s;
             let d = slip_dynamics(
                 rim,
-                w.tangential_speed_m_s,
+                w.axle_m_s,
                 w.soil_torque_nm,
                 st.link_accel[i],
                 st.axle_accel[i],
@@ -428,27 +503,26 @@ impl Controller for Smc {
                 d
             }
         });
-        let in_contact = wheels.map(|w| w.contacts > 0);
+        let in_contact = wheels.map(|w| w.in_contact);
         let slips = wheels.map(|w| w.slip);
         let n_contact = in_contact.iter().filter(|&&b| b).count();
 
         // Speed loop: Tv (additive, limiter) or the slip command (cascade).
-        let m = input.measured;
         // Engage at f v*, release below f v*/2 (hysteresis).
-        let engage = c.engage_speed_fraction * m.commanded_speed_m_s;
         let was_engaged = st.engaged;
-        st.engaged = if was_engaged {
-            m.speed_estimate_m_s >= 0.5 * engage
-        } else {
-            m.speed_estimate_m_s >= engage
-        };
+        st.engaged = engaged(
+            was_engaged,
+            m.speed_estimate_m_s,
+            m.commanded_speed_m_s,
+            c.engage_speed_fraction,
+        );
         let cascade = c.strategy == Strategy::Cascade && st.engaged;
         let tv = if cascade {
             0.0
         } else {
             self.pid.torque_from(input)
         };
-        let kn = VelocityPidKn::load_coefficients(&wheels.map(|w| w.normal_load_n));
+        let kn = VelocityPidKn::load_coefficients(&wheels.map(|w| w.load_n));
         let base = kn.map(|k| (k * tv).clamp(-limit, limit));
         if !st.engaged {
             // The velocity PID with kn drives; the SMC starts afresh when it engages.

@@ -28,7 +28,12 @@ The controllers (details and every gain in the Rust docs of ``bekker-baselines``
   (``"additive"``, the default, ``"limiter"`` or ``"cascade"``), ``surface`` (``"integral"``, the
   default, or ``"paper"``), gains ``r1``, ``r2``, ``epsilon``, ``exponent``, ``k``,
   ``boundary_layer``, ``correction_limit``, ``rate_filter_s``, ``engage_speed_fraction``, and the
-  nested ``pid`` and ``cascade`` gain dicts.
+  nested ``pid`` and ``cascade`` gain dicts; ``sensing="sensors"`` runs it on the observation
+  alone (slips from the speed estimate, soil torques estimated from the spin dynamics, no loads:
+  what the paper's controller loses without privileged state).
+- :func:`energy_optimal`: a privileged, model-based reference: at each step the velocity PID's
+  traction demand split over the wheels at the least motor power, from the Wong–Reece model at
+  each wheel's current load and sinkage — the bound on what torque allocation can save.
 
 Model-based controllers read the simulator's state, so a policy is bound to one env (wrappers are
 looked through with ``env.unwrapped``). The actions are ``torque`` mode's: a ``residual`` env
@@ -62,6 +67,7 @@ __all__ = [
     "CONTROLLERS",
     "Policy",
     "controller_config",
+    "energy_optimal",
     "evaluate",
     "policy",
     "rollout",
@@ -169,6 +175,12 @@ def velocity_pid_kn(env: EnvLike, **config: Any) -> Policy:
 def smc(env: EnvLike, **config: Any) -> Policy:
     """The paper's sliding-mode traction coordinating controller (options in the module doc)."""
     return Policy(env, "smc", **config)
+
+
+def energy_optimal(env: EnvLike, **config: Any) -> Policy:
+    """The energy-optimal allocation of the velocity PID's traction demand. Options: ``pid={...}``,
+    ``engage_speed_fraction``."""
+    return Policy(env, "energy_optimal", **config)
 
 
 def rollout(
