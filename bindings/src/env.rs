@@ -56,7 +56,7 @@ fn spec_list<'py>(py: Python<'py>, spec: &VectorSpec) -> PyResult<Bound<'py, PyL
 /// checker compares infos with `==`, which a NaN fails, so ratios that may be undefined (energy
 /// per metre, time to goal) are left to the reader of the sums.
 type Scalar = (&'static str, fn(&StepInfo) -> f64);
-const SCALAR_INFO: [Scalar; 18] = [
+const SCALAR_INFO: [Scalar; 24] = [
     ("reward_progress", |i| i.reward_terms.progress),
     ("reward_arrival", |i| i.reward_terms.arrival),
     ("reward_failure", |i| i.reward_terms.failure),
@@ -70,6 +70,24 @@ const SCALAR_INFO: [Scalar; 18] = [
     ("time_s", |i| i.time_s),
     ("body_speed_m_s", |i| i.body_speed_m_s),
     ("episode_return", |i| i.episode.reward_sum),
+    ("episode_reward_progress", |i| {
+        i.episode.reward_terms_sum.progress
+    }),
+    ("episode_reward_arrival", |i| {
+        i.episode.reward_terms_sum.arrival
+    }),
+    ("episode_reward_failure", |i| {
+        i.episode.reward_terms_sum.failure
+    }),
+    ("episode_reward_energy", |i| {
+        i.episode.reward_terms_sum.energy
+    }),
+    ("episode_reward_slip_excess", |i| {
+        i.episode.reward_terms_sum.slip_excess
+    }),
+    ("episode_reward_slip_spread", |i| {
+        i.episode.reward_terms_sum.slip_spread
+    }),
     ("episode_furthest_m", |i| i.episode.furthest_m),
     ("episode_slip_excess", |i| i.episode.slip_excess()),
     ("episode_slip_spread", |i| i.episode.slip_spread()),

@@ -541,7 +541,7 @@ impl Env {
         );
         let mut stats = self.last_info.episode;
         stats.push(&StepRecord {
-            reward: terms.total(),
+            terms,
             time_s: state.time_s,
             furthest_m: furthest,
             energy_j: state.energy.positive_j,

@@ -1,7 +1,7 @@
 //! Episode statistics (SPEC.md §6), accumulated by the env as it steps: what the benchmark and the
 //! rollouts report per episode, with no per-step allocation and no trace to keep.
 //!
-//! - return: the sum of the rewards;
+//! - return: the sum of the rewards, and of each of its terms;
 //! - furthest distance x⁺ (m), energy E⁺ (J), energy per metre E⁺/x⁺ (J/m);
 //! - slip excess: the mean, over the rims' travel, of max(|λ| − |λ_need|, 0) (the slip beyond what
 //!   the terrain needs, see [`crate::traction`]): Σ excess slide / Σ rim travel;
@@ -12,7 +12,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::reward::Slides;
+use crate::reward::{RewardTerms, Slides};
 use crate::rover::NUM_WHEELS;
 
 /// The start-up excluded from the peak slip, s: every controller here starts with a velocity
@@ -26,6 +26,8 @@ pub struct EpisodeStats {
     pub steps: u64,
     /// Sum of the rewards.
     pub reward_sum: f64,
+    /// Sum of each reward term (so a return can be split, or re-weighted, after the fact).
+    pub reward_terms_sum: RewardTerms,
     /// Simulated time, s.
     pub time_s: f64,
     /// Furthest distance from the start reached, m (≥ 0).
@@ -57,6 +59,7 @@ impl Default for EpisodeStats {
         Self {
             steps: 0,
             reward_sum: 0.0,
+            reward_terms_sum: RewardTerms::default(),
             time_s: 0.0,
             furthest_m: 0.0,
             energy_j: 0.0,
@@ -76,8 +79,8 @@ impl Default for EpisodeStats {
 /// One step's contribution to [`EpisodeStats`].
 #[derive(Debug, Clone, Copy)]
 pub struct StepRecord {
-    /// The step's reward.
-    pub reward: f64,
+    /// The step's reward terms.
+    pub terms: RewardTerms,
     /// Time at the end of the step, s.
     pub time_s: f64,
     /// Furthest distance reached so far, m.
@@ -98,7 +101,14 @@ impl EpisodeStats {
     /// Adds one step.
     pub fn push(&mut self, r: &StepRecord) {
         self.steps += 1;
-        self.reward_sum += r.reward;
+        self.reward_sum += r.terms.total();
+        let (t, s) = (&mut self.reward_terms_sum, &r.terms);
+        t.progress += s.progress;
+        t.arrival += s.arrival;
+        t.failure += s.failure;
+        t.energy += s.energy;
+        t.slip_excess += s.slip_excess;
+        t.slip_spread += s.slip_spread;
         self.time_s = r.time_s;
         self.furthest_m = r.furthest_m;
         self.energy_j = r.energy_j;

@@ -9,11 +9,11 @@
 //! | term | per step | why |
 //! |---|---|---|
 //! | `progress` (1) | w_p Δx⁺ / s, x⁺ the furthest distance reached (capped at D) | +1 per step at v* on new ground; going back and forth earns nothing, so no cyclic policy out-earns driving to the goal, and the sum at the goal is w_p D/s whatever the speed |
-//! | `arrival` (2) | w_a D / s, once, at the goal | reaching the goal is worth twice its distance's progress: it ranks first |
-//! | `failure` (1) | −w_f (D − x⁺)/s, once, at a tip-over or immobilisation | costs (at w_f ≥ w_p) at least the progress it forfeits: getting stuck early never pays |
+//! | `arrival` (5) | w_a D / s, once, at the goal | reaching the goal is worth five times its distance's progress: it ranks first |
+//! | `failure` (2) | −w_f (D − x⁺)/s, once, at a tip-over or immobilisation | costs (at w_f ≥ w_p) at least the progress it forfeits, here twice: getting stuck early never pays |
 //! | `energy` (1) | −w_E ΔE⁺ / (m₀ g s) | the step's motor energy per metre at v*, in units of the weight (a cost of transport): the episode's sum is w_E E⁺/(m₀ g s), so at the goal it is the energy per metre of the task |
-//! | `slip_excess` (1) | −w_x Σᵢ max(\|λᵢ\| − \|λ_need\|, 0) \|r ω_abs,i\| Δt / (3 s) | the rim's sliding beyond what the terrain needs (metres slid per metre at v*); λ_need from [`crate::traction`] |
-//! | `slip_spread` (0.25) | −w_s Σᵢ \|λᵢ − λ̄\| \|r ω_abs,i\| Δt / (3 s) | the wheels' disagreement, likewise per rim travel |
+//! | `slip_excess` (0.5) | −w_x Σᵢ max(\|λᵢ\| − \|λ_need\|, 0) \|r ω_abs,i\| Δt / (3 s) | the rim's sliding beyond what the terrain needs (metres slid per metre at v*); λ_need from [`crate::traction`] |
+//! | `slip_spread` (0.5) | −w_s Σᵢ \|λᵢ − λ̄\| \|r ω_abs,i\| Δt / (3 s) | the wheels' disagreement, likewise per rim travel |
 //!
 //! Nothing depends on time itself: reaching the goal sooner is never worse, and driving faster than
 //! commanded earns nothing (progress per metre is fixed and the slip terms are per metre of rim

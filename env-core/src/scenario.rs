@@ -109,20 +109,21 @@ pub struct RewardConfig {
     /// Default 1. Allowed [0, 1e6].
     pub progress: f64,
     /// Arrival bonus at the goal, in units of the whole goal distance's progress (D/(v* Δt)
-    /// steps): 2 makes arriving worth twice the progress it took. Default 2. Allowed [0, 1e6].
+    /// steps): 5 makes arriving worth five times the progress it took, so that reaching the goal
+    /// ranks first. Default 5. Allowed [0, 1e6].
     pub arrival: f64,
     /// Failure penalty at a tip-over or immobilisation, per reference step of the distance left
-    /// to the goal (≥ `progress` makes a failure cost at least the progress it forfeits).
-    /// Default 1. Allowed [0, 1e6].
+    /// to the goal (≥ `progress` makes a failure cost at least the progress it forfeits; 2 costs
+    /// twice it). Default 2. Allowed [0, 1e6].
     pub failure: f64,
     /// Weight of the energy term: the step's motor energy per metre at the commanded speed over
     /// the side's weight (a cost of transport). Default 1. Allowed [0, 1e6].
     pub energy: f64,
     /// Weight of the slip-excess term: the rims' slide beyond the needed slip per metre at the
-    /// commanded speed, per wheel. Default 1. Allowed [0, 1e6].
+    /// commanded speed, per wheel. Default 0.5. Allowed [0, 1e6].
     pub slip_excess: f64,
     /// Weight of the slip-spread term: the rims' slide at |λᵢ − λ̄| per metre at the commanded
-    /// speed, per wheel. Default 0.25. Allowed [0, 1e6].
+    /// speed, per wheel. Default 0.5. Allowed [0, 1e6].
     pub slip_spread: f64,
 }
 
@@ -130,11 +131,11 @@ impl Default for RewardConfig {
     fn default() -> Self {
         Self {
             progress: 1.0,
-            arrival: 2.0,
-            failure: 1.0,
+            arrival: 5.0,
+            failure: 2.0,
             energy: 1.0,
-            slip_excess: 1.0,
-            slip_spread: 0.25,
+            slip_excess: 0.5,
+            slip_spread: 0.5,
         }
     }
 }
