@@ -361,3 +361,15 @@ def test_numpy_scalars_in_overrides() -> None:
         "flat", control={"substeps": np.int64(4)}, reward={"energy": np.float32(0.5)}
     )
     assert env.scenario["control"]["substeps"] == 4
+
+
+def test_the_documented_info_keys_are_the_infos_keys() -> None:
+    env = bekker.RoverEnv("flat")
+    _, info = env.reset(seed=0)
+    _, _, _, _, step_info = env.step(np.zeros(3))
+    assert set(info) == set(step_info) == set(bekker.envs.INFO_KEYS)
+    doc = bekker.RoverEnv.__doc__ or ""
+    for name in env.observation_names:
+        assert name in doc
+    assert "soil_shear_modulus" in doc  # the privileged terms are documented too
+    assert all(math.isfinite(v) for v in step_info.values() if isinstance(v, float))

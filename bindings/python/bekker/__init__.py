@@ -9,6 +9,9 @@ The physics lives in a Rust core (``bekker._native``); this package is its Pytho
   names the ``-v1`` successor when one asks for them.)
 - :mod:`bekker.baselines`: the reference controllers (velocity PID, kn, the paper's SMC) as
   policies on the single and the vector env, and closed-loop rollouts.
+- :mod:`bekker.benchmark`: the ``traction-v1`` suite with held-out seeds, the evaluator of any
+  policy and the leaderboard (``python -m bekker evaluate``).
+- :mod:`bekker.policies`: numpy policies (linear, MLP) and their files (:func:`load_policy`).
 - :mod:`bekker.terramechanics`: the Wong–Reece wheel–soil model, vectorised over numpy arrays.
 - :mod:`bekker.sb3`: an adapter to Stable-Baselines3's ``VecEnv`` (needs the ``sb3`` extra).
 - :mod:`bekker.errors`: the exception classes.
@@ -18,7 +21,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from bekker import baselines, terramechanics
+from bekker import baselines, benchmark, policies, terramechanics
 from bekker._native import __version__
 from bekker.envs import RoverEnv, RoverVectorEnv, resolve_scenario, scenario_names
 from bekker.errors import (
@@ -29,6 +32,7 @@ from bekker.errors import (
     NoSolutionError,
     SimulationError,
 )
+from bekker.policies import NumpyPolicy, load_policy
 
 #: Gymnasium id of each built-in scenario.
 ENV_IDS: dict[str, str] = {
@@ -54,11 +58,15 @@ __all__ = [
     "ConvergenceError",
     "InputError",
     "NoSolutionError",
+    "NumpyPolicy",
     "RoverEnv",
     "RoverVectorEnv",
     "SimulationError",
     "__version__",
     "baselines",
+    "benchmark",
+    "load_policy",
+    "policies",
     "resolve_scenario",
     "scenario_names",
     "terramechanics",

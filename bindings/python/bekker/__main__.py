@@ -8,6 +8,9 @@ Commands:
                   envs, the kernels, the binding overhead and the memory per sub-env.
     compare       every baseline and SMC strategy on flat, slope, ditch and seeded rough terrains:
                   energy per metre, mean |λ − λ̄|, time to goal (the README's table).
+    evaluate      policies on a benchmark suite's held-out seeds (traction-v1 by default): the
+                  leaderboard beside the baselines, as Markdown, CSV and a plot
+                  (``python -m bekker evaluate --help``).
     wheel-table   the Wong–Reece wheel–soil table: sinkage, drawbar pull and torque against slip
                   for a wheel carrying a load, solved from the static single-wheel problem.
 """
@@ -86,6 +89,15 @@ def reference_comparison() -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv[:1] == ["evaluate"]:
+        from bekker import benchmark
+
+        try:
+            return benchmark.main(argv[1:])
+        except BekkerError as exc:
+            print(f"bekker: error: {exc}", file=sys.stderr)
+            return 2
     parser = argparse.ArgumentParser(prog="bekker", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     wheel = sub.add_parser("wheel-table", help="print the wheel–soil table")
@@ -117,6 +129,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--rough-seeds", type=int, default=100, help="rough terrains (default 100)"
     )
     compare.add_argument("--threads", type=int, default=0, help="threads (default: one per core)")
+    sub.add_parser("evaluate", help="policies on a benchmark suite (see evaluate --help)")
     bench = sub.add_parser("bench", help="throughput beside the MuJoCo envs, kernels, memory")
     bench.add_argument("--quick", action="store_true", help="short trials (rough numbers)")
     args = parser.parse_args(argv)

@@ -10,37 +10,8 @@ A mapping may name a built-in to start from under ``"base"``; everything else in
 built-in (without ``"base"`` it starts from the defaults). Unknown keys raise
 :class:`~bekker.errors.ConfigError` naming their path.
 
-Observation (float32, the names are ``env.observation_names``; privileged terms are appended when
-enabled under ``observation.privileged``):
-
-=========================  ========  ==========  ===================================================
-component                  unit      range       meaning
-=========================  ========  ==========  ===================================================
-spin_rate_{front,middle,   rad/s     [−100, 100] wheel spin rate relative to its link, measured
-rear}
-torque_{front,middle,rear} N·m       [−5, 5]     motor torque applied over the last step
-pitch                      rad       [−π, π]     body pitch, nose-up positive, measured
-pitch_rate                 rad/s     [−10, 10]   body pitch rate, measured
-bogie_angle                rad       [−π/2, π/2] bogie angle relative to the rocker, measured
-speed_estimate             m/s       [−5, 5]     estimated body speed along the body axis
-slip_estimate_{front,      1         [−1, 1]     slip ratio from the speed estimate and spin rate
-middle,rear}
-commanded_speed            m/s       [0, 1]      the commanded body speed (0.0556 by default)
-=========================  ========  ==========  ===================================================
-
-Values beyond a bound are clipped to it (the bounds are generous; the torque bound is the
-scenario's motor torque limit).
-
-Action (float32 Box [−1, 1]³): the torque of the front, middle and rear wheel as a fraction of the
-motor torque limit (5 N·m by default); in ``control.action_mode = "residual"`` it is added to the
-base controller's torque (``base_controller``, the paper's SMC by default: residual RL on top of
-it, where the zero action reproduces the SMC). Finite values outside [−1, 1] are clipped; NaN or
-inf raise.
-
-Reward: the sum of the terms reported in ``info`` as ``reward_progress``, ``reward_slip_excess``,
-``reward_slip_spread``, ``reward_energy`` and ``reward_termination`` (weights under ``reward``).
-Episodes terminate at the goal distance, on a tip-over or when immobilised, and are truncated at
-the time limit; ``info["end_reason"]`` says which.
+The observation, action, reward and info are documented in :class:`RoverEnv`'s docstring, in
+tables built from the core's own specs when the module is imported (so they cannot drift from it).
 """
 
 from __future__ import annotations
@@ -129,11 +100,17 @@ def _merge(base: dict[str, Any], patch: Mapping[str, Any]) -> None:
             base[key] = dict(value) if isinstance(value, Mapping) else value
 
 
-def _spaces(specs: list[dict[str, Any]]) -> tuple[gym.spaces.Box, tuple[str, ...], tuple[str, ...]]:
-    low = np.array([c["low"] for c in specs], dtype=np.float32)
-    high = np.array([c["high"] for c in specs], dtype=np.float32)
-    box = gym.spaces.Box(low=low, high=high, dtype=np.float32)
-    return box, tuple(c["name"] for c in specs), tuple(c["unit"] for c in specs)
+class _Spec:
+    """An observation layout from the core's spec: the Box, the names, units and normalisation."""
+
+    def __init__(self, specs: list[dict[str, Any]]) -> None:
+        low = np.array([c["low"] for c in specs], dtype=np.float32)
+        high = np.array([c["high"] for c in specs], dtype=np.float32)
+        self.box = gym.spaces.Box(low=low, high=high, dtype=np.float32)
+        self.names: tuple[str, ...] = tuple(c["name"] for c in specs)
+        self.units: tuple[str, ...] = tuple(c["unit"] for c in specs)
+        self.offset = np.array([c["offset"] for c in specs], dtype=np.float64)
+        self.scale = np.array([c["scale"] for c in specs], dtype=np.float64)
 
 
 def _check_render_mode(render_mode: str | None) -> None:
@@ -172,10 +149,14 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         self._native: _native.Env | None = _native.Env(
             json.dumps(self.scenario), _dumps_or_none(self.base_controller)
         )
-        obs_space, self.observation_names, self.observation_units = _spaces(
-            self._native.observation_spec()
-        )
-        self.observation_space = obs_space  # type: ignore[assignment]
+        spec = _Spec(self._native.observation_spec())
+        self.observation_names: tuple[str, ...] = spec.names
+        self.observation_units: tuple[str, ...] = spec.units
+        #: The physical value of component i is ``observation_offset[i] + observation_scale[i] *
+        #: obs[i]`` (0 and 1 unless ``observation.normalize``).
+        self.observation_offset: npt.NDArray[np.float64] = spec.offset
+        self.observation_scale: npt.NDArray[np.float64] = spec.scale
+        self.observation_space = spec.box
         self.action_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         self.action_names: tuple[str, ...] = tuple(c["name"] for c in self._native.action_spec())
         self.render_mode = render_mode
@@ -290,9 +271,13 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
             _dumps_or_none(self.base_controller),
         )
         self.num_envs = int(num_envs)
-        self.single_observation_space, self.observation_names, self.observation_units = _spaces(
-            self._native.observation_spec()
-        )
+        spec = _Spec(self._native.observation_spec())
+        self.single_observation_space = spec.box
+        self.observation_names: tuple[str, ...] = spec.names
+        self.observation_units: tuple[str, ...] = spec.units
+        #: As :attr:`RoverEnv.observation_offset` / ``observation_scale``.
+        self.observation_offset: npt.NDArray[np.float64] = spec.offset
+        self.observation_scale: npt.NDArray[np.float64] = spec.scale
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -483,3 +468,133 @@ def _render_side_view(env: _native.Env) -> npt.NDArray[np.uint8]:
         ok = (r_px >= 0) & (r_px < height) & (c_px >= 0) & (c_px < width)
         image[r_px[ok], c_px[ok]] = (200, 40, 40)
     return image
+
+
+#: What each info key holds (the single env's info; the vector env's has one array per key, with
+#: its ``_key`` mask). A test checks that these are exactly the keys the core returns.
+INFO_KEYS: dict[str, str] = {
+    "reward_progress": "progress on new ground this step (+1 per step at the commanded speed)",
+    "reward_arrival": "the arrival bonus, at the step that reaches the goal",
+    "reward_failure": "the failure penalty, at a tip-over or immobilisation",
+    "reward_energy": "minus the step's cost of transport",
+    "reward_slip_excess": "minus the rims' slide beyond the needed slip, per metre at v*",
+    "reward_slip_spread": "minus the rims' slide at the wheels' slip spread, per metre at v*",
+    "needed_slip": "the slip the terrain needs now (the slip-excess reference)",
+    "slips": "true slip ratio of each wheel (front, middle, rear)",
+    "normal_loads_n": "true normal load of each wheel, N",
+    "torques_nm": "motor torque applied to each wheel over the step, N·m",
+    "energy_j": "positive motor energy E⁺ since reset, J",
+    "energy_absolute_j": "∫ Σ |T ω| dt since reset, J",
+    "distance_m": "distance along x since reset, m",
+    "time_s": "simulated time since reset, s",
+    "body_speed_m_s": "true body speed, m/s",
+    "obs_clipped": "components of this observation clipped to their bounds",
+    "end_reason": "running, goal, tip-over, immobilised or time-limit",
+    "episode_return": "the episode's return so far",
+    "episode_reward_progress": "the episode's sum of reward_progress (likewise for each term)",
+    "episode_reward_arrival": "the episode's sum of reward_arrival",
+    "episode_reward_failure": "the episode's sum of reward_failure",
+    "episode_reward_energy": "the episode's sum of reward_energy",
+    "episode_reward_slip_excess": "the episode's sum of reward_slip_excess",
+    "episode_reward_slip_spread": "the episode's sum of reward_slip_spread",
+    "episode_furthest_m": "furthest distance reached, m",
+    "episode_energy_j": "E⁺ over the episode, J (energy per metre: this over episode_furthest_m)",
+    "episode_slip_excess": "mean slip beyond the needed slip over the rims' travel",
+    "episode_slip_spread": "time mean of the wheels' mean |λᵢ − λ̄|",
+    "episode_mean_needed_slip": "time mean of the needed slip",
+    "episode_peak_slip": "each wheel's peak slip after the first 10 s",
+    "episode_mean_slip": "each wheel's time-mean slip",
+    "episode_steps": "env steps so far",
+    "episode_obs_clipped": "clipped observation components, summed over the episode",
+}
+
+
+def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    """An RST simple table."""
+    widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(header)]
+    rule = "  ".join("=" * w for w in widths)
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(c.ljust(w) for c, w in zip(cells, widths, strict=True)).rstrip()
+
+    return "\n".join([rule, line(header), rule, *(line(r) for r in rows), rule])
+
+
+def _reference_docs() -> str:
+    """The observation, action, reward and info tables, from the core's specs."""
+    everything = {
+        "observation": {
+            "privileged": dict.fromkeys(
+                ("normal_loads", "true_slips", "sinkages", "terrain_slopes", "soil"), True
+            )
+        }
+    }
+    env = _native.Env(json.dumps(resolve_scenario("rough", **everything)))
+    spec = env.observation_spec()
+    normalised = _native.Env(
+        json.dumps(
+            resolve_scenario("rough", **_merged(everything, {"observation": {"normalize": True}}))
+        )
+    ).observation_spec()
+
+    def num(x: float) -> str:
+        return f"{x:.4g}"
+
+    obs_rows = [
+        [
+            c["name"],
+            c["unit"],
+            f"[{num(c['low'])}, {num(c['high'])}]",
+            f"{num(n['offset'])}, {num(n['scale'])}",
+            c["description"],
+        ]
+        for c, n in zip(spec, normalised, strict=True)
+    ]
+    weights = resolve_scenario("flat")["reward"]
+    reward_rows = [[f"reward_{k}", str(v)] for k, v in weights.items()]
+    info_rows = [[k, v] for k, v in INFO_KEYS.items()]
+    return f"""
+
+    Observation (float32; ``env.observation_names``). The first 14 components are always there (the
+    sensor-only observation); the rest are the privileged terms, each appended when enabled under
+    ``observation.privileged``. Bounds are the operating envelope (here of the ``rough`` scenario,
+    which draws its commanded speed from 150–250 m/h); a value beyond is clipped and counted in
+    ``info["obs_clipped"]``. With ``observation={{"normalize": True}}`` each component is emitted as
+    (x − offset)/scale:
+
+{_indent(_table(["component", "unit", "bounds", "offset, scale", "meaning"], obs_rows))}
+
+    Action (float32 Box [−1, 1]³): the torque of the front, middle and rear wheel as a fraction of
+    the motor torque limit (5 N·m by default); in ``control.action_mode = "residual"`` it is added
+    to the base controller's torque (``base_controller``, the paper's SMC by default: residual RL
+    on top of it, where the zero action reproduces the SMC). Finite values outside [−1, 1] are
+    clipped; NaN or inf raise.
+
+    Reward: the sum of six terms, each in ``info`` (weights under ``reward``, defaults below):
+    progress on new ground, +1 per step at the commanded speed (capped at the goal); arrival,
+    ``arrival`` × the goal distance's progress, once at the goal; failure, ``failure`` × the
+    progress left, once at a tip-over or immobilisation; energy, minus the step's cost of transport
+    (E⁺ over the weight and the step at the commanded speed); slip excess and slip spread, minus
+    the rims' slide beyond the needed slip and at the wheels' spread, per metre at the commanded
+    speed. No term depends on time: arriving sooner is never worse, overspeeding earns nothing.
+
+{_indent(_table(["term", "default weight"], reward_rows))}
+
+    Info keys (episodes terminate at the goal, on a tip-over or when immobilised, and are
+    truncated at the time limit; ``end_reason`` says which):
+
+{_indent(_table(["key", "meaning"], info_rows))}
+"""
+
+
+def _indent(text: str) -> str:
+    return "\n".join("    " + line for line in text.splitlines())
+
+
+def _merged(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = json.loads(json.dumps(a))
+    _merge(out, b)
+    return out
+
+
+RoverEnv.__doc__ = (RoverEnv.__doc__ or "") + _reference_docs()

@@ -10,22 +10,38 @@ episode's first one, and ``infos[i]`` holds ``"terminal_observation"`` (the fina
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from bekker import _native
-from bekker.envs import ScenarioLike, _as_actions, _spaces, resolve_scenario
+from bekker.envs import (
+    ScenarioLike,
+    _as_actions,
+    _base_controller,
+    _dumps_or_none,
+    _Spec,
+    resolve_scenario,
+)
 from bekker.errors import InputError
 
 __all__ = ["make_sb3_vec_env"]
 
 
 def make_sb3_vec_env(
-    scenario: ScenarioLike = "flat", num_envs: int = 8, *, num_threads: int = 0, **overrides: Any
+    scenario: ScenarioLike = "flat",
+    num_envs: int = 8,
+    *,
+    num_threads: int = 0,
+    base_controller: str | Mapping[str, Any] | None = None,
+    **overrides: Any,
 ) -> Any:
     """A Stable-Baselines3 ``VecEnv`` of ``num_envs`` rovers stepped in one Rust batch.
+
+    ``base_controller`` and ``overrides`` are as for :class:`bekker.RoverVectorEnv` (residual mode
+    attaches the SMC unless told otherwise). Each step's ``infos[i]`` also carries the reward terms
+    (``reward_*``) and, at an episode's end, its ``episode_*`` statistics.
 
     Raises:
         ImportError: Stable-Baselines3 is not installed.
@@ -43,10 +59,16 @@ def make_sb3_vec_env(
 
         def __init__(self) -> None:
             self.scenario = resolve_scenario(scenario, **overrides)
+            self.base_controller = _base_controller(self.scenario, base_controller)
             self._native: _native.VecEnv | None = _native.VecEnv(
-                json.dumps(self.scenario), int(num_envs), int(num_threads), "same-step"
+                json.dumps(self.scenario),
+                int(num_envs),
+                int(num_threads),
+                "same-step",
+                _dumps_or_none(self.base_controller),
             )
-            obs_space, self.observation_names, _ = _spaces(self._env().observation_spec())
+            spec = _Spec(self._env().observation_spec())
+            obs_space, self.observation_names = spec.box, spec.names
             act_space = gym.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
             self.render_mode: str | None = None  # SB3's constructor asks for it
             super().__init__(int(num_envs), obs_space, act_space)
@@ -80,16 +102,25 @@ def make_sb3_vec_env(
         def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
             obs, rewards, terminated, truncated = self._env().step(self._actions)
             vector_infos = self._env().infos()
+            terms = [k for k in vector_infos if k.startswith("reward_")]
             infos: list[dict[str, Any]] = [
-                {"end_reason": str(vector_infos["end_reason"][i])} for i in range(self.num_envs)
+                {"end_reason": str(vector_infos["end_reason"][i])}
+                | {k: float(vector_infos[k][i]) for k in terms}
+                for i in range(self.num_envs)
             ]
             dones = terminated | truncated
             if dones.any():
                 final_obs = vector_infos["final_obs"]
+                final_info = vector_infos["final_info"]
+                stats = [k for k in final_info if k.startswith("episode_") and k[0] != "_"]
                 for i in np.flatnonzero(dones):
                     infos[i]["terminal_observation"] = np.asarray(final_obs[i])
                     infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-                    infos[i]["end_reason"] = str(vector_infos["final_info"]["end_reason"][i])
+                    infos[i]["end_reason"] = str(final_info["end_reason"][i])
+                    for k in terms:
+                        infos[i][k] = float(final_info[k][i])
+                    for k in stats:
+                        infos[i][k] = np.asarray(final_info[k][i]).tolist()
             return obs, rewards.astype(np.float32), dones, infos
 
         def close(self) -> None:

@@ -1,0 +1,156 @@
+"""Learned policies in numpy: linear and MLP policies with their observation normalisation, saved
+as one ``.npz`` file (arrays plus JSON metadata) that :func:`load_policy`, the benchmark
+(``python -m bekker evaluate policy.npz``) and the trainers read and write.
+
+A policy maps an observation ``o`` (one ``(D,)`` row or an ``(N, D)`` batch) to actions in
+[−1, 1]³: with the normalisation ``x = clip((o − mean)/std, −5, 5)``,
+
+- ``linear``: ``a = clip(W x + b, −1, 1)``;
+- ``mlp``: ``h = tanh(W₁ x + b₁)``, … through the hidden layers, then
+  ``a = clip(W_L h + b_L, −1, 1)``.
+
+The metadata records what the policy was trained for, so that it is evaluated on the same
+observation and action: the ``env`` keyword overrides (``observation`` and ``control.action_mode``),
+the ``base_controller`` of residual mode, the scenario or suite, the seed, the trainer and its
+budget, and the bekker version. The file format: ``W{k}``/``b{k}`` for each layer k,
+``obs_mean``/``obs_std``, and ``metadata`` (a JSON string).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from bekker import _native
+from bekker.errors import ConfigError, InputError
+
+__all__ = ["NumpyPolicy", "load_policy"]
+
+#: Bound of the normalised observation.
+OBS_CLIP = 5.0
+
+
+class NumpyPolicy:
+    """A linear or MLP policy with its observation normalisation (see the module docstring).
+
+    Args:
+        layers: ``[(W, b), ...]``, W of shape (out, in); one layer is linear, more make an MLP
+            with tanh hidden units. The last layer has 3 outputs.
+        obs_mean, obs_std: the normalisation, shape (D,); std > 0.
+        metadata: what the policy was trained for (see the module docstring).
+    """
+
+    def __init__(
+        self,
+        layers: Sequence[tuple[npt.ArrayLike, npt.ArrayLike]],
+        obs_mean: npt.ArrayLike,
+        obs_std: npt.ArrayLike,
+        metadata: Mapping[str, Any] | None = None,
+    ) -> None:
+        self.layers = [
+            (np.array(w, dtype=np.float64), np.array(b, dtype=np.float64)) for w, b in layers
+        ]
+        self.obs_mean = np.array(obs_mean, dtype=np.float64)
+        self.obs_std = np.array(obs_std, dtype=np.float64)
+        self.metadata: dict[str, Any] = dict(metadata or {})
+        if not self.layers:
+            raise InputError("a policy needs at least one layer")
+        dim = self.obs_mean.shape
+        if len(dim) != 1 or self.obs_std.shape != dim:
+            raise InputError(
+                f"obs_mean and obs_std must be vectors of one length, got {dim} and "
+                f"{self.obs_std.shape}"
+            )
+        if not (np.isfinite(self.obs_std).all() and (self.obs_std > 0).all()):
+            raise InputError("obs_std must be finite and positive")
+        inputs = dim[0]
+        for k, (w, b) in enumerate(self.layers):
+            if w.ndim != 2 or w.shape[1] != inputs or b.shape != (w.shape[0],):
+                raise InputError(
+                    f"layer {k}: W {w.shape} and b {b.shape} do not take {inputs} inputs"
+                )
+            if not (np.isfinite(w).all() and np.isfinite(b).all()):
+                raise InputError(f"layer {k} has non-finite weights")
+            inputs = w.shape[0]
+        if inputs != 3:
+            raise InputError(f"the last layer has {inputs} outputs; a policy gives 3 torques")
+
+    @property
+    def kind(self) -> str:
+        """``linear`` or ``mlp``."""
+        return "linear" if len(self.layers) == 1 else "mlp"
+
+    @property
+    def observation_dim(self) -> int:
+        """D, the observation length it takes."""
+        return int(self.obs_mean.shape[0])
+
+    def normalise(self, obs: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """The normalised, clipped observation(s)."""
+        x = (np.asarray(obs, dtype=np.float64) - self.obs_mean) / self.obs_std
+        return np.clip(x, -OBS_CLIP, OBS_CLIP)
+
+    def __call__(self, obs: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Actions for one (D,) observation or an (N, D) batch."""
+        o = np.asarray(obs, dtype=np.float64)
+        if o.shape[-1:] != (self.observation_dim,) or o.ndim not in (1, 2):
+            raise InputError(
+                f"observation of shape {o.shape}; this policy takes ({self.observation_dim},) "
+                f"or (N, {self.observation_dim})"
+            )
+        h = self.normalise(o)
+        for k, (w, b) in enumerate(self.layers):
+            h = h @ w.T + b
+            if k < len(self.layers) - 1:
+                h = np.tanh(h)
+        return np.clip(h, -1.0, 1.0)
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """The env keyword overrides (and ``base_controller``) the policy was trained with."""
+        kwargs: dict[str, Any] = dict(self.metadata.get("env", {}))
+        if self.metadata.get("base_controller") is not None:
+            kwargs["base_controller"] = self.metadata["base_controller"]
+        return kwargs
+
+    def save(self, path: str | os.PathLike[str]) -> None:
+        """Writes the policy to ``path`` (``.npz``)."""
+        arrays: dict[str, Any] = {"obs_mean": self.obs_mean, "obs_std": self.obs_std}
+        for k, (w, b) in enumerate(self.layers):
+            arrays[f"W{k}"] = w
+            arrays[f"b{k}"] = b
+        meta = {"bekker_version": _native.__version__, **self.metadata}
+        arrays["metadata"] = np.array(json.dumps(meta, allow_nan=False))
+        with open(path, "wb") as f:
+            np.savez(f, **arrays)
+
+    def __repr__(self) -> str:
+        sizes = [self.observation_dim] + [w.shape[0] for w, _ in self.layers]
+        return f"NumpyPolicy({self.kind}, {' → '.join(map(str, sizes))})"
+
+
+def load_policy(path: str | os.PathLike[str]) -> NumpyPolicy:
+    """Reads a policy file written by :meth:`NumpyPolicy.save` (or the trainers).
+
+    Raises:
+        ConfigError: an unreadable file, or one that is not a bekker policy.
+    """
+    try:
+        with np.load(os.fspath(path), allow_pickle=False) as data:
+            files = set(data.files)
+            count = sum(1 for name in files if name.startswith("W"))
+            if not {"obs_mean", "obs_std", "metadata"} <= files or count == 0:
+                raise ConfigError(
+                    f"{os.fspath(path)!r} is not a bekker policy file (it holds {sorted(files)})"
+                )
+            layers = [(data[f"W{k}"], data[f"b{k}"]) for k in range(count)]
+            meta = json.loads(str(data["metadata"]))
+            return NumpyPolicy(layers, data["obs_mean"], data["obs_std"], meta)
+    except (OSError, ValueError, KeyError) as exc:
+        if isinstance(exc, ConfigError):
+            raise
+        raise ConfigError(f"cannot read policy file {os.fspath(path)!r}: {exc}") from None
