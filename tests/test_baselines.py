@@ -126,6 +126,8 @@ def test_controller_configs_fill_defaults_and_name_bad_fields() -> None:
         "velocity_pid_kn",
         "smc",
         "energy_optimal",
+        "min_max_tn",
+        "slip_tracking",
     }
     with pytest.raises(ConfigError, match="mpc"):
         baselines.controller_config("mpc")

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from collections import Counter
 
+from bekker import reproduce
 from bekker.__main__ import main
 
 
@@ -47,7 +48,9 @@ def test_reproduce_writes_the_plots_csv_and_the_table(tmp_path, capsys) -> None:
     ):
         assert (out / name).stat().st_size > 1000, name
     # Progress lines while it runs, then the table with the paper's energies beside ours.
-    assert "[ 1/12] paper-slope" in printed
+    runs = len(reproduce.EXPERIMENTS) * len(reproduce.RUNS)  # 2 experiments × 10 controllers
+    assert runs == 20
+    assert f"[ 1/{runs}] paper-slope" in printed
     table = (out / "results.md").read_text()
     assert "| paper-slope | velocity-only |" in table
     assert "139.80" in table
@@ -58,7 +61,7 @@ def test_reproduce_writes_the_plots_csv_and_the_table(tmp_path, capsys) -> None:
     rows = (out / "timeseries.csv").read_text().splitlines()
     assert rows[0].startswith("experiment,controller,time_s,distance_m")
     per_run = Counter(tuple(row.split(",")[:2]) for row in rows[1:])
-    assert len(per_run) == 12
+    assert len(per_run) == runs
     for experiment in ("paper-slope", "paper-ditch"):
         assert per_run[(experiment, "velocity-only")] == 1401
         assert per_run[(experiment, "proposed (smc)")] == 1401

@@ -1,5 +1,6 @@
 //! Model-based torque allocation: each wheel's traction curves at its current load and sinkage,
-//! and the `energy_optimal` reference controller built on them.
+//! and the two allocators built on them: the `energy_optimal` reference and `min_max_tn`, the
+//! traction optimisation the paper measures itself against.
 //!
 //! # The wheel curves
 //! At a control step, for each wheel in contact, the Wong–Reece model of the soil under it
@@ -27,10 +28,29 @@
 //! finer; and applies the torques T_i(λᵢ*) that hold those slips. Below half the commanded speed it
 //! hands over to the velocity PID with kn, like the SMC (slip is ill-defined near rest).
 //!
-//! Privileged state read: each wheel's sinkage, normal load, axle speed along the contact,
+//! # `min_max_tn`
+//! Traction optimisation in the sense of Iagnemma & Dubowsky (*Traction control of wheeled
+//! robotic vehicles in rough terrain with application to planetary rovers*, IJRR 23 (10), 2004;
+//! the paper's refs. 2–5): the wheel torques that minimise the largest ratio of torque to
+//! normal load, max Tᵢ/Nᵢ, while delivering the same traction demand F*:
+//!
+//! ```text
+//!     min max_i T_i/N_i   subject to   Σᵢ DP_i(λᵢ) = F*.
+//! ```
+//!
+//! Each wheel's DP grows with its torque, so the optimum puts every wheel at the same ratio ρ
+//! (lowering one wheel's ratio would take pull from it that the others must make up at a higher
+//! ratio): Tᵢ = ρ Nᵢ, with ρ the least level whose wheels pull F* — found by bisection on ρ over
+//! the wheel curves. With the loads given (the simulator's), this is a load-proportional split
+//! whose total is set by the traction demand rather than by the PID's torque; where the soil or
+//! the contact angle differs between wheels, their pulls at one ratio differ and so does the
+//! total. Below half the commanded speed the PID with kn drives, as for the others.
+//!
+//! Privileged state read (both): each wheel's sinkage, normal load, axle speed along the contact,
 //! contact count and soil (its `soil_index` into the env's models). The cost is one Wong–Reece
-//! evaluation per curve slip and wheel (about 60 µs per control step) and a search of about
-//! 2 300 combinations; nothing is allocated.
+//! evaluation per curve slip and wheel (about 60 µs per control step), then for `energy_optimal`
+//! a search of about 2 300 combinations and for `min_max_tn` 60 bisection steps; nothing is
+//! allocated.
 
 use serde::{Deserialize, Serialize};
 
@@ -123,6 +143,59 @@ impl WheelCurve {
     pub fn index_of_torque(&self, torque_nm: f64) -> f64 {
         Self::index_of(&self.torque_nm, torque_nm)
     }
+}
+
+/// The traction demand of a common torque `torque_nm`: the pull of every wheel at the slip where
+/// its torque curve reaches it, N.
+pub fn traction_demand(curves: &[Option<WheelCurve>; NUM_WHEELS], torque_nm: f64) -> f64 {
+    curves
+        .iter()
+        .flatten()
+        .map(|c| c.drawbar_pull_at(c.index_of_torque(torque_nm)))
+        .sum()
+}
+
+/// The common ratio ρ = Tᵢ/Nᵢ (m) at which the wheels in contact pull `demand_n` in total (see
+/// the module docs), and each wheel's grid index at it; clamped to the curves' range.
+pub fn equal_torque_per_load(
+    curves: &[Option<WheelCurve>; NUM_WHEELS],
+    demand_n: f64,
+) -> (f64, [f64; NUM_WHEELS]) {
+    let at = |rho: f64| {
+        let mut x = [0.0; NUM_WHEELS];
+        let mut pull = 0.0;
+        for (i, c) in curves.iter().enumerate() {
+            if let Some(c) = c {
+                x[i] = c.index_of_torque(rho * c.load_n);
+                pull += c.drawbar_pull_at(x[i]);
+            }
+        }
+        (pull, x)
+    };
+    let ratio = |c: &WheelCurve, j: usize| c.torque_nm[j] / c.load_n;
+    let lo0 = curves
+        .iter()
+        .flatten()
+        .map(|c| ratio(c, 0))
+        .fold(f64::INFINITY, f64::min);
+    let hi0 = curves
+        .iter()
+        .flatten()
+        .map(|c| ratio(c, CURVE_SLIPS - 1))
+        .fold(f64::NEG_INFINITY, f64::max);
+    if !(lo0.is_finite() && hi0.is_finite()) {
+        return (0.0, [0.0; NUM_WHEELS]);
+    }
+    let (mut lo, mut hi) = (lo0, hi0);
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if at(mid).0 >= demand_n {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    (hi, at(hi).1)
 }
 
 /// Every wheel's curves at the current state (None for a wheel out of contact).
@@ -351,15 +424,117 @@ impl Controller for EnergyOptimal {
             return base;
         }
         let curves = wheel_curves(input);
-        // The demand: the pull of every wheel at the PID's common torque.
-        let demand: f64 = curves
-            .iter()
-            .flatten()
-            .map(|c| c.drawbar_pull_at(c.index_of_torque(tv)))
-            .sum();
+        let demand = traction_demand(&curves, tv);
         let Some(x) = least_power_split(&curves, demand) else {
             return base;
         };
+        std::array::from_fn(|i| match &curves[i] {
+            Some(c) => c.torque_at(x[i]).clamp(-limit, limit),
+            None => 0.0,
+        })
+    }
+
+    fn undo(&mut self) {
+        self.pid.clone_from(&self.previous_pid);
+        self.engaged = self.previous_engaged;
+    }
+
+    fn boxed_clone(&self) -> Box<dyn Controller> {
+        Box::new(self.clone())
+    }
+}
+
+/// The configuration of [`MinMaxTn`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MinMaxTnConfig {
+    /// The velocity PID that sets the traction demand. Default [`PidGains::default`].
+    pub pid: PidGains,
+    /// Acts from this fraction of the commanded speed, and hands back to the PID with kn below
+    /// half of it. Default 0.5. Allowed [0, 1].
+    pub engage_speed_fraction: f64,
+}
+
+impl Default for MinMaxTnConfig {
+    fn default() -> Self {
+        Self {
+            pid: PidGains::default(),
+            engage_speed_fraction: 0.5,
+        }
+    }
+}
+
+impl MinMaxTnConfig {
+    /// Checks the gains and the fraction.
+    pub fn validate(&self) -> Result<()> {
+        self.pid.validate()?;
+        let f = self.engage_speed_fraction;
+        if !(0.0..=1.0).contains(&f) {
+            return Err(CoreError::config(
+                "min_max_tn.engage_speed_fraction",
+                format!("{f} is out of range: allowed [0, 1]"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Traction optimisation: the velocity PID's traction demand at the least max(Tᵢ/Nᵢ) (see the
+/// module docs).
+#[derive(Debug, Clone)]
+pub struct MinMaxTn {
+    config: MinMaxTnConfig,
+    pid: VelocityPid,
+    previous_pid: VelocityPid,
+    engaged: bool,
+    previous_engaged: bool,
+}
+
+impl MinMaxTn {
+    /// A min-max T/N allocator with `config` (validated).
+    pub fn new(config: MinMaxTnConfig) -> Result<Self> {
+        config.validate()?;
+        let pid = VelocityPid::new(config.pid, 1.0)?;
+        Ok(Self {
+            config,
+            previous_pid: pid.clone(),
+            pid,
+            engaged: false,
+            previous_engaged: false,
+        })
+    }
+}
+
+impl Controller for MinMaxTn {
+    fn reset(&mut self) {
+        self.pid.clear();
+        self.previous_pid.clone_from(&self.pid);
+        self.engaged = false;
+        self.previous_engaged = false;
+    }
+
+    fn torques(&mut self, input: &ControlInput<'_>) -> [f64; NUM_WHEELS] {
+        self.previous_pid.clone_from(&self.pid);
+        self.previous_engaged = self.engaged;
+        let limit = input.rover.motor_torque_limit_nm;
+        let m = input.measured;
+        self.engaged = engaged(
+            self.engaged,
+            m.speed_estimate_m_s,
+            m.commanded_speed_m_s,
+            self.config.engage_speed_fraction,
+        );
+        let tv = self.pid.torque_from(input);
+        let loads = input.privileged.wheels.map(|w| w.normal_load_n);
+        let base = VelocityPidKn::load_coefficients(&loads).map(|k| (k * tv).clamp(-limit, limit));
+        if !self.engaged {
+            return base;
+        }
+        let curves = wheel_curves(input);
+        if curves.iter().all(Option::is_none) {
+            return base;
+        }
+        let (_, x) = equal_torque_per_load(&curves, traction_demand(&curves, tv));
         std::array::from_fn(|i| match &curves[i] {
             Some(c) => c.torque_at(x[i]).clamp(-limit, limit),
             None => 0.0,

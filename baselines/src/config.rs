@@ -6,6 +6,8 @@
 //! {"kind": "smc", "strategy": "cascade", "k": 6}
 //! {"kind": "smc", "sensing": "sensors"}
 //! {"kind": "energy_optimal"}
+//! {"kind": "min_max_tn"}
+//! {"kind": "slip_tracking", "slip_kp": 0.3}
 //! ```
 //! Unknown fields are refused with their path.
 
@@ -14,8 +16,9 @@ use serde::{Deserialize, Serialize};
 use bekker_env_core::control::Controller;
 use bekker_env_core::{CoreError, Result};
 
-use crate::allocation::{EnergyOptimal, EnergyOptimalConfig};
+use crate::allocation::{EnergyOptimal, EnergyOptimalConfig, MinMaxTn, MinMaxTnConfig};
 use crate::pid::{PidGains, VelocityPid, VelocityPidKn};
+use crate::slip_tracking::{SlipTracking, SlipTrackingConfig};
 use crate::smc::{Smc, SmcConfig};
 
 /// Gains of the velocity baselines.
@@ -38,12 +41,22 @@ pub enum ControllerConfig {
     Smc(SmcConfig),
     /// [`EnergyOptimal`]: the velocity PID's traction demand at the least motor power.
     EnergyOptimal(EnergyOptimalConfig),
+    /// [`MinMaxTn`]: the velocity PID's traction demand at the least max(Tᵢ/Nᵢ).
+    MinMaxTn(MinMaxTnConfig),
+    /// [`SlipTracking`]: each wheel's slip held at a model-chosen target.
+    SlipTracking(SlipTrackingConfig),
 }
 
 impl ControllerConfig {
     /// The names of the controllers, as in `kind`.
-    pub const NAMES: [&'static str; 4] =
-        ["velocity_pid", "velocity_pid_kn", "smc", "energy_optimal"];
+    pub const NAMES: [&'static str; 6] = [
+        "velocity_pid",
+        "velocity_pid_kn",
+        "smc",
+        "energy_optimal",
+        "min_max_tn",
+        "slip_tracking",
+    ];
 
     /// The controller's name (its `kind`).
     pub fn name(&self) -> &'static str {
@@ -52,6 +65,8 @@ impl ControllerConfig {
             Self::VelocityPidKn(_) => "velocity_pid_kn",
             Self::Smc(_) => "smc",
             Self::EnergyOptimal(_) => "energy_optimal",
+            Self::MinMaxTn(_) => "min_max_tn",
+            Self::SlipTracking(_) => "slip_tracking",
         }
     }
 
@@ -62,6 +77,8 @@ impl ControllerConfig {
             "velocity_pid_kn" => Ok(Self::VelocityPidKn(PidConfig::default())),
             "smc" => Ok(Self::Smc(SmcConfig::default())),
             "energy_optimal" => Ok(Self::EnergyOptimal(EnergyOptimalConfig::default())),
+            "min_max_tn" => Ok(Self::MinMaxTn(MinMaxTnConfig::default())),
+            "slip_tracking" => Ok(Self::SlipTracking(SlipTrackingConfig::default())),
             other => Err(CoreError::config(
                 "kind",
                 format!(
@@ -112,6 +129,8 @@ impl ControllerConfig {
             Self::VelocityPidKn(_) => Self::VelocityPidKn(parse(&kind, value)?),
             Self::Smc(_) => Self::Smc(parse(&kind, value)?),
             Self::EnergyOptimal(_) => Self::EnergyOptimal(parse(&kind, value)?),
+            Self::MinMaxTn(_) => Self::MinMaxTn(parse(&kind, value)?),
+            Self::SlipTracking(_) => Self::SlipTracking(parse(&kind, value)?),
         };
         Ok(config)
     }
@@ -138,6 +157,8 @@ impl ControllerConfig {
             Self::VelocityPidKn(c) => Box::new(VelocityPidKn::new(c.pid, 1.0)?),
             Self::Smc(c) => Box::new(Smc::new(*c)?),
             Self::EnergyOptimal(c) => Box::new(EnergyOptimal::new(*c)?),
+            Self::MinMaxTn(c) => Box::new(MinMaxTn::new(*c)?),
+            Self::SlipTracking(c) => Box::new(SlipTracking::new(*c)?),
         })
     }
 }

@@ -11,7 +11,10 @@
 //! - [`smc`]: the paper's sliding-mode traction coordinating controller ([`Smc`]), with the slip
 //!   dynamics λ̇ = f + B u derived for this model;
 //! - [`allocation`]: model-based torque allocation over each wheel's traction curves, and the
-//!   `energy_optimal` reference ([`EnergyOptimal`]), the bound on what allocation can save;
+//!   `energy_optimal` reference ([`EnergyOptimal`]), the bound on what allocation can save,
+//!   and `min_max_tn` ([`MinMaxTn`]), the traction optimisation the paper cites (min max Tᵢ/Nᵢ);
+//! - [`slip_tracking`]: Yoshida-style slip-based traction control ([`SlipTracking`]), each wheel
+//!   held at a model-chosen target slip;
 //! - [`config`]: one serde config naming any of them ([`ControllerConfig`]);
 //! - [`policy`]: controllers as policies, one copy per sub-env, reset with each episode;
 //! - [`rollout`]: closed-loop episodes, their time series and metrics.
@@ -21,11 +24,13 @@ pub mod config;
 pub mod pid;
 pub mod policy;
 pub mod rollout;
+pub mod slip_tracking;
 pub mod smc;
 
-pub use allocation::{EnergyOptimal, EnergyOptimalConfig};
+pub use allocation::{EnergyOptimal, EnergyOptimalConfig, MinMaxTn, MinMaxTnConfig};
 pub use bekker_env_core as core;
 pub use config::ControllerConfig;
 pub use pid::{PidGains, VelocityPid, VelocityPidKn};
 pub use policy::Policy;
+pub use slip_tracking::{SlipTracking, SlipTrackingConfig};
 pub use smc::{Sensing, Smc, SmcConfig, Strategy, Surface};

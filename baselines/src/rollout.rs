@@ -73,6 +73,9 @@ pub struct EpisodeMetrics {
     pub slip_excess: f64,
     /// Time mean of the needed slip.
     pub mean_needed_slip: f64,
+    /// Time mean of max(|Tᵢ|/Nᵢ) over the wheels in contact, m (the traction-optimisation
+    /// criterion).
+    pub mean_max_torque_per_load_m: f64,
 }
 
 /// The window of [`EpisodeMetrics::final_slip`], s.
@@ -183,6 +186,7 @@ pub fn metrics_of(
         mean_abs_slip_deviation: stats.slip_spread(),
         slip_excess: stats.slip_excess(),
         mean_needed_slip: stats.mean_needed_slip(),
+        mean_max_torque_per_load_m: stats.mean_max_torque_per_load(),
     }
 }
 

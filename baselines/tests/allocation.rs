@@ -1,13 +1,18 @@
-//! The model-based references: `energy_optimal`'s search finds the least-power split (against a
-//! brute-force scan), delivers the demanded pull, and on the paper's slope spends no more than
-//! the SMC; the SMC on sensors alone reads nothing privileged.
+//! The model-based references and the prior art: `energy_optimal`'s search finds the least-power
+//! split (against a brute-force scan), delivers the demanded pull, and on the paper's slope spends
+//! no more than the SMC; the SMC on sensors alone reads nothing privileged; `min_max_tn` lowers
+//! max(Tᵢ/Nᵢ) below velocity-only control and the SMC; `slip_tracking` holds its targets.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test panics
 
-use bekker_baselines::allocation::{CURVE_SLIPS, WheelCurve, least_power_split, wheel_curves};
+use bekker_baselines::allocation::{
+    CURVE_SLIP_MAX, CURVE_SLIP_MIN, CURVE_SLIPS, WheelCurve, least_power_split, wheel_curves,
+};
 use bekker_baselines::config::ControllerConfig;
 use bekker_baselines::rollout::rollout;
+use bekker_baselines::slip_tracking::{SlipTracking, SlipTrackingConfig, peak_efficiency_slip};
 use bekker_env_core::control::ControlInput;
+use bekker_env_core::control::Controller;
 use bekker_env_core::drive::SpeedHold;
 use bekker_env_core::env::Env;
 use bekker_env_core::scenario::ScenarioConfig;
@@ -135,4 +140,75 @@ fn the_sensor_only_smc_converges_the_estimated_slips_on_the_slope() {
             (a.min(s), b.max(s))
         });
     assert!(hi - lo < 0.01, "final slips {:?}", m.final_slip);
+}
+
+#[test]
+fn min_max_tn_lowers_the_largest_torque_per_load_below_velocity_only_and_the_smc() {
+    // Iagnemma & Dubowsky's criterion on the paper's 8° slope, all three at the same commanded
+    // speed (they cover the same distance to 1 cm).
+    let sc = ScenarioConfig::builtin("paper-slope").unwrap();
+    let by = |name: &str| {
+        let (_, m) = rollout(&sc, &ControllerConfig::by_name(name).unwrap(), 0).unwrap();
+        m
+    };
+    let (tn, smc, velocity) = (by("min_max_tn"), by("smc"), by("velocity_pid"));
+    assert!((tn.distance_m - smc.distance_m).abs() < 0.01);
+    assert!((tn.distance_m - velocity.distance_m).abs() < 0.01);
+    let ratio = |m: &bekker_baselines::rollout::EpisodeMetrics| m.mean_max_torque_per_load_m;
+    assert!(
+        ratio(&tn) < ratio(&smc),
+        "{} vs smc {}",
+        ratio(&tn),
+        ratio(&smc)
+    );
+    assert!(
+        ratio(&tn) < ratio(&velocity),
+        "{} vs velocity {}",
+        ratio(&tn),
+        ratio(&velocity)
+    );
+}
+
+#[test]
+fn slip_tracking_holds_each_wheel_within_002_of_its_target_on_the_slope() {
+    let sc = ScenarioConfig::builtin("paper-slope").unwrap();
+    let limit = sc.rover.motor_torque_limit_nm;
+    let mut env = Env::new(sc).unwrap();
+    let mut obs = vec![0.0; env.observation_spec().len()];
+    env.reset(Some(0), &mut obs).unwrap();
+    let mut c = SlipTracking::new(SlipTrackingConfig::default()).unwrap();
+    let mut worst: f64 = 0.0;
+    let mut engaged_steps = 0;
+    for _ in 0..1400 {
+        let torques = c.torques(&env.control_input());
+        env.step(&torques.map(|t| t / limit), &mut obs).unwrap();
+        // After the start from rest (10 s), every wheel's slip at the end of the step is the
+        // target the loop was given for it.
+        if env.info().time_s >= 10.0 && c.engaged() {
+            engaged_steps += 1;
+            for (slip, target) in env.info().slips.iter().zip(c.targets()) {
+                worst = worst.max((slip - target).abs());
+            }
+        }
+    }
+    assert!(engaged_steps > 1000, "{engaged_steps}");
+    assert!(worst < 0.02, "largest |λ − λ*| {worst}");
+}
+
+#[test]
+fn the_peak_efficiency_slip_is_where_pull_per_power_peaks() {
+    // About 0.39 on lunar-nominal at the loads of the slope (the README's plot): the curve's
+    // η = DP r (1 − λ)/T is lower one grid step either side.
+    let env = moving_on_the_slope();
+    let step = (CURVE_SLIP_MAX - CURVE_SLIP_MIN) / (CURVE_SLIPS - 1) as f64;
+    for curve in wheel_curves(&env.control_input()).iter().flatten() {
+        let slip = peak_efficiency_slip(curve);
+        assert!((0.33..0.45).contains(&slip), "{slip}");
+        let j = ((slip - CURVE_SLIP_MIN) / step).round() as usize;
+        let eta = |j: usize| {
+            let s = CURVE_SLIP_MIN + j as f64 * step;
+            curve.drawbar_pull_n[j] * (1.0 - s) / curve.torque_nm[j]
+        };
+        assert!(eta(j) >= eta(j - 1) && eta(j) >= eta(j + 1));
+    }
 }

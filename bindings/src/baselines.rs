@@ -137,6 +137,7 @@ fn metrics_dict<'py>(py: Python<'py>, m: &EpisodeMetrics) -> PyResult<Bound<'py,
     d.set_item("mean_abs_slip_deviation", m.mean_abs_slip_deviation)?;
     d.set_item("slip_excess", m.slip_excess)?;
     d.set_item("mean_needed_slip", m.mean_needed_slip)?;
+    d.set_item("mean_max_torque_per_load_m", m.mean_max_torque_per_load_m)?;
     Ok(d)
 }
 

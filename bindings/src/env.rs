@@ -56,7 +56,7 @@ fn spec_list<'py>(py: Python<'py>, spec: &VectorSpec) -> PyResult<Bound<'py, PyL
 /// checker compares infos with `==`, which a NaN fails, so ratios that may be undefined (energy
 /// per metre, time to goal) are left to the reader of the sums.
 type Scalar = (&'static str, fn(&StepInfo) -> f64);
-const SCALAR_INFO: [Scalar; 24] = [
+const SCALAR_INFO: [Scalar; 25] = [
     ("reward_progress", |i| i.reward_terms.progress),
     ("reward_arrival", |i| i.reward_terms.arrival),
     ("reward_failure", |i| i.reward_terms.failure),
@@ -92,6 +92,9 @@ const SCALAR_INFO: [Scalar; 24] = [
     ("episode_slip_excess", |i| i.episode.slip_excess()),
     ("episode_slip_spread", |i| i.episode.slip_spread()),
     ("episode_mean_needed_slip", |i| i.episode.mean_needed_slip()),
+    ("episode_max_torque_per_load_m", |i| {
+        i.episode.mean_max_torque_per_load()
+    }),
     ("episode_energy_j", |i| i.episode.energy_j),
 ];
 type Count = (&'static str, fn(&StepInfo) -> u64);

@@ -547,6 +547,11 @@ impl Env {
             energy_j: state.energy.positive_j,
             slips: wheels.map(|w| w.slip),
             needed_slip: needed,
+            max_torque_per_load_m: wheels
+                .iter()
+                .filter(|w| w.contacts > 0 && w.normal_load_n > 0.0)
+                .map(|w| w.motor_torque_nm.abs() / w.normal_load_n)
+                .fold(0.0, f64::max),
             slides,
             reached_goal: reason == EndReason::Goal,
         });

@@ -8,6 +8,9 @@
 //! - slip spread: the time mean of the wheels' mean |λᵢ − λ̄| (all three wheels);
 //! - mean slip per wheel (time mean), peak slip per wheel after the start-up ([`STARTUP_S`]; over
 //!   the whole episode when it is shorter);
+//! - the time mean of max(Tᵢ/Nᵢ) over the wheels in contact (motor torque over normal load, m):
+//!   the criterion of traction optimisation (Iagnemma & Dubowsky), which the paper says its SMC
+//!   reduces;
 //! - time to the goal (None unless reached), the mean needed slip, clipped observation components.
 
 use serde::{Deserialize, Serialize};
@@ -44,6 +47,8 @@ pub struct EpisodeStats {
     pub slip_sum: [f64; NUM_WHEELS],
     /// Σ over steps of the needed slip.
     pub needed_slip_sum: f64,
+    /// Σ over steps of max(|Tᵢ|/Nᵢ) over the wheels in contact, m.
+    pub torque_per_load_sum: f64,
     /// Highest slip of each wheel over the whole episode.
     pub peak_slip_all: [f64; NUM_WHEELS],
     /// Highest slip of each wheel from [`STARTUP_S`] on (−∞ before).
@@ -68,6 +73,7 @@ impl Default for EpisodeStats {
             deviation_sum: 0.0,
             slip_sum: [0.0; NUM_WHEELS],
             needed_slip_sum: 0.0,
+            torque_per_load_sum: 0.0,
             peak_slip_all: [f64::NEG_INFINITY; NUM_WHEELS],
             peak_slip_after_startup: [f64::NEG_INFINITY; NUM_WHEELS],
             time_to_goal_s: None,
@@ -91,6 +97,8 @@ pub struct StepRecord {
     pub slips: [f64; NUM_WHEELS],
     /// The needed slip.
     pub needed_slip: f64,
+    /// max(|Tᵢ|/Nᵢ) over the wheels in contact (0 when none is), m.
+    pub max_torque_per_load_m: f64,
     /// The step's rim slides.
     pub slides: Slides,
     /// The step reached the goal.
@@ -118,6 +126,7 @@ impl EpisodeStats {
         self.deviation_sum +=
             r.slips.iter().map(|s| (s - mean).abs()).sum::<f64>() / NUM_WHEELS as f64;
         self.needed_slip_sum += r.needed_slip;
+        self.torque_per_load_sum += r.max_torque_per_load_m;
         for i in 0..NUM_WHEELS {
             self.slip_sum[i] += r.slips[i];
             self.peak_slip_all[i] = self.peak_slip_all[i].max(r.slips[i]);
@@ -161,6 +170,11 @@ impl EpisodeStats {
     /// Time mean of the needed slip.
     pub fn mean_needed_slip(&self) -> f64 {
         self.needed_slip_sum / self.steps.max(1) as f64
+    }
+
+    /// Time mean of max(|Tᵢ|/Nᵢ) over the wheels in contact, m.
+    pub fn mean_max_torque_per_load(&self) -> f64 {
+        self.torque_per_load_sum / self.steps.max(1) as f64
     }
 
     /// Peak slip of each wheel after the start-up (the whole episode when it is no longer than

@@ -34,6 +34,12 @@ The controllers (details and every gain in the Rust docs of ``bekker-baselines``
 - :func:`energy_optimal`: a privileged, model-based reference: at each step the velocity PID's
   traction demand split over the wheels at the least motor power, from the Wong–Reece model at
   each wheel's current load and sinkage — the bound on what torque allocation can save.
+- :func:`min_max_tn`: the prior art the paper cites (Iagnemma & Dubowsky's traction
+  optimisation): the same traction demand at the least max(Tᵢ/Nᵢ), which puts every wheel at one
+  torque-to-load ratio.
+- :func:`slip_tracking`: the other prior art (Yoshida's slip-based traction control): each wheel's
+  slip held by its own torque loop at a target, the speed loop's slip command capped at the slip of
+  peak tractive efficiency (from the wheel–soil model at the wheel's load).
 
 Model-based controllers read the simulator's state, so a policy is bound to one env (wrappers are
 looked through with ``env.unwrapped``). The actions are ``torque`` mode's: a ``residual`` env
@@ -69,8 +75,10 @@ __all__ = [
     "controller_config",
     "energy_optimal",
     "evaluate",
+    "min_max_tn",
     "policy",
     "rollout",
+    "slip_tracking",
     "smc",
     "velocity_pid",
     "velocity_pid_kn",
@@ -181,6 +189,18 @@ def energy_optimal(env: EnvLike, **config: Any) -> Policy:
     """The energy-optimal allocation of the velocity PID's traction demand. Options: ``pid={...}``,
     ``engage_speed_fraction``."""
     return Policy(env, "energy_optimal", **config)
+
+
+def min_max_tn(env: EnvLike, **config: Any) -> Policy:
+    """Traction optimisation: the velocity PID's traction demand at the least max(Tᵢ/Nᵢ). Options:
+    ``pid={...}``, ``engage_speed_fraction``."""
+    return Policy(env, "min_max_tn", **config)
+
+
+def slip_tracking(env: EnvLike, **config: Any) -> Policy:
+    """Slip-based traction control: each wheel held at its target slip. Options: ``pid={...}``,
+    ``speed={"kp": ..., "ki": ...}``, ``slip_kp``, ``slip_ki``, ``engage_speed_fraction``."""
+    return Policy(env, "slip_tracking", **config)
 
 
 def rollout(

@@ -952,14 +952,16 @@ def _plot(results: Sequence[Result], path: str) -> None:
 # ------------------------------------------------------------------------------------------------
 # cached baseline rows and the command line
 
-#: The rows a leaderboard shows beside a policy by default: the baselines and the two bounding
-#: references.
+#: The rows a leaderboard shows beside a policy by default: the paper's controllers, the SMC on
+#: sensors alone, the energy-optimal bound and the two prior-art controllers the paper cites.
 DEFAULT_BASELINES: dict[str, Any] = {
     "velocity_pid": "velocity_pid",
     "velocity_pid_kn": "velocity_pid_kn",
     "smc": "smc",
     "smc[sensing=sensors]": {"kind": "smc", "sensing": "sensors"},
     "energy_optimal": "energy_optimal",
+    "min_max_tn": "min_max_tn",
+    "slip_tracking": "slip_tracking",
 }
 
 

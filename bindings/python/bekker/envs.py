@@ -502,6 +502,7 @@ INFO_KEYS: dict[str, str] = {
     "episode_slip_excess": "mean slip beyond the needed slip over the rims' travel",
     "episode_slip_spread": "time mean of the wheels' mean |λᵢ − λ̄|",
     "episode_mean_needed_slip": "time mean of the needed slip",
+    "episode_max_torque_per_load_m": "time mean of max(Tᵢ/Nᵢ) over the wheels in contact, m",
     "episode_peak_slip": "each wheel's peak slip after the first 10 s",
     "episode_mean_slip": "each wheel's time-mean slip",
     "episode_steps": "env steps so far",

@@ -52,6 +52,10 @@ RUNS: dict[str, dict[str, Any]] = {
     "smc limiter": {"kind": "smc", "strategy": "limiter"},
     "smc cascade": {"kind": "smc", "strategy": "cascade"},
     "smc paper surface": {"kind": "smc", "surface": "paper"},
+    "smc sensors only": {"kind": "smc", "sensing": "sensors"},
+    "energy_optimal": {"kind": "energy_optimal"},
+    "min_max_tn (prior art)": {"kind": "min_max_tn"},
+    "slip_tracking (prior art)": {"kind": "slip_tracking"},
 }
 
 #: The paper's published numbers (Wu et al. 2011, §4 and Figs. 4–5): energy in J, and the slips
@@ -104,7 +108,7 @@ def run(
             runs.append(Run(experiment, label, series, metrics, elapsed, controller))
             if progress is not None:
                 progress(
-                    f"[{len(runs):2d}/{total}] {experiment:12s} {label:18s} "
+                    f"[{len(runs):2d}/{total}] {experiment:12s} {label:26s} "
                     f"E+ = {metrics['energy_j']:7.2f} J, final slips "
                     f"{_slips(metrics['final_slip'])}  ({elapsed:.2f} s)"
                 )
@@ -160,8 +164,9 @@ def markdown_table(runs: Sequence[Run]) -> str:
     """Our energies, peak and final slips beside the paper's, as a Markdown table."""
     lines = [
         "| experiment | controller | E⁺ J (ours) | E⁺ J (paper) | E vs velocity-only (ours / "
-        "paper) | peak slip F/M/R after 10 s | final slip F/M/R (last 10 s) | paper's slips |",
-        "|---|---|---:|---:|---:|---|---|---|",
+        "paper) | peak slip F/M/R after 10 s | final slip F/M/R (last 10 s) | max Tᵢ/Nᵢ m | "
+        "paper's slips |",
+        "|---|---|---:|---:|---:|---|---|---:|---|",
     ]
     for experiment in EXPERIMENTS:
         reference = _find(runs, experiment, "velocity-only").metrics["energy_j"]
@@ -184,7 +189,7 @@ def markdown_table(runs: Sequence[Run]) -> str:
             lines.append(
                 f"| {experiment} | {r.label} | {m['energy_j']:.1f} | {_fmt(paper_e, '.2f')} | "
                 f"{ratio} | {_slips(m['peak_slip'])} | {_slips(m['final_slip'])} | "
-                f"{', '.join(notes) or '—'} |"
+                f"{m['mean_max_torque_per_load_m']:.4f} | {', '.join(notes) or '—'} |"
             )
     return "\n".join(lines)
 
@@ -272,9 +277,9 @@ def compare(
     progress: Callable[[str], None] | None = print,
 ) -> str:
     """Every controller of :data:`RUNS` on flat, slope, ditch (seed 0) and ``rough_seeds`` seeded
-    rough terrains: energy per metre, mean |λ − λ̄| and time to goal, as a Markdown table (rough:
-    means over the seeds that reached the goal, with how many did)."""
-    rows: dict[str, dict[str, tuple[float, float, float, int, int]]] = {}
+    rough terrains: energy per metre, mean |λ − λ̄|, the time mean of max(Tᵢ/Nᵢ) and time to goal,
+    as a Markdown table (rough: means over the seeds that reached the goal, with how many did)."""
+    rows: dict[str, dict[str, tuple[float, float, float, float, int, int]]] = {}
     for label, controller in RUNS.items():
         rows[label] = {}
         for terrain, (scenario, overrides) in COMPARE_TERRAINS.items():
@@ -290,25 +295,26 @@ def compare(
             rows[label][terrain] = (
                 _mean(basis, "energy_per_m"),
                 _mean(basis, "mean_abs_slip_deviation"),
+                _mean(basis, "mean_max_torque_per_load_m"),
                 _mean(basis, "time_to_goal_s") if reached else math.nan,
                 len(reached),
                 len(metrics),
             )
             if progress is not None:
                 progress(
-                    f"{label:18s} {terrain:9s} {len(metrics):3d} episodes, "
+                    f"{label:26s} {terrain:9s} {len(metrics):3d} episodes, "
                     f"{len(reached):3d} at the goal ({time.perf_counter() - start:.1f} s)"
                 )
     terrains = list(COMPARE_TERRAINS)
     head = "| controller | " + " | ".join(
-        f"{t}: J/m · mean ∣λ−λ̄∣ · time to goal s" for t in terrains
+        f"{t}: J/m · mean ∣λ−λ̄∣ · max T/N m · time to goal s" for t in terrains
     )
     lines = [head + " |", "|---|" + "---|" * len(terrains)]
     for label, per in rows.items():
         cells = []
         for t in terrains:
-            e, dev, ttg, n_goal, n = per[t]
+            e, dev, tn, ttg, n_goal, n = per[t]
             goal = _fmt(ttg, ".1f") if n == 1 else f"{_fmt(ttg, '.1f')} ({n_goal}/{n})"
-            cells.append(f"{e:.1f} · {dev:.3f} · {goal}")
+            cells.append(f"{e:.1f} · {dev:.3f} · {tn:.4f} · {goal}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
