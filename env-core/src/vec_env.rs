@@ -20,6 +20,7 @@
 
 use std::sync::Arc;
 
+use rayon::iter::Either;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -49,7 +50,6 @@ struct Slot {
     needs_reset: bool,
     /// SAME_STEP: this step ended an episode; the final observation/info are kept.
     has_final: bool,
-    final_info: StepInfo,
 }
 
 /// N sub-envs of one scenario.
@@ -60,7 +60,10 @@ pub struct VecEnv {
     mode: AutoresetMode,
     obs_dim: usize,
     obs: Vec<f32>,
+    /// SAME_STEP only (empty otherwise, to keep a sub-env small): the final observations and
+    /// infos of the episodes that ended in the last step.
     final_obs: Vec<f32>,
+    final_infos: Vec<StepInfo>,
     rewards: Vec<f64>,
     terminated: Vec<bool>,
     truncated: Vec<bool>,
@@ -145,7 +148,16 @@ impl VecEnv {
             mode,
             obs_dim,
             obs: vec![0.0; num_envs * obs_dim],
-            final_obs: vec![0.0; num_envs * obs_dim],
+            final_obs: if mode == AutoresetMode::SameStep {
+                vec![0.0; num_envs * obs_dim]
+            } else {
+                Vec::new()
+            },
+            final_infos: if mode == AutoresetMode::SameStep {
+                vec![StepInfo::default(); num_envs]
+            } else {
+                Vec::new()
+            },
             rewards: vec![0.0; num_envs],
             terminated: vec![false; num_envs],
             truncated: vec![false; num_envs],
@@ -234,14 +246,16 @@ impl VecEnv {
         self.slots.get(i).is_some_and(|s| s.has_final)
     }
 
-    /// SAME_STEP: final observations, N × obs_dim (rows valid where [`Self::has_final`]).
+    /// SAME_STEP: final observations, N × obs_dim (rows valid where [`Self::has_final`]; empty in
+    /// the other modes).
     pub fn final_observations(&self) -> &[f32] {
         &self.final_obs
     }
 
-    /// SAME_STEP: final info of sub-env `i` (valid where [`Self::has_final`]).
+    /// SAME_STEP: final info of sub-env `i` (valid where [`Self::has_final`]; None in the other
+    /// modes).
     pub fn final_info(&self, i: usize) -> Option<&StepInfo> {
-        self.slots.get(i).map(|s| &s.final_info)
+        self.final_infos.get(i)
     }
 
     /// Resets the sub-envs selected by `mask` (all when `None`); sub-env i is seeded with
@@ -349,11 +363,22 @@ impl VecEnv {
         let mode = self.mode;
         let errors = &mut self.errors;
         let started = std::time::Instant::now();
+        // Where a SAME_STEP sub-env keeps its final observation and info (nowhere in the others).
+        let finals = if mode == AutoresetMode::SameStep {
+            Either::Left(
+                self.final_obs
+                    .par_chunks_mut(d)
+                    .zip(self.final_infos.par_iter_mut())
+                    .map(Some),
+            )
+        } else {
+            Either::Right((0..n).into_par_iter().map(|_| None))
+        };
         self.pool.install(|| {
             self.envs
                 .par_iter_mut()
                 .zip(self.obs.par_chunks_mut(d))
-                .zip(self.final_obs.par_chunks_mut(d))
+                .zip(finals)
                 .zip(self.slots.par_iter_mut())
                 .zip(self.rewards.par_iter_mut())
                 .zip(self.terminated.par_iter_mut())
@@ -362,7 +387,7 @@ impl VecEnv {
                 .zip(actions.par_chunks(NUM_WHEELS))
                 .for_each(
                     |(
-                        (((((((env, obs), final_obs), slot), reward), term), trunc), err),
+                        (((((((env, obs), mut finals), slot), reward), term), trunc), err),
                         action,
                     )| {
                         *err = None;
@@ -393,8 +418,10 @@ impl VecEnv {
                                     match mode {
                                         AutoresetMode::NextStep => slot.needs_reset = true,
                                         AutoresetMode::SameStep => {
-                                            final_obs.copy_from_slice(obs);
-                                            slot.final_info = *env.info();
+                                            if let Some((final_obs, final_info)) = finals.as_mut() {
+                                                final_obs.copy_from_slice(obs);
+                                                **final_info = *env.info();
+                                            }
                                             slot.has_final = true;
                                             if let Err(e) = env.reset(None, obs) {
                                                 *err = Some(e);
