@@ -27,8 +27,8 @@ import numpy as np
 from bekker import terramechanics as tm
 from bekker.errors import BekkerError
 
-# SPEC.md §3 reference table: independent Wong–Reece integration, theta2 = 0, paper soil with
-# K = 0.018 m, a0 = 0.40, a1 = 0.15, wheel r = b = 0.1 m, W = 32 N.
+# The reference table (bekker's specification, §3): an independent Wong–Reece integration,
+# theta2 = 0, paper soil with K = 0.018 m, a0 = 0.40, a1 = 0.15, wheel r = b = 0.1 m, W = 32 N.
 # Rows: (slip, sinkage mm, DP N, torque N·m).
 SPEC_RADIUS_M = SPEC_WIDTH_M = 0.1
 SPEC_LOAD_N = 32.0
@@ -41,7 +41,7 @@ SPEC_ROWS: list[tuple[float, float, float, float]] = [
     (0.6, 15.40, 4.443, 1.319),
 ]
 
-# The default rover (SPEC.md §2): one side carries m0 = 60 kg on three wheels under lunar gravity.
+# The default rover: one side carries m0 = 60 kg on three wheels under lunar gravity.
 DEFAULT_WHEEL_LOAD_N = 60.0 * 1.62 / 3.0
 
 
@@ -67,15 +67,17 @@ def wheel_table(
 
 
 def reference_comparison() -> str:
-    """The SPEC.md §3 reference table beside ours, with the relative deviations."""
+    """The reference table (an independent Wong–Reece integration) beside ours, with the relative
+    deviations."""
     slips = np.array([row[0] for row in SPEC_ROWS])
     sol = tm.solve_sinkage(SPEC_LOAD_N, slips, radius_m=SPEC_RADIUS_M, width_m=SPEC_WIDTH_M)
     z, dp_ours, torque_ours = (
         np.atleast_1d(f) for f in (sol.sinkage_m, sol.drawbar_pull_n, sol.soil_torque_nm)
     )
     lines = [
-        "SPEC.md §3 reference (r = b = 0.1 m, W = 32 N, lunar-nominal): ours vs spec",
-        f"{'slip':>6} {'z mm':>8} {'spec':>7} {'DP N':>8} {'spec':>7} {'T N·m':>7} {'spec':>6}"
+        "Reference: an independent Wong–Reece integration (r = b = 0.1 m, W = 32 N, "
+        "lunar-nominal): ours vs ref",
+        f"{'slip':>6} {'z mm':>8} {'ref':>7} {'DP N':>8} {'ref':>7} {'T N·m':>7} {'ref':>6}"
         f" {'max dev':>8}",
     ]
     for i, (slip, z_mm, dp, torque) in enumerate(SPEC_ROWS):
