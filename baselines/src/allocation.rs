@@ -290,58 +290,74 @@ pub fn least_power_split(
     };
     let mut best: Best = None;
     // Coarse: every grid combination of the free wheels (at most 2 of them: 48² combinations).
-    let mut x = [0.0; NUM_WHEELS];
-    match free {
-        [] => consider(&mut best, x),
-        [a] => {
-            for j in 0..CURVE_SLIPS {
-                x[*a] = j as f64;
-                consider(&mut best, x);
-            }
-        }
-        [a, b] => {
-            for j in 0..CURVE_SLIPS {
-                for k in 0..CURVE_SLIPS {
-                    x[*a] = j as f64;
-                    x[*b] = k as f64;
-                    consider(&mut best, x);
-                }
-            }
-        }
-        _ => unreachable!("at most three wheels"),
-    }
+    let grid = |_: usize, n: usize| n as f64;
+    scan(free, [0.0; NUM_WHEELS], CURVE_SLIPS, grid, &mut |x| {
+        consider(&mut best, x)
+    });
     // Fine: a grid REFINE× finer over the cells around the best free indices.
     let (coarse, _) = best?;
-    let fine = |centre: f64, n: usize| (centre - 1.0 + n as f64 / REFINE as f64).clamp(0.0, top);
-    let steps = 2 * REFINE + 1;
-    match free {
-        [] => {}
-        [a] => {
-            for n in 0..steps {
-                let mut x = coarse;
-                x[*a] = fine(coarse[*a], n);
-                consider(&mut best, x);
-            }
-        }
-        [a, b] => {
-            for n in 0..steps {
-                for m in 0..steps {
-                    let mut x = coarse;
-                    x[*a] = fine(coarse[*a], n);
-                    x[*b] = fine(coarse[*b], m);
-                    consider(&mut best, x);
-                }
-            }
-        }
-        _ => unreachable!("at most three wheels"),
-    }
+    let fine =
+        |wheel: usize, n: usize| (coarse[wheel] - 1.0 + n as f64 / REFINE as f64).clamp(0.0, top);
+    scan(free, coarse, 2 * REFINE + 1, fine, &mut |x| {
+        consider(&mut best, x)
+    });
     best.map(|(x, _)| x)
 }
 
-/// The configuration of [`EnergyOptimal`].
+/// Calls `visit` with `start` and the `free` wheels' indices set to `index(wheel, n)`, for every
+/// combination of n in 0..points over the free wheels (none, one or two).
+fn scan(
+    free: &[usize],
+    start: [f64; NUM_WHEELS],
+    points: usize,
+    index: impl Fn(usize, usize) -> f64,
+    visit: &mut impl FnMut([f64; NUM_WHEELS]),
+) {
+    let mut x = start;
+    match free {
+        [] => visit(x),
+        [a] => {
+            for n in 0..points {
+                x[*a] = index(*a, n);
+                visit(x);
+            }
+        }
+        [a, b] => {
+            for n in 0..points {
+                for m in 0..points {
+                    x[*a] = index(*a, n);
+                    x[*b] = index(*b, m);
+                    visit(x);
+                }
+            }
+        }
+        _ => unreachable!("at most three wheels"),
+    }
+}
+
+/// How an [`Allocator`] splits the traction demand over the wheels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AllocationRule {
+    /// `energy_optimal`: the least total motor power ([`least_power_split`]).
+    LeastPower,
+    /// `min_max_tn`: the least max(Tᵢ/Nᵢ) ([`equal_torque_per_load`]).
+    LeastMaxTorquePerLoad,
+}
+
+impl AllocationRule {
+    /// The controller's name (its config `kind`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::LeastPower => "energy_optimal",
+            Self::LeastMaxTorquePerLoad => "min_max_tn",
+        }
+    }
+}
+
+/// The configuration of an [`Allocator`] (`energy_optimal` or `min_max_tn`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct EnergyOptimalConfig {
+pub struct AllocatorConfig {
     /// The velocity PID that sets the traction demand. Default [`PidGains::default`].
     pub pid: PidGains,
     /// Acts from this fraction of the commanded speed, and hands back to the PID with kn below
@@ -349,7 +365,7 @@ pub struct EnergyOptimalConfig {
     pub engage_speed_fraction: f64,
 }
 
-impl Default for EnergyOptimalConfig {
+impl Default for AllocatorConfig {
     fn default() -> Self {
         Self {
             pid: PidGains::default(),
@@ -358,14 +374,14 @@ impl Default for EnergyOptimalConfig {
     }
 }
 
-impl EnergyOptimalConfig {
-    /// Checks the gains and the fraction.
-    pub fn validate(&self) -> Result<()> {
+impl AllocatorConfig {
+    /// Checks the gains and the fraction; errors name `kind.field`.
+    pub fn validate(&self, kind: &str) -> Result<()> {
         self.pid.validate()?;
         let f = self.engage_speed_fraction;
         if !(0.0..=1.0).contains(&f) {
             return Err(CoreError::config(
-                "energy_optimal.engage_speed_fraction",
+                format!("{kind}.engage_speed_fraction"),
                 format!("{f} is out of range: allowed [0, 1]"),
             ));
         }
@@ -373,22 +389,25 @@ impl EnergyOptimalConfig {
     }
 }
 
-/// The energy-optimal allocation of the velocity PID's traction demand (see the module docs).
+/// The velocity PID's traction demand split over the wheels by a rule (see the module docs):
+/// `energy_optimal` and `min_max_tn`.
 #[derive(Debug, Clone)]
-pub struct EnergyOptimal {
-    config: EnergyOptimalConfig,
+pub struct Allocator {
+    rule: AllocationRule,
+    config: AllocatorConfig,
     pid: VelocityPid,
     previous_pid: VelocityPid,
     engaged: bool,
     previous_engaged: bool,
 }
 
-impl EnergyOptimal {
-    /// An energy-optimal allocator with `config` (validated).
-    pub fn new(config: EnergyOptimalConfig) -> Result<Self> {
-        config.validate()?;
+impl Allocator {
+    /// An allocator with `rule` and `config` (validated).
+    pub fn new(rule: AllocationRule, config: AllocatorConfig) -> Result<Self> {
+        config.validate(rule.name())?;
         let pid = VelocityPid::new(config.pid, 1.0)?;
         Ok(Self {
+            rule,
             config,
             previous_pid: pid.clone(),
             pid,
@@ -396,116 +415,14 @@ impl EnergyOptimal {
             previous_engaged: false,
         })
     }
-}
 
-impl Controller for EnergyOptimal {
-    fn reset(&mut self) {
-        self.pid.clear();
-        self.previous_pid.clone_from(&self.pid);
-        self.engaged = false;
-        self.previous_engaged = false;
-    }
-
-    fn torques(&mut self, input: &ControlInput<'_>) -> [f64; NUM_WHEELS] {
-        self.previous_pid.clone_from(&self.pid);
-        self.previous_engaged = self.engaged;
-        let limit = input.rover.motor_torque_limit_nm;
-        let m = input.measured;
-        self.engaged = engaged(
-            self.engaged,
-            m.speed_estimate_m_s,
-            m.commanded_speed_m_s,
-            self.config.engage_speed_fraction,
-        );
-        let tv = self.pid.torque_from(input);
-        let loads = input.privileged.wheels.map(|w| w.normal_load_n);
-        let base = VelocityPidKn::load_coefficients(&loads).map(|k| (k * tv).clamp(-limit, limit));
-        if !self.engaged {
-            return base;
-        }
-        let curves = wheel_curves(input);
-        let demand = traction_demand(&curves, tv);
-        let Some(x) = least_power_split(&curves, demand) else {
-            return base;
-        };
-        std::array::from_fn(|i| match &curves[i] {
-            Some(c) => c.torque_at(x[i]).clamp(-limit, limit),
-            None => 0.0,
-        })
-    }
-
-    fn undo(&mut self) {
-        self.pid.clone_from(&self.previous_pid);
-        self.engaged = self.previous_engaged;
-    }
-
-    fn boxed_clone(&self) -> Box<dyn Controller> {
-        Box::new(self.clone())
+    /// Its rule.
+    pub fn rule(&self) -> AllocationRule {
+        self.rule
     }
 }
 
-/// The configuration of [`MinMaxTn`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct MinMaxTnConfig {
-    /// The velocity PID that sets the traction demand. Default [`PidGains::default`].
-    pub pid: PidGains,
-    /// Acts from this fraction of the commanded speed, and hands back to the PID with kn below
-    /// half of it. Default 0.5. Allowed [0, 1].
-    pub engage_speed_fraction: f64,
-}
-
-impl Default for MinMaxTnConfig {
-    fn default() -> Self {
-        Self {
-            pid: PidGains::default(),
-            engage_speed_fraction: 0.5,
-        }
-    }
-}
-
-impl MinMaxTnConfig {
-    /// Checks the gains and the fraction.
-    pub fn validate(&self) -> Result<()> {
-        self.pid.validate()?;
-        let f = self.engage_speed_fraction;
-        if !(0.0..=1.0).contains(&f) {
-            return Err(CoreError::config(
-                "min_max_tn.engage_speed_fraction",
-                format!("{f} is out of range: allowed [0, 1]"),
-            ));
-        }
-        Ok(())
-    }
-}
-
-/// Traction optimisation: the velocity PID's traction demand at the least max(Tᵢ/Nᵢ) (see the
-/// module docs).
-#[derive(Debug, Clone)]
-pub struct MinMaxTn {
-    config: MinMaxTnConfig,
-    pid: VelocityPid,
-    previous_pid: VelocityPid,
-    engaged: bool,
-    previous_engaged: bool,
-}
-
-impl MinMaxTn {
-    /// A min-max T/N allocator with `config` (validated).
-    pub fn new(config: MinMaxTnConfig) -> Result<Self> {
-        config.validate()?;
-        let pid = VelocityPid::new(config.pid, 1.0)?;
-        Ok(Self {
-            config,
-            previous_pid: pid.clone(),
-            pid,
-            engaged: false,
-            previous_engaged: false,
-        })
-    }
-}
-
-impl Controller for MinMaxTn {
+impl Controller for Allocator {
     fn reset(&mut self) {
         self.pid.clear();
         self.previous_pid.clone_from(&self.pid);
@@ -534,7 +451,14 @@ impl Controller for MinMaxTn {
         if curves.iter().all(Option::is_none) {
             return base;
         }
-        let (_, x) = equal_torque_per_load(&curves, traction_demand(&curves, tv));
+        let demand = traction_demand(&curves, tv);
+        let x = match self.rule {
+            AllocationRule::LeastPower => match least_power_split(&curves, demand) {
+                Some(x) => x,
+                None => return base,
+            },
+            AllocationRule::LeastMaxTorquePerLoad => equal_torque_per_load(&curves, demand).1,
+        };
         std::array::from_fn(|i| match &curves[i] {
             Some(c) => c.torque_at(x[i]).clamp(-limit, limit),
             None => 0.0,

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use bekker_env_core::control::Controller;
 use bekker_env_core::{CoreError, Result};
 
-use crate::allocation::{EnergyOptimal, EnergyOptimalConfig, MinMaxTn, MinMaxTnConfig};
+use crate::allocation::{AllocationRule, Allocator, AllocatorConfig};
 use crate::pid::{PidGains, VelocityPid, VelocityPidKn};
 use crate::slip_tracking::{SlipTracking, SlipTrackingConfig};
 use crate::smc::{Smc, SmcConfig};
@@ -39,10 +39,12 @@ pub enum ControllerConfig {
     VelocityPidKn(PidConfig),
     /// [`Smc`]: the paper's sliding-mode traction coordinating controller.
     Smc(SmcConfig),
-    /// [`EnergyOptimal`]: the velocity PID's traction demand at the least motor power.
-    EnergyOptimal(EnergyOptimalConfig),
-    /// [`MinMaxTn`]: the velocity PID's traction demand at the least max(Tᵢ/Nᵢ).
-    MinMaxTn(MinMaxTnConfig),
+    /// [`Allocator`] with [`AllocationRule::LeastPower`]: the velocity PID's traction demand at
+    /// the least motor power.
+    EnergyOptimal(AllocatorConfig),
+    /// [`Allocator`] with [`AllocationRule::LeastMaxTorquePerLoad`]: the velocity PID's traction
+    /// demand at the least max(Tᵢ/Nᵢ).
+    MinMaxTn(AllocatorConfig),
     /// [`SlipTracking`]: each wheel's slip held at a model-chosen target.
     SlipTracking(SlipTrackingConfig),
 }
@@ -76,8 +78,8 @@ impl ControllerConfig {
             "velocity_pid" => Ok(Self::VelocityPid(PidConfig::default())),
             "velocity_pid_kn" => Ok(Self::VelocityPidKn(PidConfig::default())),
             "smc" => Ok(Self::Smc(SmcConfig::default())),
-            "energy_optimal" => Ok(Self::EnergyOptimal(EnergyOptimalConfig::default())),
-            "min_max_tn" => Ok(Self::MinMaxTn(MinMaxTnConfig::default())),
+            "energy_optimal" => Ok(Self::EnergyOptimal(AllocatorConfig::default())),
+            "min_max_tn" => Ok(Self::MinMaxTn(AllocatorConfig::default())),
             "slip_tracking" => Ok(Self::SlipTracking(SlipTrackingConfig::default())),
             other => Err(CoreError::config(
                 "kind",
@@ -156,8 +158,10 @@ impl ControllerConfig {
             Self::VelocityPid(c) => Box::new(VelocityPid::new(c.pid, 1.0)?),
             Self::VelocityPidKn(c) => Box::new(VelocityPidKn::new(c.pid, 1.0)?),
             Self::Smc(c) => Box::new(Smc::new(*c)?),
-            Self::EnergyOptimal(c) => Box::new(EnergyOptimal::new(*c)?),
-            Self::MinMaxTn(c) => Box::new(MinMaxTn::new(*c)?),
+            Self::EnergyOptimal(c) => Box::new(Allocator::new(AllocationRule::LeastPower, *c)?),
+            Self::MinMaxTn(c) => {
+                Box::new(Allocator::new(AllocationRule::LeastMaxTorquePerLoad, *c)?)
+            }
             Self::SlipTracking(c) => Box::new(SlipTracking::new(*c)?),
         })
     }

@@ -11,8 +11,8 @@
 //! - [`smc`]: the paper's sliding-mode traction coordinating controller ([`Smc`]), with the slip
 //!   dynamics λ̇ = f + B u derived for this model;
 //! - [`allocation`]: model-based torque allocation over each wheel's traction curves, and the
-//!   `energy_optimal` reference ([`EnergyOptimal`]), the bound on what allocation can save,
-//!   and `min_max_tn` ([`MinMaxTn`]), the traction optimisation the paper cites (min max Tᵢ/Nᵢ);
+//!   [`Allocator`]: the `energy_optimal` reference, the bound on what allocation can save, and
+//!   `min_max_tn`, the traction optimisation the paper cites (min max Tᵢ/Nᵢ);
 //! - [`slip_tracking`]: Yoshida-style slip-based traction control ([`SlipTracking`]), each wheel
 //!   held at a model-chosen target slip;
 //! - [`config`]: one serde config naming any of them ([`ControllerConfig`]);
@@ -27,7 +27,7 @@ pub mod rollout;
 pub mod slip_tracking;
 pub mod smc;
 
-pub use allocation::{EnergyOptimal, EnergyOptimalConfig, MinMaxTn, MinMaxTnConfig};
+pub use allocation::{AllocationRule, Allocator, AllocatorConfig};
 pub use bekker_env_core as core;
 pub use config::ControllerConfig;
 pub use pid::{PidGains, VelocityPid, VelocityPidKn};

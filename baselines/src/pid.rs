@@ -28,6 +28,34 @@ pub fn engaged(was_engaged: bool, speed_m_s: f64, commanded_m_s: f64, fraction: 
     }
 }
 
+/// A speed loop whose output is a slip command (the SMC's cascade strategy, slip tracking): a PI
+/// on the speed error `error_m_s` = v* − v with gains `kp` (slip per m/s) and `ki` (slip per m),
+/// its output clamped to [0, `max_slip`], its integrator `integral` (m) held while the output is
+/// saturated in the direction of the error (conditional integration). With `start` = Some(λ₀)
+/// the integrator is first set so the output starts at λ₀ (a bumpless take-over; 0 when ki = 0).
+pub fn slip_command(
+    (kp, ki, max_slip): (f64, f64, f64),
+    integral: &mut f64,
+    start: Option<f64>,
+    error_m_s: f64,
+    dt_s: f64,
+) -> f64 {
+    if let Some(slip) = start {
+        *integral = if ki > 0.0 {
+            (slip - kp * error_m_s) / ki
+        } else {
+            0.0
+        };
+    }
+    let candidate = *integral + error_m_s * dt_s;
+    let raw = kp * error_m_s + ki * candidate;
+    let winding_up = (raw > max_slip && error_m_s > 0.0) || (raw < 0.0 && error_m_s < 0.0);
+    if !winding_up {
+        *integral = candidate;
+    }
+    (kp * error_m_s + ki * *integral).clamp(0.0, max_slip)
+}
+
 /// PID gains on the body-speed error e = v* − v (m/s).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

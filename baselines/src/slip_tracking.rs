@@ -31,7 +31,7 @@ use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
 use crate::allocation::{CURVE_SLIP_MAX, CURVE_SLIP_MIN, CURVE_SLIPS, WheelCurve, wheel_curves};
-use crate::pid::{PidGains, VelocityPid, VelocityPidKn, engaged};
+use crate::pid::{PidGains, VelocityPid, VelocityPidKn, engaged, slip_command};
 
 /// The speed loop that sets the slip command λ_v.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -212,19 +212,14 @@ impl Controller for SlipTracking {
                 .fold((0.0, 0usize), |(s, n), w| (s + w.slip, n + 1));
             if n > 0 { sum / n as f64 } else { 0.0 }
         };
-        // The speed loop's slip command, with a bumpless start at the mean slip and conditional
-        // integration while it is outside [0, CURVE_SLIP_MAX].
-        let error = m.commanded_speed_m_s - m.speed_estimate_m_s;
-        if !was && c.speed.ki > 0.0 {
-            st.speed_integral = (mean_slip - c.speed.kp * error) / c.speed.ki;
-        }
-        let candidate = st.speed_integral + error * dt;
-        let raw = c.speed.kp * error + c.speed.ki * candidate;
-        if !((raw > CURVE_SLIP_MAX && error > 0.0) || (raw < 0.0 && error < 0.0)) {
-            st.speed_integral = candidate;
-        }
-        let command =
-            (c.speed.kp * error + c.speed.ki * st.speed_integral).clamp(0.0, CURVE_SLIP_MAX);
+        // The speed loop's slip command, started bumplessly at the mean slip.
+        let command = slip_command(
+            (c.speed.kp, c.speed.ki, CURVE_SLIP_MAX),
+            &mut st.speed_integral,
+            (!was).then_some(mean_slip),
+            m.commanded_speed_m_s - m.speed_estimate_m_s,
+            dt,
+        );
         let step = (CURVE_SLIP_MAX - CURVE_SLIP_MIN) / (CURVE_SLIPS - 1) as f64;
         let mut torques = base;
         for i in 0..NUM_WHEELS {

@@ -78,7 +78,7 @@ use bekker_env_core::control::{ControlInput, Controller};
 use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
-use crate::pid::{PidGains, VelocityPid, VelocityPidKn, engaged};
+use crate::pid::{PidGains, VelocityPid, VelocityPidKn, engaged, slip_command};
 
 /// The sliding surface (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -548,22 +548,16 @@ impl Controller for Smc {
                 let error = m.commanded_speed_m_s - m.speed_estimate_m_s;
                 let g = c.cascade;
                 if !was_engaged {
-                    // Bumpless take-over: start the slip command at the current mean slip.
-                    st.speed_integral = if g.ki > 0.0 {
-                        (mean_slip - g.kp * error) / g.ki
-                    } else {
-                        0.0
-                    };
                     st.last_slip_command = mean_slip.clamp(0.0, g.max_slip);
                 }
-                let candidate = st.speed_integral + error * dt;
-                let raw = g.kp * error + g.ki * candidate;
-                // Conditional integration: hold the integrator while the command is saturated.
-                let winding_up = (raw > g.max_slip && error > 0.0) || (raw < 0.0 && error < 0.0);
-                if !winding_up {
-                    st.speed_integral = candidate;
-                }
-                let command = (g.kp * error + g.ki * st.speed_integral).clamp(0.0, g.max_slip);
+                // Bumpless take-over: the slip command starts at the current mean slip.
+                let command = slip_command(
+                    (g.kp, g.ki, g.max_slip),
+                    &mut st.speed_integral,
+                    (!was_engaged).then_some(mean_slip),
+                    error,
+                    dt,
+                );
                 let rate = if st.primed && dt > 0.0 {
                     (command - st.last_slip_command) / dt
                 } else {
