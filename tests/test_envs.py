@@ -263,8 +263,10 @@ def test_vector_bad_inputs() -> None:
         vec.step(bad)
     with pytest.raises(bekker.InputError, match="reset_mask"):
         vec.reset(options={"reset_mask": [1, 0, 1]})
-    with pytest.raises(bekker.InputError, match="consecutive"):
-        vec.reset(seed=[1, 5, 9])
+    with pytest.raises(bekker.InputError, match="num_envs = 3 ints"):
+        vec.reset(seed=[1, 5])
+    with pytest.raises(bekker.InputError, match="some None"):
+        vec.reset(seed=[1, None, 9])
     vec.step(np.zeros((3, 3)))
     vec.close()
     with pytest.raises(bekker.InputError, match="closed"):
@@ -373,3 +375,20 @@ def test_the_documented_info_keys_are_the_infos_keys() -> None:
         assert name in doc
     assert "soil_shear_modulus" in doc  # the privileged terms are documented too
     assert all(math.isfinite(v) for v in step_info.values() if isinstance(v, float))
+
+
+def test_a_list_of_seeds_seeds_each_sub_env_and_repeats_repeat_episodes() -> None:
+    vec = bekker.RoverVectorEnv("rough", 3, autoreset_mode="Disabled", **SHORT)
+    obs, _ = vec.reset(seed=[7, 7, 100])
+    single = bekker.RoverEnv("rough", **SHORT)
+    first, _ = single.reset(seed=7)
+    np.testing.assert_array_equal(obs[0], first)
+    np.testing.assert_array_equal(obs[1], first)
+    for _ in range(5):
+        obs, *_ = vec.step(np.full((3, 3), 0.5))
+        first, *_ = single.step(np.full(3, 0.5))
+    np.testing.assert_array_equal(obs[0], obs[1])
+    np.testing.assert_array_equal(obs[1], first)
+    assert vec.unwrapped.scenario == single.unwrapped.scenario
+    other, _ = bekker.RoverEnv("rough", **SHORT).reset(seed=100)
+    assert not np.array_equal(obs[2], other)  # stepped 5 times since

@@ -288,6 +288,29 @@ pub struct PyVecEnv {
     mask: Vec<bool>,
 }
 
+impl PyVecEnv {
+    /// Copies a reset mask into the kept buffer; whether one was given.
+    fn copy_mask(&mut self, mask: Option<PyReadonlyArray1<'_, bool>>) -> PyResult<bool> {
+        Ok(match mask {
+            Some(m) => {
+                let view = m.as_array();
+                if view.len() != self.mask.len() {
+                    return Err(InputError::new_err(format!(
+                        "invalid argument `mask`: has {} elements, expected num_envs = {}",
+                        view.len(),
+                        self.mask.len()
+                    )));
+                }
+                for (o, v) in self.mask.iter_mut().zip(view.iter()) {
+                    *o = *v;
+                }
+                true
+            }
+            None => false,
+        })
+    }
+}
+
 #[pymethods]
 impl PyVecEnv {
     #[new]
@@ -339,26 +362,27 @@ impl PyVecEnv {
         seed: Option<u64>,
         mask: Option<PyReadonlyArray1<'py, bool>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let use_mask = match mask {
-            Some(m) => {
-                let view = m.as_array();
-                if view.len() != self.mask.len() {
-                    return Err(InputError::new_err(format!(
-                        "invalid argument `mask`: has {} elements, expected num_envs = {}",
-                        view.len(),
-                        self.mask.len()
-                    )));
-                }
-                for (o, v) in self.mask.iter_mut().zip(view.iter()) {
-                    *o = *v;
-                }
-                true
-            }
-            None => false,
-        };
+        let use_mask = self.copy_mask(mask)?;
         let (env, mask) = (&mut self.inner, &self.mask);
         crate::detach(py, || env.reset(seed, use_mask.then_some(mask.as_slice())))
             .map_err(to_py)?;
+        self.observations(py)
+    }
+
+    /// As `reset`, with sub-env i seeded `seeds[i]` (repeats allowed).
+    #[pyo3(signature = (seeds, mask = None))]
+    fn reset_seeds<'py>(
+        &mut self,
+        py: Python<'py>,
+        seeds: Vec<u64>,
+        mask: Option<PyReadonlyArray1<'py, bool>>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let use_mask = self.copy_mask(mask)?;
+        let (env, mask) = (&mut self.inner, &self.mask);
+        crate::detach(py, || {
+            env.reset_seeds(&seeds, use_mask.then_some(mask.as_slice()))
+        })
+        .map_err(to_py)?;
         self.observations(py)
     }
 

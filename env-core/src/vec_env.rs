@@ -52,6 +52,15 @@ struct Slot {
     has_final: bool,
 }
 
+/// How a reset seeds the sub-envs.
+#[derive(Debug, Clone, Copy)]
+enum Seeds<'a> {
+    /// Sub-env i gets seed + i (None: continue each stream).
+    Consecutive(Option<u64>),
+    /// Sub-env i gets its own seed.
+    Each(&'a [u64]),
+}
+
 /// N sub-envs of one scenario.
 #[derive(Debug)]
 pub struct VecEnv {
@@ -264,6 +273,26 @@ impl VecEnv {
     /// does); later ones continue each sub-env's stream. Rewards and flags of reset sub-envs are
     /// cleared, and so is every sub-env's final observation/info.
     pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>) -> Result<()> {
+        self.reset_with(Seeds::Consecutive(seed), mask)
+    }
+
+    /// As [`Self::reset`], with sub-env i seeded `seeds[i]` (any values, repeats allowed: two
+    /// sub-envs given one seed run the same episode, as antithetic rollouts want).
+    pub fn reset_seeds(&mut self, seeds: &[u64], mask: Option<&[bool]>) -> Result<()> {
+        if seeds.len() != self.envs.len() {
+            return Err(CoreError::input(
+                "seeds",
+                format!(
+                    "has {} elements, expected num_envs = {}",
+                    seeds.len(),
+                    self.envs.len()
+                ),
+            ));
+        }
+        self.reset_with(Seeds::Each(seeds), mask)
+    }
+
+    fn reset_with(&mut self, seeds: Seeds<'_>, mask: Option<&[bool]>) -> Result<()> {
         let n = self.envs.len();
         if let Some(m) = mask
             && m.len() != n
@@ -279,12 +308,11 @@ impl VecEnv {
                 "the first reset must reset every sub-env",
             ));
         }
-        let seed = if self.has_reset {
-            seed
-        } else {
-            Some(seed.unwrap_or(0))
+        let seeds = match seeds {
+            Seeds::Consecutive(None) if !self.has_reset => Seeds::Consecutive(Some(0)),
+            other => other,
         };
-        if let Some(s) = seed
+        if let Seeds::Consecutive(Some(s)) = seeds
             && s.checked_add(n as u64 - 1).is_none()
         {
             return Err(CoreError::input(
@@ -313,7 +341,10 @@ impl VecEnv {
                             *err = None;
                             return;
                         }
-                        let sub_seed = seed.map(|s| s + i as u64);
+                        let sub_seed = match seeds {
+                            Seeds::Consecutive(seed) => seed.map(|s| s + i as u64),
+                            Seeds::Each(all) => Some(all[i]),
+                        };
                         *err = env.reset(sub_seed, obs).err();
                         *slot = Slot::default();
                         *reward = 0.0;

@@ -584,3 +584,30 @@ fn clipping_to_the_envelope_is_counted() {
     assert!(clipped_steps > 0);
     assert!(env.episode_stats().obs_clipped >= clipped_steps);
 }
+
+#[test]
+fn per_sub_env_seeds_repeat_an_episode_where_they_repeat() {
+    let sc = scenario("rough", r#"{"episode": {"time_limit_s": 1.0}}"#);
+    let mut v = VecEnv::new(sc.clone(), 3, 2, AutoresetMode::Disabled).unwrap();
+    v.reset_seeds(&[11, 11, 12], None).unwrap();
+    let d = v.observation_spec().len();
+    for t in 0..10 {
+        let a: Vec<f64> = (0..3).flat_map(|_| action(0, t)).collect();
+        v.step(&a).unwrap();
+    }
+    let o = v.observations();
+    assert_eq!(&o[..d], &o[d..2 * d]);
+    assert_ne!(&o[..d], &o[2 * d..]);
+    assert_eq!(
+        v.env(0).unwrap().episode_scenario(),
+        v.env(1).unwrap().episode_scenario()
+    );
+    // The same as a vector env seeded 11 consecutively, for its first sub-env.
+    let mut w = VecEnv::new(sc, 1, 1, AutoresetMode::Disabled).unwrap();
+    w.reset(Some(11), None).unwrap();
+    for t in 0..10 {
+        w.step(&action(0, t)).unwrap();
+    }
+    assert_eq!(w.observations(), &o[..d]);
+    assert!(v.reset_seeds(&[1, 2], None).is_err());
+}

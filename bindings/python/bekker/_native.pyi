@@ -88,6 +88,9 @@ class VecEnv:
     def reset(
         self, seed: int | None = None, mask: npt.NDArray[np.bool_] | None = None
     ) -> npt.NDArray[np.float32]: ...
+    def reset_seeds(
+        self, seeds: list[int], mask: npt.NDArray[np.bool_] | None = None
+    ) -> npt.NDArray[np.float32]: ...
     def step(
         self, actions: npt.NDArray[np.float64]
     ) -> tuple[

@@ -299,10 +299,12 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         options: dict[str, Any] | None = None,
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
         """Resets every sub-env, or those in ``options["reset_mask"]`` (a bool array of length
-        ``num_envs``). An int seed gives sub-env i the seed ``seed + i``; a list of seeds must be
-        consecutive for the same reason."""
+        ``num_envs``). An int seed gives sub-env i the seed ``seed + i``; a list of ``num_envs``
+        ints gives each sub-env its own (repeats allowed: two sub-envs with one seed run the same
+        episode); ``None`` or a list of Nones continues each sub-env's stream."""
         env = self._env()
         base_seed: int | None
+        each: list[int] | None = None
         if isinstance(seed, Sequence) and all(s is None for s in seed):
             seed = None  # Gymnasium allows a list of Nones
         if seed is None:
@@ -310,16 +312,17 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
             base_seed = _check_seed(int(seed))
         elif isinstance(seed, Sequence):
-            seeds = [int(s) for s in seed]
-            if len(seeds) != self.num_envs or seeds != list(range(seeds[0], seeds[0] + len(seeds))):
+            if len(seed) != self.num_envs or any(s is None for s in seed):
                 raise InputError(
-                    "a list of seeds must hold num_envs consecutive integers (sub-env i gets "
-                    "seed + i); pass one int instead"
+                    f"a list of seeds must hold num_envs = {self.num_envs} ints (one per sub-env), "
+                    f"got {len(seed)} entries"
+                    + (" with some None" if any(s is None for s in seed) else "")
                 )
-            base_seed = _check_seed(seeds[0])
+            each = [_check_seed(s) for s in seed]
+            base_seed = each[0]
         else:
             raise InputError(f"seed must be an int, a list of ints or None, got {seed!r}")
-        if base_seed is not None and base_seed + self.num_envs - 1 >= 2**64:
+        if each is None and base_seed is not None and base_seed + self.num_envs - 1 >= 2**64:
             last = base_seed + self.num_envs - 1
             raise InputError(f"seed {base_seed} gives the last sub-env seed {last} >= 2**64")
         mask = None
@@ -339,7 +342,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
             # A first reset without a seed draws one from fresh entropy, as Gymnasium envs do
             # (the native default, seed 0, would repeat the same episodes in every process).
             base_seed = int(self.np_random.integers(0, 2**63))
-        obs = env.reset(base_seed, mask)
+        obs = env.reset(base_seed, mask) if each is None else env.reset_seeds(each, mask)
         self._seeded = True
         self._needs_reset = False
         return obs, self._infos()
