@@ -224,3 +224,20 @@ def test_the_command_line_writes_the_leaderboard(tmp_path: pathlib.Path) -> None
     assert list((out / "cache").glob("traction-v1-validation-*.json"))
     episodes = (out / "episodes.csv").read_text().splitlines()
     assert len(episodes) == 1 + 2 * 2 * 4  # two policies, two tasks, four validation seeds
+
+
+def test_a_held_out_soil_replaces_every_tasks_soil_and_its_ranges() -> None:
+    for task in benchmark.TRACTION_V1.tasks:
+        sc = bekker.resolve_scenario(benchmark._with_soil(task.scenario, "regolith-simulant"))
+        assert sc["terrain"]["soil"]["preset"] == "regolith-simulant"
+        ranges = sc["randomization"]["ranges"]
+        assert not any(k.startswith("terrain.soil.") for k in ranges)
+        assert "control.commanded_speed_m_s" in ranges
+    assert bekker.resolve_scenario(
+        benchmark._with_soil(benchmark.TRACTION_V1.task("soft-patch").scenario, "lunar-nominal")
+    )["terrain"]["patches"], "the soft patch stays"
+    held_out = benchmark.evaluate(
+        "smc", split="validation", tasks=["slope-8"], soil="regolith-simulant", progress=False
+    )
+    usual = benchmark.evaluate("smc", split="validation", tasks=["slope-8"], progress=False)
+    assert held_out.overall()["energy_per_m"] != usual.overall()["energy_per_m"]

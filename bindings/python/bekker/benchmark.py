@@ -67,7 +67,7 @@ import numpy.typing as npt
 from gymnasium.vector import AutoresetMode
 
 from bekker import _native, baselines
-from bekker.envs import RoverVectorEnv, _resolve_controller
+from bekker.envs import RoverVectorEnv, _resolve_controller, resolve_scenario
 from bekker.errors import ConfigError, InputError
 from bekker.policies import NumpyPolicy, load_policy
 
@@ -361,14 +361,21 @@ def resolve_policy(policy: Any, *, label: str | None = None, **env_kwargs: Any) 
             name = label or os.path.splitext(os.path.basename(text))[0]
             return resolve_policy(loaded, label=name, **env_kwargs)
         if text.endswith(".zip"):
-            return resolve_policy(_load_sb3(text), label=label or os.path.basename(text))
+            # The env options it was trained with, if saved beside it (examples/train_ppo.py).
+            sidecar = text[: -len(".zip")] + ".bekker.json"
+            kwargs = dict(env_kwargs)
+            if os.path.exists(sidecar):
+                with open(sidecar, encoding="utf-8") as f:
+                    kwargs = {**json.load(f).get("env", {}), **kwargs}
+            name = label or os.path.splitext(os.path.basename(text))[0]
+            return resolve_policy(_load_sb3(text), label=name, **kwargs)
         if text.endswith(".json") and os.path.exists(text):
             with open(text, encoding="utf-8") as f:
                 return resolve_policy(json.load(f), label=label, **env_kwargs)
         return _controller_spec(text, label, env_kwargs)
     if isinstance(policy, Mapping):
         return _controller_spec(policy, label, env_kwargs)
-    if hasattr(policy, "predict"):
+    if hasattr(policy, "predict"):  # a Stable-Baselines3 model
         return PolicySpec(label or type(policy).__name__, _sb3(policy), env_kwargs)
     if callable(policy):
         fn_name = label or str(getattr(policy, "__name__", type(policy).__name__))
@@ -618,6 +625,25 @@ class Result:
         )
 
 
+def _with_soil(scenario: Mapping[str, Any], soil: str | Mapping[str, Any] | None) -> dict[str, Any]:
+    """``scenario`` with its base soil replaced by ``soil`` and no soil drawn per seed (the soil
+    patches, as the soft patch's, stay)."""
+    out = json.loads(json.dumps(scenario))
+    if soil is None:
+        return dict(out)
+    spec = {"preset": soil} if isinstance(soil, str) else dict(soil)
+    if "randomization" not in out:
+        # A built-in's own ranges (the rough scenario's): start from them, less the soil's.
+        base = resolve_scenario(out["base"]) if "base" in out else {}
+        out["randomization"] = {"ranges": dict(base.get("randomization", {}).get("ranges", {}))}
+    ranges = out["randomization"]["ranges"]
+    out["randomization"]["ranges"] = {
+        k: v for k, v in ranges.items() if not k.startswith("terrain.soil.")
+    }
+    out.setdefault("terrain", {})["soil"] = spec
+    return dict(out)
+
+
 def _merge(base: dict[str, Any], patch: Mapping[str, Any]) -> dict[str, Any]:
     out = dict(base)
     for k, v in patch.items():
@@ -640,6 +666,8 @@ class _Progress:
                 file=sys.stderr,
                 leave=True,
                 dynamic_ncols=True,
+                # Into a log file, a line every 10 s rather than every 0.1 s.
+                mininterval=0.1 if sys.stderr.isatty() else 10.0,
             )
 
     def update(self, done: float, **postfix: Any) -> None:
@@ -661,13 +689,16 @@ def evaluate(
     num_threads: int = 0,
     label: str | None = None,
     progress: bool = True,
+    soil: str | Mapping[str, Any] | None = None,
     **env_kwargs: Any,
 ) -> Result:
     """Evaluates ``policy`` (anything :func:`resolve_policy` takes) on every task of ``suite``
     (or those named in ``tasks``) over the seeds of ``split``, on the Rust vector env.
 
     ``env_kwargs`` are env options the policy needs (``observation``, ``control={"action_mode":
-    "residual"}``, ``base_controller``); a policy file brings its own.
+    "residual"}``, ``base_controller``); a policy file brings its own. ``soil`` (a preset name or
+    a soil mapping) replaces every task's soil and its drawn soil ranges — a held-out soil for a
+    policy trained on the suite's (e.g. ``"regolith-simulant"``).
     """
     spec = resolve_policy(policy, label=label, **env_kwargs)
     s = get_suite(suite)
@@ -682,7 +713,7 @@ def evaluate(
     elapsed_sim = 0.0
     for task in chosen:
         seeds = task.seeds(split)
-        scenario = _merge(dict(task.scenario), kwargs)
+        scenario = _merge(_with_soil(task.scenario, soil), kwargs)
         env = RoverVectorEnv(
             scenario,
             len(seeds),
@@ -965,7 +996,7 @@ DEFAULT_BASELINES: dict[str, Any] = {
 }
 
 
-def _cache_key(spec: PolicySpec, suite: Suite, split: str) -> str | None:
+def _cache_key(spec: PolicySpec, suite: Suite, split: str, soil: Any = None) -> str | None:
     if spec.key is None:
         return None
     native = _native.__file__
@@ -976,6 +1007,7 @@ def _cache_key(spec: PolicySpec, suite: Suite, split: str) -> str | None:
             spec.env_kwargs,
             suite.fingerprint(),
             split,
+            soil,
             _native.__version__,
             stamp.st_size,
             stamp.st_mtime_ns,
@@ -991,7 +1023,7 @@ def evaluate_cached(
     """:func:`evaluate`, keeping the result of a cacheable policy (a baseline or reference) in
     ``cache_dir`` for the same suite, split, options and native build."""
     spec = resolve_policy(policy, label=kwargs.pop("label", None))
-    key = _cache_key(spec, suite, split) if cache_dir else None
+    key = _cache_key(spec, suite, split, kwargs.get("soil")) if cache_dir else None
     path = (
         os.path.join(cache_dir, f"{suite.name}-{split}-{key}.json") if key and cache_dir else None
     )
@@ -1035,6 +1067,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("--threads", type=int, default=0, help="threads (default: one per core)")
     parser.add_argument("--tasks", help="comma-separated subset of the suite's tasks")
+    parser.add_argument(
+        "--soil",
+        help="evaluate on this soil preset instead of the tasks' drawn soils (a held-out soil, "
+        "e.g. regolith-simulant)",
+    )
     parser.add_argument("--no-plot", action="store_true", help="skip leaderboard.png")
     parser.add_argument("--no-cache", action="store_true", help="re-run the baselines' rows")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -1067,6 +1104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             tasks=tasks,
             num_threads=args.threads,
             progress=not args.quiet,
+            soil=args.soil,
         )
         results.append(r)
         o = r.overall()
