@@ -11,7 +11,7 @@ CARGO_TEST := cargo test --workspace --exclude bekker-bindings --release
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: help setup build test test-rust test-python lint demo leaderboard bench clean
+.PHONY: help setup build test test-rust test-python lint demo leaderboard train bench clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -49,6 +49,10 @@ demo: build ## the main job: the paper's slope and ditch experiments with the ba
 
 leaderboard: build ## every baseline and reference policy on traction-v1's test split → results/benchmark (≈ 2 min)
 	$(PY) -m bekker evaluate --baselines all --out results/benchmark
+
+train: build ## the default training recipe (ARS, residual over the sensor-only SMC; 30 min) → results/train, then its leaderboard
+	$(PY) -m bekker train --minutes 30 --iterations 1000 --tasks ditch,step,rough,soft-patch,slope-12 \
+	  --out results/train/ars-linear-residual-sensors
 
 bench: build ## the peers (gymnasium[mujoco]), criterion benchmarks of the kernels, then `python -m bekker bench` side by side
 	$(PY) -m pip install --quiet -r requirements-bench.txt

@@ -11,6 +11,9 @@ Commands:
     evaluate      policies on a benchmark suite's held-out seeds (traction-v1 by default): the
                   leaderboard beside the baselines, as Markdown, CSV and a plot
                   (``python -m bekker evaluate --help``).
+    train         a policy by ARS, CMA-ES or PPO (SB3) on a suite's train split, validated, the
+                  best iterate written as a numpy policy with its learning curve and leaderboard
+                  (``python -m bekker train --help``).
     wheel-table   the Wong–Reece wheel–soil table: sinkage, drawbar pull and torque against slip
                   for a wheel carrying a load, solved from the static single-wheel problem.
 """
@@ -92,11 +95,12 @@ def reference_comparison() -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] == ["evaluate"]:
-        from bekker import benchmark
+    if argv[:1] in (["evaluate"], ["train"]):
+        from bekker import benchmark, train
 
+        command = benchmark.main if argv[0] == "evaluate" else train.main
         try:
-            return benchmark.main(argv[1:])
+            return command(argv[1:])
         except BekkerError as exc:
             print(f"bekker: error: {exc}", file=sys.stderr)
             return 2
@@ -132,6 +136,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     compare.add_argument("--threads", type=int, default=0, help="threads (default: one per core)")
     sub.add_parser("evaluate", help="policies on a benchmark suite (see evaluate --help)")
+    sub.add_parser("train", help="ARS, CMA-ES or PPO on a suite's train split (see train --help)")
     bench = sub.add_parser("bench", help="throughput beside the MuJoCo envs, kernels, memory")
     bench.add_argument("--quick", action="store_true", help="short trials (rough numbers)")
     args = parser.parse_args(argv)

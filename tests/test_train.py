@@ -1,0 +1,194 @@
+"""The trainers learn (a short ARS run improves its validation return), draw only train seeds,
+are deterministic whatever the thread count, and write what the benchmark reads back."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import bekker
+from bekker import benchmark, train
+
+#: A small problem: torque mode from the zero policy (no torque: immobilised), the flat task.
+SMALL = {
+    "action_mode": "torque",
+    "tasks": ("flat",),
+    "validation_tasks": ("flat",),
+    "tasks_per_iteration": 1,
+    "directions": 4,
+    "top": 2,
+    "noise": 0.1,
+    "step_size": 0.02,
+}
+
+
+def test_a_short_ars_run_improves_its_validation_return() -> None:
+    # The CI smoke test of learning (≈ 15 s): twelve ARS iterations from the zero policy, which
+    # stands still and is immobilised (return ≈ −3700 on every validation episode). Seeds 0–3
+    # all gain more than 3000 here; six iterations or the residual recipe's step of 0.005 do not
+    # reliably leave the immobilised plateau.
+    result = train.train(iterations=12, eval_every=4, seed=0, progress=False, **SMALL)
+    assert result.initial_validation_return < -3000
+    assert result.best_validation_return > result.initial_validation_return + 500
+    # The kept policy is the best iterate, and evaluates to its validation return.
+    again = benchmark.evaluate(
+        result.policy, split="validation", tasks=["flat"], progress=False
+    ).overall()["return"]
+    assert again == pytest.approx(result.best_validation_return, rel=1e-12)
+    meta = result.policy.metadata
+    assert meta["trainer"] == "ars"
+    assert meta["env"]["control"]["action_mode"] == "torque"
+    assert meta["env_steps"] == result.env_steps > 0
+
+
+def test_runs_are_deterministic_whatever_the_thread_count() -> None:
+    a = train.train(iterations=2, eval_every=2, seed=3, num_threads=1, progress=False, **SMALL)
+    b = train.train(iterations=2, eval_every=2, seed=3, num_threads=2, progress=False, **SMALL)
+    for (wa, ba), (wb, bb) in zip(a.policy.layers, b.policy.layers, strict=True):
+        np.testing.assert_array_equal(wa, wb)
+        np.testing.assert_array_equal(ba, bb)
+    np.testing.assert_array_equal(a.policy.obs_std, b.policy.obs_std)
+    assert a.env_steps == b.env_steps
+
+
+def test_training_draws_only_train_seeds() -> None:
+    cfg = train.TrainConfig(**SMALL)
+    trainer = train._Trainer(cfg, candidates=2)
+    held_out = {
+        s
+        for t in benchmark.TRACTION_V1.tasks
+        for split in ("test", "validation")
+        for s in t.seeds(split)
+    }
+    drawn = [seed for _ in range(200) for _, seed in trainer.episodes()]
+    assert all(0 <= s < benchmark.TRAIN_LIMIT for s in drawn)
+    assert not set(drawn) & held_out
+    assert len(set(drawn)) > 190
+
+
+def test_cma_es_and_an_mlp_run_and_residual_defaults_sense_nothing_privileged() -> None:
+    pytest.importorskip("cma")
+    result = train.train(
+        algo="cmaes",
+        policy="mlp",
+        hidden=(4,),
+        population=4,
+        iterations=2,
+        eval_every=2,
+        progress=False,
+        **SMALL,
+    )
+    assert result.policy.kind == "mlp"
+    assert np.isfinite(result.best_validation_return)
+    # The sensor-only residual track adds to the SMC on sensors alone.
+    kwargs = train.TrainConfig(action_mode="residual", observation="sensors").env_kwargs()
+    assert kwargs["base_controller"] == {"kind": "smc", "sensing": "sensors"}
+    assert "privileged" not in kwargs["observation"]
+    priv = train.TrainConfig(action_mode="residual", observation="privileged").env_kwargs()
+    assert priv["base_controller"] == "smc"
+    assert all(priv["observation"]["privileged"].values())
+
+
+def test_bad_settings_are_named() -> None:
+    with pytest.raises(bekker.InputError, match="algo"):
+        train.train(algo="sgd", progress=False)
+    with pytest.raises(bekker.InputError, match="top = 9 exceeds directions = 4"):
+        train.train(directions=4, top=9, progress=False)
+    with pytest.raises(bekker.InputError, match="no task 'moon'"):
+        train.train(tasks=("moon",), progress=False)
+
+
+def test_the_command_line_writes_the_policy_and_its_curve(tmp_path: pathlib.Path) -> None:
+    out = tmp_path / "run"
+    cmd = [
+        sys.executable,
+        "-m",
+        "bekker",
+        "train",
+        "--action-mode",
+        "torque",
+        "--tasks",
+        "flat",
+        "--validation-tasks",
+        "flat",
+        "--tasks-per-iteration",
+        "1",
+        "--directions",
+        "2",
+        "--top",
+        "1",
+        "--iterations",
+        "2",
+        "--eval-every",
+        "1",
+        "--out",
+        str(out),
+        "--no-leaderboard",
+        "--quiet",
+    ]
+    done = subprocess.run(cmd, capture_output=True, text=True, check=True, timeout=300)
+    assert "validation return" in done.stdout
+    for name in ("policy.npz", "learning_curve.csv", "learning_curve.png", "train.json"):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "train.json").read_text())
+    assert summary["iterations"] == 2
+    rows = (out / "learning_curve.csv").read_text().splitlines()
+    assert rows[0].startswith("iteration,env_steps,wall_s,train_return,validation_return")
+    assert len(rows) == 3
+    # The benchmark reads the file back with its env options.
+    policy = bekker.load_policy(out / "policy.npz")
+    assert policy.env_kwargs()["control"]["action_mode"] == "torque"
+
+
+def test_the_sb3_suite_env_steps_every_task_from_train_seeds_only() -> None:
+    pytest.importorskip("stable_baselines3")
+    from bekker.sb3 import make_sb3_suite_vec_env
+
+    venv = make_sb3_suite_vec_env(envs_per_task=2, observation={"normalize": True})
+    assert venv.num_envs == 2 * len(benchmark.TRACTION_V1.tasks)
+    with pytest.raises(bekker.InputError, match="not train seeds"):
+        venv.seed(benchmark.TRAIN_LIMIT - 5)
+    venv.seed(0)
+    obs = venv.reset()
+    assert obs.shape == (venv.num_envs, 14)
+    for _ in range(3):
+        obs, rewards, _, infos = venv.step(np.zeros((venv.num_envs, 3)))
+    assert len(infos) == venv.num_envs
+    assert rewards.dtype == np.float32
+
+
+def test_the_exported_ppo_actor_is_sb3s_deterministic_action() -> None:
+    # PPO's policies are written as numpy policy files, evaluated without torch: the export
+    # must be the actor itself.
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from bekker.sb3 import make_sb3_suite_vec_env
+
+    cfg = train.TrainConfig(algo="ppo", tasks=("flat",), policy="mlp", hidden=(8,))
+    trainer = train._Trainer(cfg, 1)
+    venv = make_sb3_suite_vec_env(
+        tasks=["flat"],
+        envs_per_task=2,
+        observation={"normalize": True},
+        control={"action_mode": "torque"},
+    )
+    model = PPO(
+        "MlpPolicy",
+        venv,
+        policy_kwargs={"net_arch": {"pi": [8], "vf": [8]}},
+        seed=0,
+        device="cpu",
+        n_steps=64,
+        batch_size=64,
+    )
+    model.learn(256)
+    actor = train._numpy_actor(model, trainer)
+    obs = np.random.default_rng(0).normal(size=(50, 14)) * 5
+    expected, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(actor(obs), expected, atol=1e-6)
