@@ -752,8 +752,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     d = TrainConfig()
     parser = argparse.ArgumentParser(
         prog="bekker train",
-        description="Train a numpy policy with ARS or CMA-ES on a benchmark suite's train split "
-        "(validated on its validation split, the best iterate kept), then write its test-split "
+        description="Train a policy with ARS or CMA-ES (numpy) or PPO (Stable-Baselines3, "
+        "pip install 'bekker[sb3]') on a benchmark suite's train split (validated on its "
+        "validation split, the best iterate kept as a numpy policy), then write its test-split "
         "leaderboard beside the baselines.",
     )
     parser.add_argument("--algo", default=d.algo, choices=["ars", "cmaes", "ppo"])
