@@ -4,6 +4,7 @@ are deterministic whatever the thread count, and write what the benchmark reads 
 from __future__ import annotations
 
 import json
+import math
 import pathlib
 import subprocess
 import sys
@@ -192,3 +193,54 @@ def test_the_exported_ppo_actor_is_sb3s_deterministic_action() -> None:
     obs = np.random.default_rng(0).normal(size=(50, 14)) * 5
     expected, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(actor(obs), expected, atol=1e-6)
+
+
+def test_the_sb3_suite_env_reports_finished_episodes_as_monitor_does() -> None:
+    # SB3 logs ep_rew_mean from info["episode"]; PPO's learning curve reads it too.
+    pytest.importorskip("stable_baselines3")
+    from bekker.sb3 import make_sb3_suite_vec_env
+
+    venv = make_sb3_suite_vec_env(tasks=["flat"], envs_per_task=2, episode={"time_limit_s": 0.5})
+    venv.seed(0)
+    venv.reset()
+    total = np.zeros(2)
+    for step in range(1, 11):  # 0.5 s at 0.05 s per step: the tenth step truncates
+        _, rewards, dones, infos = venv.step(np.full((2, 3), 0.5))
+        total += rewards
+        if step < 10:
+            assert not dones.any()
+            assert all("episode" not in i for i in infos)
+    assert dones.all()
+    for info, ret in zip(infos, total, strict=True):
+        assert info["episode"]["l"] == 10
+        assert info["episode"]["r"] == pytest.approx(ret, rel=1e-5)
+
+
+def test_ppo_through_train_writes_a_numpy_policy_with_its_curve(tmp_path: pathlib.Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    result = train.train(
+        algo="ppo",
+        action_mode="torque",
+        tasks=("flat",),
+        validation_tasks=("flat",),
+        policy="mlp",
+        hidden=(8,),
+        ppo_steps=2 * 256 * 2,
+        ppo_envs_per_task=2,
+        eval_every=1,
+        seed=0,
+        progress=False,
+    )
+    assert result.env_steps == 1024
+    assert [r["iteration"] for r in result.curve] == [1, 2]
+    assert all(math.isfinite(r["validation_return"]) for r in result.curve)
+    assert result.best_validation_return >= result.initial_validation_return
+    assert result.policy.metadata["trainer"] == "ppo"
+    train.write_outputs(result, str(tmp_path))
+    again = benchmark.evaluate(
+        bekker.load_policy(tmp_path / "policy.npz"),
+        split="validation",
+        tasks=["flat"],
+        progress=False,
+    ).overall()["return"]
+    assert again == pytest.approx(result.best_validation_return, rel=1e-12)

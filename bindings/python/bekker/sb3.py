@@ -227,4 +227,10 @@ def _step(
                 infos[i][k] = float(final_info[k][i])
             for k in stats:
                 infos[i][k] = np.asarray(final_info[k][i]).tolist()
+            # Monitor's convention, which SB3 logs as ep_rew_mean / ep_len_mean.
+            if "episode_return" in final_info and "episode_steps" in final_info:
+                infos[i]["episode"] = {
+                    "r": float(final_info["episode_return"][i]),
+                    "l": int(final_info["episode_steps"][i]),
+                }
     return obs, rewards.astype(np.float32), dones, infos

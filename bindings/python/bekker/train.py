@@ -585,8 +585,13 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
         def __init__(self) -> None:
             super().__init__()
             self.rollouts = 0
+            self.returns: list[float] = []
 
         def _on_step(self) -> bool:
+            # The raw returns of the episodes that ended in this rollout.
+            for info in self.locals.get("infos", ()):
+                if "episode" in info:
+                    self.returns.append(float(info["episode"]["r"]))
             return True
 
         def _on_rollout_end(self) -> None:
@@ -605,16 +610,16 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
                         f"{result.best_validation_return:.0f}), {self.num_timesteps:,} env steps, "
                         f"{elapsed:.0f} s"
                     )
-            rewards = self.model.rollout_buffer.rewards  # normalised by VecNormalize
             result.curve.append(
                 {
                     "iteration": self.rollouts,
                     "env_steps": self.num_timesteps,
                     "wall_s": elapsed,
-                    "train_return": float(np.mean(rewards)),
+                    "train_return": float(np.mean(self.returns)) if self.returns else math.nan,
                     "validation_return": val,
                 }
             )
+            self.returns.clear()
             bar.update(val=f"{result.best_validation_return:.0f}", steps=self.num_timesteps)
             if cfg.time_budget_s is not None and elapsed >= cfg.time_budget_s:
                 self.model.num_timesteps = cfg.ppo_steps  # stops after this rollout
@@ -737,8 +742,16 @@ def _plot_curve(result: TrainResult, path: str) -> None:
     top.set_title(f"{result.config.label()} (seed {result.config.seed})")
     top.grid(alpha=0.3)
     top.legend(fontsize=8)
-    bottom.plot(steps, train_ret, lw=0.6, color="tab:gray")
-    bottom.set_ylabel("train return per episode\n(this iteration's tasks)")
+    ended = np.isfinite(train_ret)
+    bottom.plot(steps[ended], train_ret[ended], lw=0.6, color="tab:gray")
+    bottom.set_ylabel(
+        "train return per episode\n"
+        + (
+            "(the episodes ended in each rollout)"
+            if result.config.algo == "ppo"
+            else "(this iteration's tasks)"
+        )
+    )
     bottom.set_xlabel("env steps (millions)")
     bottom.grid(alpha=0.3)
     fig.savefig(path, dpi=110)
