@@ -3,6 +3,7 @@ the seed splits are disjoint and enforced, and anything a user has can be evalua
 
 from __future__ import annotations
 
+import csv
 import itertools
 import pathlib
 import subprocess
@@ -241,3 +242,24 @@ def test_a_held_out_soil_replaces_every_tasks_soil_and_its_ranges() -> None:
     )
     usual = benchmark.evaluate("smc", split="validation", tasks=["slope-8"], progress=False)
     assert held_out.overall()["energy_per_m"] != usual.overall()["energy_per_m"]
+
+
+def test_policy_files_get_distinct_rows_named_after_them(tmp_path: pathlib.Path) -> None:
+    # The trainers write <folder>/policy.npz: the row takes the folder's name; two files of one
+    # name keep two rows rather than one overwriting the other.
+    d = 14
+    for folder in ("run-a", "run-b", "x", "y"):
+        (tmp_path / folder).mkdir()
+        w = np.zeros((3, d))
+        b = np.full(3, 0.5 if folder != "run-b" else 0.25)
+        policy = bekker.policies.NumpyPolicy([(w, b)], np.zeros(d), np.ones(d), {})
+        policy.save(tmp_path / folder / ("mine.npz" if folder in "xy" else "policy.npz"))
+    assert benchmark.resolve_policy(str(tmp_path / "run-a" / "policy.npz")).label == "run-a"
+    out = tmp_path / "out"
+    files = [str(tmp_path / f / n) for f, n in [("run-a", "policy.npz"), ("run-b", "policy.npz")]]
+    files += [str(tmp_path / f / "mine.npz") for f in "xy"]
+    argv = [*files, "--tasks", "flat", "--baselines", "none", "--no-plot", "--quiet"]
+    assert benchmark.main([*argv, "--out", str(out)]) == 0
+    with open(out / "leaderboard.csv", encoding="utf-8") as f:
+        labels = {row["policy"] for row in csv.DictReader(f)}
+    assert labels == {"run-a", "run-b", "mine", "mine (2)"}

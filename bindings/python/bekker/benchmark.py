@@ -336,6 +336,15 @@ def _sb3(model: Any) -> Callable[[RoverVectorEnv], Actor]:
     return make
 
 
+def _file_label(path: str) -> str:
+    """A policy file's row label: its name without the extension, or its folder's name for the
+    names the trainers write (``results/train/ars-linear-torque-sensors/policy.npz`` →
+    ``ars-linear-torque-sensors``; ``model.zip`` likewise)."""
+    stem = os.path.splitext(os.path.basename(path))[0]
+    folder = os.path.basename(os.path.dirname(os.path.abspath(path)))
+    return folder if stem in ("policy", "model") and folder else stem
+
+
 def resolve_policy(policy: Any, *, label: str | None = None, **env_kwargs: Any) -> PolicySpec:
     """A :class:`PolicySpec` from anything the benchmark evaluates (see the module docstring).
 
@@ -358,8 +367,7 @@ def resolve_policy(policy: Any, *, label: str | None = None, **env_kwargs: Any) 
             return PolicySpec(label or text, REFERENCE_POLICIES[text][1], env_kwargs, key=text)
         if text.endswith(".npz"):
             loaded = load_policy(text)
-            name = label or os.path.splitext(os.path.basename(text))[0]
-            return resolve_policy(loaded, label=name, **env_kwargs)
+            return resolve_policy(loaded, label=label or _file_label(text), **env_kwargs)
         if text.endswith(".zip"):
             # The env options it was trained with, if saved beside it (examples/train_ppo.py).
             sidecar = text[: -len(".zip")] + ".bekker.json"
@@ -367,8 +375,7 @@ def resolve_policy(policy: Any, *, label: str | None = None, **env_kwargs: Any) 
             if os.path.exists(sidecar):
                 with open(sidecar, encoding="utf-8") as f:
                     kwargs = {**json.load(f).get("env", {}), **kwargs}
-            name = label or os.path.splitext(os.path.basename(text))[0]
-            return resolve_policy(_load_sb3(text), label=name, **kwargs)
+            return resolve_policy(_load_sb3(text), label=label or _file_label(text), **kwargs)
         if text.endswith(".json") and os.path.exists(text):
             with open(text, encoding="utf-8") as f:
                 return resolve_policy(json.load(f), label=label, **env_kwargs)
@@ -1084,10 +1091,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         rows.update({name: name for name in REFERENCE_POLICIES})
     elif args.baselines not in ("default", "none"):
         rows.update({name: name for name in args.baselines.split(",") if name})
+    given: set[str] = set()
     for p in args.policies:
-        spec = resolve_policy(p)
-        rows = {k: v for k, v in rows.items() if k != spec.label}
-        rows[spec.label] = p
+        label = resolve_policy(p).label
+        # A policy replaces the baseline row of its name; two policies of one name keep two rows.
+        n = 2
+        while label in given:
+            label = f"{resolve_policy(p).label} ({n})"
+            n += 1
+        given.add(label)
+        rows = {k: v for k, v in rows.items() if k != label}
+        rows[label] = p
     if not rows:
         parser.error("nothing to evaluate: give a policy or --baselines")
     tasks = args.tasks.split(",") if args.tasks else None
