@@ -11,6 +11,8 @@ privileged is used; pass ``base_controller="smc"`` to learn over the privileged 
 
 from __future__ import annotations
 
+import os
+
 from bekker import benchmark, train
 
 TASKS = ("ditch", "step", "slope-8")
@@ -29,7 +31,8 @@ result = train.train(
     eval_every=5,
     seed=0,
 )
-result.policy.save("residual_over_smc.npz")
+os.makedirs("results", exist_ok=True)
+result.policy.save("results/residual_over_smc.npz")  # python -m bekker evaluate reads it
 print(
     f"validation return {result.initial_validation_return:.0f} → "
     f"{result.best_validation_return:.0f} ({result.env_steps:,} env steps, {result.wall_s:.0f} s)"

@@ -46,7 +46,7 @@ def main() -> None:
         base_controller=env_kwargs.get("base_controller"),
         **overrides,
     )
-    venv.seed(args.seed)
+    # PPO(seed=...) seeds the sub-envs too: sub-env i starts at train seed ``seed + i``.
     # The observation is normalised by the env; the returns (thousands, with the arrival bonus
     # at the end) are scaled for the value function by SB3's running reward normalisation.
     model = PPO(

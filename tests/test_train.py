@@ -50,10 +50,16 @@ def test_a_short_ars_run_improves_its_validation_return() -> None:
 def test_runs_are_deterministic_whatever_the_thread_count() -> None:
     a = train.train(iterations=2, eval_every=2, seed=3, num_threads=1, progress=False, **SMALL)
     b = train.train(iterations=2, eval_every=2, seed=3, num_threads=2, progress=False, **SMALL)
-    for (wa, ba), (wb, bb) in zip(a.policy.layers, b.policy.layers, strict=True):
+    # The last iterates (the best may still be the zero start): two updates moved them.
+    assert a.final_policy is not None
+    assert b.final_policy is not None
+    assert np.any(a.final_policy.layers[0][0] != 0)
+    for (wa, ba), (wb, bb) in zip(a.final_policy.layers, b.final_policy.layers, strict=True):
         np.testing.assert_array_equal(wa, wb)
         np.testing.assert_array_equal(ba, bb)
-    np.testing.assert_array_equal(a.policy.obs_std, b.policy.obs_std)
+    np.testing.assert_array_equal(a.final_policy.obs_mean, b.final_policy.obs_mean)
+    np.testing.assert_array_equal(a.final_policy.obs_std, b.final_policy.obs_std)
+    assert [r["train_return"] for r in a.curve] == [r["train_return"] for r in b.curve]
     assert a.env_steps == b.env_steps
 
 
@@ -85,7 +91,11 @@ def test_cma_es_and_an_mlp_run_and_residual_defaults_sense_nothing_privileged() 
         **SMALL,
     )
     assert result.policy.kind == "mlp"
+    assert result.policy.metadata["trainer"] == "cmaes"
     assert np.isfinite(result.best_validation_return)
+    # CMA-ES moved the mean from the zero start.
+    assert result.final_policy is not None
+    assert any(np.any(w != 0) for w, _ in result.final_policy.layers)
     # The sensor-only residual track adds to the SMC on sensors alone.
     kwargs = train.TrainConfig(action_mode="residual", observation="sensors").env_kwargs()
     assert kwargs["base_controller"] == {"kind": "smc", "sensing": "sensors"}
@@ -93,15 +103,6 @@ def test_cma_es_and_an_mlp_run_and_residual_defaults_sense_nothing_privileged() 
     priv = train.TrainConfig(action_mode="residual", observation="privileged").env_kwargs()
     assert priv["base_controller"] == "smc"
     assert all(priv["observation"]["privileged"].values())
-
-
-def test_bad_settings_are_named() -> None:
-    with pytest.raises(bekker.InputError, match="algo"):
-        train.train(algo="sgd", progress=False)
-    with pytest.raises(bekker.InputError, match="top = 9 exceeds directions = 4"):
-        train.train(directions=4, top=9, progress=False)
-    with pytest.raises(bekker.InputError, match="no task 'moon'"):
-        train.train(tasks=("moon",), progress=False)
 
 
 def test_the_command_line_writes_the_policy_and_its_curve(tmp_path: pathlib.Path) -> None:
@@ -193,6 +194,15 @@ def test_the_exported_ppo_actor_is_sb3s_deterministic_action() -> None:
     obs = np.random.default_rng(0).normal(size=(50, 14)) * 5
     expected, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(actor(obs), expected, atol=1e-6)
+    # Large weights: the actions saturate, and both clip them to the action space's [−1, 1].
+    import torch
+
+    with torch.no_grad():
+        model.policy.action_net.weight.mul_(100.0)
+    actor = train._numpy_actor(model, trainer)
+    expected, _ = model.predict(obs, deterministic=True)
+    assert np.mean(np.abs(expected) == 1.0) > 0.3
+    np.testing.assert_allclose(actor(obs), expected, atol=1e-6)
 
 
 def test_the_sb3_suite_env_reports_finished_episodes_as_monitor_does() -> None:
@@ -234,8 +244,10 @@ def test_ppo_through_train_writes_a_numpy_policy_with_its_curve(tmp_path: pathli
     assert result.env_steps == 1024
     assert [r["iteration"] for r in result.curve] == [1, 2]
     assert all(math.isfinite(r["validation_return"]) for r in result.curve)
-    assert result.best_validation_return >= result.initial_validation_return
+    vals = [result.initial_validation_return] + [r["validation_return"] for r in result.curve]
+    assert result.best_validation_return == max(vals)
     assert result.policy.metadata["trainer"] == "ppo"
+    assert result.policy.metadata["env_steps"] == 1024
     train.write_outputs(result, str(tmp_path))
     again = benchmark.evaluate(
         bekker.load_policy(tmp_path / "policy.npz"),
@@ -244,3 +256,51 @@ def test_ppo_through_train_writes_a_numpy_policy_with_its_curve(tmp_path: pathli
         progress=False,
     ).overall()["return"]
     assert again == pytest.approx(result.best_validation_return, rel=1e-12)
+
+
+def test_ppo_stopped_by_its_time_budget_reports_the_steps_it_ran() -> None:
+    pytest.importorskip("stable_baselines3")
+    result = train.train(
+        algo="ppo",
+        action_mode="torque",
+        tasks=("flat",),
+        validation_tasks=("flat",),
+        ppo_steps=10**6,
+        ppo_envs_per_task=2,
+        eval_every=5,
+        time_budget_s=1e-3,
+        progress=False,
+    )
+    # One rollout (256 steps × 2 sub-envs), then the first step of the next, where it stopped.
+    assert result.env_steps == 2 * 256 + 2
+    assert result.policy.metadata["env_steps"] == result.env_steps
+    assert result.curve[-1]["env_steps"] == result.env_steps
+    assert math.isfinite(result.curve[-1]["validation_return"])
+
+
+@pytest.mark.parametrize(
+    ("setting", "match"),
+    [
+        ({"algo": "sgd"}, "algo"),
+        ({"directions": 4, "top": 9}, "top = 9 exceeds directions = 4"),
+        ({"tasks": ("moon",)}, "no task 'moon'"),
+        ({"seed": -1}, "seed"),
+        ({"seed": 1.5}, "seed"),
+        ({"tasks_per_iteration": 0}, "tasks_per_iteration"),
+        ({"hidden": 16, "policy": "mlp"}, "hidden"),
+        ({"step_size": "0.1"}, "step_size"),
+        ({"time_budget_s": math.inf}, "time_budget_s"),
+        ({"tasks": ()}, "tasks"),
+        ({"tasks": "flat"}, "tasks"),
+    ],
+)
+def test_bad_settings_are_named_before_any_work(setting: dict, match: str) -> None:
+    with pytest.raises(bekker.InputError, match=match):
+        train.train(progress=False, **setting)
+
+
+def test_the_cli_names_a_bad_hidden_or_base_controller() -> None:
+    with pytest.raises(bekker.InputError, match="--hidden"):
+        train.main(["--policy", "mlp", "--hidden", "16,x", "--quiet"])
+    with pytest.raises(bekker.InputError, match="--base-controller"):
+        train.main(["--base-controller", "{bad", "--quiet"])

@@ -71,6 +71,14 @@ PRIVILEGED = dict.fromkeys(
 )
 
 
+def _is_real(v: Any) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+
+
+def _is_int(v: Any) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
 @dataclass
 class TrainConfig:
     """A training run's settings (the CLI's flags)."""
@@ -141,6 +149,7 @@ class TrainConfig:
                 raise InputError(f"{name} = {getattr(self, name)!r}: one of {', '.join(allowed)}")
         positive = (
             "iterations",
+            "tasks_per_iteration",
             "directions",
             "top",
             "population",
@@ -150,18 +159,37 @@ class TrainConfig:
         )
         for name in positive:
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            if not _is_int(v) or v < 1:
                 raise InputError(f"{name} = {v!r} must be a positive integer")
+        for name in ("seed", "num_threads"):
+            v = getattr(self, name)
+            if not _is_int(v) or not 0 <= v < 2**32:
+                raise InputError(f"{name} = {v!r} must be an integer in [0, 2³²)")
+        for name in ("tasks", "validation_tasks"):
+            v = getattr(self, name)
+            if v is not None and (
+                isinstance(v, str) or not v or not all(isinstance(t, str) for t in v)
+            ):
+                raise InputError(f"{name} = {v!r} must be a non-empty sequence of task names")
         if self.top > self.directions:
             raise InputError(f"top = {self.top} exceeds directions = {self.directions}")
         for name in ("step_size", "noise", "sigma0"):
             v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
+            if not (_is_real(v) and math.isfinite(v) and v > 0):
                 raise InputError(f"{name} = {v!r} must be finite and > 0")
-        if self.time_budget_s is not None and not self.time_budget_s > 0:
-            raise InputError(f"time_budget_s = {self.time_budget_s!r} must be > 0")
-        if self.policy == "mlp" and not (self.hidden and all(h >= 1 for h in self.hidden)):
-            raise InputError(f"hidden = {self.hidden!r}: at least one layer of ≥ 1 unit")
+        budget = self.time_budget_s
+        if budget is not None and not (_is_real(budget) and math.isfinite(budget) and budget > 0):
+            raise InputError(f"time_budget_s = {budget!r} must be finite and > 0 (or None)")
+        hidden = self.hidden
+        if (
+            isinstance(hidden, (str, bytes))
+            or not isinstance(hidden, Sequence)
+            or not all(_is_int(h) for h in hidden)
+            or (self.policy == "mlp" and not (hidden and all(h >= 1 for h in hidden)))
+        ):
+            raise InputError(
+                f"hidden = {hidden!r}: a sequence of layer sizes, at least one of ≥ 1 unit"
+            )
 
     def env_kwargs(self) -> dict[str, Any]:
         """The env options of the policy's track and action mode."""
@@ -554,8 +582,8 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
         base_controller=base,
         **kwargs,
     )
-    first = int(t.rng.integers(0, benchmark.TRAIN_LIMIT - venv.num_envs))
-    venv.seed(first)
+    # PPO(seed=) seeds the env too: sub-env i starts at train seed ``seed + i`` and autoresets
+    # along its own stream (the adapter refuses seeds outside the train split).
     pi = list(cfg.hidden) if cfg.policy == "mlp" else []
     model = PPO(
         "MlpPolicy",
@@ -586,13 +614,14 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
             super().__init__()
             self.rollouts = 0
             self.returns: list[float] = []
+            self.out_of_time = False
 
         def _on_step(self) -> bool:
             # The raw returns of the episodes that ended in this rollout.
             for info in self.locals.get("infos", ()):
                 if "episode" in info:
                     self.returns.append(float(info["episode"]["r"]))
-            return True
+            return not self.out_of_time  # False stops SB3's learn() at once
 
         def _on_rollout_end(self) -> None:
             self.rollouts += 1
@@ -622,9 +651,10 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
             self.returns.clear()
             bar.update(val=f"{result.best_validation_return:.0f}", steps=self.num_timesteps)
             if cfg.time_budget_s is not None and elapsed >= cfg.time_budget_s:
-                self.model.num_timesteps = cfg.ppo_steps  # stops after this rollout
+                self.out_of_time = True
 
-    model.learn(total_timesteps=cfg.ppo_steps, callback=Validate())
+    callback = Validate()
+    model.learn(total_timesteps=cfg.ppo_steps, callback=callback)
     bar.close()
     last = _numpy_actor(model, t)
     val = t.validate_policy(last)
@@ -633,6 +663,18 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
     result.final_policy = last
     result.env_steps = int(model.num_timesteps)
     result.wall_s = time.perf_counter() - started
+    if not (result.curve and result.curve[-1]["env_steps"] == result.env_steps):
+        result.curve.append(  # the final validation, unless the last rollout's already was
+            {
+                "iteration": callback.rollouts,
+                "env_steps": result.env_steps,
+                "wall_s": result.wall_s,
+                "train_return": math.nan,
+                "validation_return": val,
+            }
+        )
+    elif math.isnan(result.curve[-1]["validation_return"]):
+        result.curve[-1]["validation_return"] = val
     meta = {
         "env_steps": result.env_steps,
         "wall_s": round(result.wall_s, 1),
@@ -801,11 +843,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     base = args.base_controller
     if base and base.strip().startswith("{"):
-        base = json.loads(base)
+        try:
+            base = json.loads(base)
+        except json.JSONDecodeError as exc:
+            raise InputError(f"--base-controller: not valid JSON ({exc})") from None
+    try:
+        hidden = tuple(int(h) for h in args.hidden.split(",") if h)
+    except ValueError:
+        raise InputError(
+            f"--hidden {args.hidden!r}: comma-separated layer sizes, e.g. 64,64"
+        ) from None
     cfg = TrainConfig(
         algo=args.algo,
         policy=args.policy,
-        hidden=tuple(int(h) for h in args.hidden.split(",") if h),
+        hidden=hidden,
         action_mode=args.action_mode,
         observation=args.observation,
         base_controller=base,
