@@ -226,21 +226,22 @@ def test_the_sb3_suite_env_reports_finished_episodes_as_monitor_does() -> None:
         assert info["episode"]["r"] == pytest.approx(ret, rel=1e-5)
 
 
-def test_ppo_through_train_writes_a_numpy_policy_with_its_curve(tmp_path: pathlib.Path) -> None:
+def _ppo_on_flat(**settings: object) -> train.TrainResult:
+    """PPO in torque mode on the flat task, 2 sub-envs (a rollout: 256 steps × 2)."""
     pytest.importorskip("stable_baselines3")
-    result = train.train(
+    return train.train(
         algo="ppo",
         action_mode="torque",
         tasks=("flat",),
         validation_tasks=("flat",),
-        policy="mlp",
-        hidden=(8,),
-        ppo_steps=2 * 256 * 2,
         ppo_envs_per_task=2,
-        eval_every=1,
-        seed=0,
         progress=False,
+        **settings,  # type: ignore[arg-type]
     )
+
+
+def test_ppo_through_train_writes_a_numpy_policy_with_its_curve(tmp_path: pathlib.Path) -> None:
+    result = _ppo_on_flat(policy="mlp", hidden=(8,), ppo_steps=2 * 256 * 2, eval_every=1)
     assert result.env_steps == 1024
     assert [r["iteration"] for r in result.curve] == [1, 2]
     assert all(math.isfinite(r["validation_return"]) for r in result.curve)
@@ -259,18 +260,7 @@ def test_ppo_through_train_writes_a_numpy_policy_with_its_curve(tmp_path: pathli
 
 
 def test_ppo_stopped_by_its_time_budget_reports_the_steps_it_ran() -> None:
-    pytest.importorskip("stable_baselines3")
-    result = train.train(
-        algo="ppo",
-        action_mode="torque",
-        tasks=("flat",),
-        validation_tasks=("flat",),
-        ppo_steps=10**6,
-        ppo_envs_per_task=2,
-        eval_every=5,
-        time_budget_s=1e-3,
-        progress=False,
-    )
+    result = _ppo_on_flat(ppo_steps=10**6, eval_every=5, time_budget_s=1e-3)
     # One rollout (256 steps × 2 sub-envs), then the first step of the next, where it stopped.
     assert result.env_steps == 2 * 256 + 2
     assert result.policy.metadata["env_steps"] == result.env_steps
