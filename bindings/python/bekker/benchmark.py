@@ -659,9 +659,10 @@ def _merge(base: dict[str, Any], patch: Mapping[str, Any]) -> dict[str, Any]:
 
 
 class _Progress:
-    """A progress bar over the tasks' simulated time (tqdm on stderr), with the goals reached."""
+    """A progress bar (tqdm on stderr) over the tasks' simulated time, with the goals reached —
+    or, with another ``unit``, over a trainer's iterations; ``update`` takes the amount done."""
 
-    def __init__(self, label: str, total: float, enabled: bool) -> None:
+    def __init__(self, label: str, total: float, enabled: bool, unit: str = "sim-s") -> None:
         self.bar = None
         if enabled:
             from tqdm import tqdm
@@ -669,7 +670,7 @@ class _Progress:
             self.bar = tqdm(
                 total=round(total),
                 desc=f"{label:>24s}",
-                unit="sim-s",
+                unit=unit,
                 file=sys.stderr,
                 leave=True,
                 dynamic_ncols=True,

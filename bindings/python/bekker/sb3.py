@@ -54,7 +54,7 @@ def make_sb3_vec_env(
         [(resolve_scenario(scenario, **overrides), int(num_envs))],
         num_threads,
         base_controller,
-        None,
+        train_only=False,
     )
 
 
@@ -83,15 +83,20 @@ def make_sb3_suite_vec_env(
         (resolve_scenario(benchmark._merge(dict(t.scenario), overrides)), int(envs_per_task))
         for t in chosen
     ]
-    return _make(parts, num_threads, base_controller, benchmark.check_train_seeds)
+    return _make(parts, num_threads, base_controller, train_only=True)
 
 
 def _make(
     parts: list[tuple[dict[str, Any], int]],
     num_threads: int,
     base_controller: str | Mapping[str, Any] | None,
-    check_seeds: Any,
+    *,
+    train_only: bool,
 ) -> Any:
+    """The adapter over one Rust batch per (scenario, sub-envs) part; ``train_only`` confines its
+    seeds to the benchmark's train split."""
+    from bekker import benchmark
+
     try:
         from stable_baselines3.common.vec_env.base_vec_env import (  # type: ignore[import-not-found]
             VecEnv,
@@ -136,8 +141,8 @@ def _make(
             return self._natives
 
         def seed(self, seed: int | None = None) -> Sequence[int | None]:
-            if seed is not None and check_seeds is not None:
-                check_seeds(seed, self.num_envs)
+            if seed is not None and train_only:
+                benchmark.check_train_seeds(seed, self.num_envs)
             self._base_seed = seed
             return [None if seed is None else seed + i for i in range(self.num_envs)]
 
@@ -147,7 +152,7 @@ def _make(
                 # Unseeded: fresh entropy, so separate runs and processes differ (within the
                 # train split when there is one).
                 draw = int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> 1)
-                seed = draw % (1_000_000 - self.num_envs) if check_seeds is not None else draw
+                seed = draw % (benchmark.TRAIN_LIMIT - self.num_envs) if train_only else draw
             offset, obs = 0, []
             for env, n in zip(self._envs(), self._sizes, strict=True):
                 obs.append(env.reset(None if seed is None else seed + offset))

@@ -45,7 +45,6 @@ import csv
 import json
 import math
 import os
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -299,6 +298,21 @@ class TrainResult:
     #: The last iterate.
     final_policy: NumpyPolicy | None = None
 
+    def consider(self, policy: NumpyPolicy, validation_return: float) -> None:
+        """Keeps ``policy`` if its validation return is the best so far."""
+        if validation_return > self.best_validation_return:
+            self.best_validation_return, self.policy = validation_return, policy
+
+    def log_validation(
+        self, log: Callable[[str], None] | None, where: str, val: float, steps: int, wall_s: float
+    ) -> None:
+        """One line on a validation, to ``log``."""
+        if log is not None:
+            log(
+                f"{where}: validation return {val:.0f} (best {self.best_validation_return:.0f}), "
+                f"{steps:,} env steps, {wall_s:.0f} s"
+            )
+
 
 class _Trainer:
     """The rollout machinery shared by ARS and CMA-ES."""
@@ -396,12 +410,9 @@ class _Trainer:
         mean, std = stats if stats is not None else (self.stats.mean, self.stats.std)
         return NumpyPolicy(layers, mean.copy(), std.copy(), metadata)
 
-    def validate(self, theta: npt.NDArray[np.float64]) -> float:
-        """The mean return over the validation split (the suite's overall mean over tasks)."""
-        return self.validate_policy(self.policy(theta))
-
     def validate_policy(self, policy: NumpyPolicy) -> float:
-        """:meth:`validate` of a policy."""
+        """The policy's mean return over the validation split (the suite's overall mean over
+        tasks)."""
         result = benchmark.evaluate(
             policy,
             self.suite,
@@ -411,33 +422,6 @@ class _Trainer:
             progress=False,
         )
         return result.overall()["return"]
-
-
-class _Bar:
-    """A tqdm bar over the iterations with the returns and steps/s."""
-
-    def __init__(self, total: int, label: str, enabled: bool) -> None:
-        self.bar = None
-        if enabled:
-            from tqdm import tqdm
-
-            self.bar = tqdm(
-                total=total,
-                desc=label,
-                unit="it",
-                file=sys.stderr,
-                dynamic_ncols=True,
-                mininterval=0.1 if sys.stderr.isatty() else 10.0,
-            )
-
-    def update(self, **postfix: Any) -> None:
-        if self.bar is not None:
-            self.bar.update(1)
-            self.bar.set_postfix(postfix, refresh=False)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
 
 
 def train(
@@ -476,10 +460,9 @@ def train(
         )
     started = time.perf_counter()
     result = TrainResult(t.policy(theta), cfg)
-    result.initial_validation_return = t.validate(theta)
-    best_theta, best_stats = theta.copy(), (t.stats.mean.copy(), t.stats.std.copy())
+    result.initial_validation_return = t.validate_policy(result.policy)
     result.best_validation_return = result.initial_validation_return
-    bar = _Bar(cfg.iterations, cfg.label(), progress)
+    bar = benchmark._Progress(cfg.label(), cfg.iterations, progress, unit="it")
     for it in range(1, cfg.iterations + 1):
         if es is not None:
             xs = np.array(es.ask())
@@ -502,10 +485,10 @@ def train(
         )
         val = math.nan
         if it % cfg.eval_every == 0 or last:
-            val = t.validate(theta)
-            if val > result.best_validation_return:
-                result.best_validation_return = val
-                best_theta, best_stats = theta.copy(), (t.stats.mean.copy(), t.stats.std.copy())
+            policy = t.policy(theta)
+            val = t.validate_policy(policy)
+            result.consider(policy, val)
+            result.log_validation(log, f"iteration {it}", val, t.env_steps, elapsed)
         row = {
             "iteration": it,
             "env_steps": t.env_steps,
@@ -516,25 +499,18 @@ def train(
         }
         result.curve.append(row)
         bar.update(
+            it,
             ret=f"{row['train_return']:.0f}",
             val=f"{result.best_validation_return:.0f}",
             steps_per_s=f"{t.env_steps / max(row['wall_s'], 1e-9):.0f}",
         )
-        if log is not None and not math.isnan(val):
-            log(
-                f"iteration {it}: validation return {val:.0f} (best "
-                f"{result.best_validation_return:.0f}), {t.env_steps:,} env steps, "
-                f"{row['wall_s']:.0f} s"
-            )
         if last:
             break
     bar.close()
     result.env_steps = t.env_steps
     result.wall_s = time.perf_counter() - started
     result.final_policy = t.policy(theta)
-    result.policy = t.policy(
-        best_theta,
-        best_stats,
+    result.policy.metadata.update(
         env_steps=result.env_steps,
         wall_s=round(result.wall_s, 1),
         iterations=len(result.curve),
@@ -605,7 +581,7 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
     result.best_validation_return = result.initial_validation_return
     rollout_steps = PPO_SETTINGS["n_steps"] * venv.num_envs
     total = math.ceil(cfg.ppo_steps / rollout_steps)
-    bar = _Bar(total, cfg.label(), progress)
+    bar = benchmark._Progress(cfg.label(), total, progress, unit="rollout")
 
     class Validate(BaseCallback):  # type: ignore[misc]
         """After each rollout: the curve, a validation every ``eval_every``, the time budget."""
@@ -630,15 +606,10 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
             if self.rollouts % cfg.eval_every == 0:
                 policy = _numpy_actor(model, t)
                 val = t.validate_policy(policy)
-                if val > result.best_validation_return:
-                    result.best_validation_return = val
-                    result.policy = policy
-                if log is not None:
-                    log(
-                        f"rollout {self.rollouts}: validation return {val:.0f} (best "
-                        f"{result.best_validation_return:.0f}), {self.num_timesteps:,} env steps, "
-                        f"{elapsed:.0f} s"
-                    )
+                result.consider(policy, val)
+                result.log_validation(
+                    log, f"rollout {self.rollouts}", val, self.num_timesteps, elapsed
+                )
             result.curve.append(
                 {
                     "iteration": self.rollouts,
@@ -649,7 +620,9 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
                 }
             )
             self.returns.clear()
-            bar.update(val=f"{result.best_validation_return:.0f}", steps=self.num_timesteps)
+            bar.update(
+                self.rollouts, val=f"{result.best_validation_return:.0f}", steps=self.num_timesteps
+            )
             if cfg.time_budget_s is not None and elapsed >= cfg.time_budget_s:
                 self.out_of_time = True
 
@@ -658,8 +631,7 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
     bar.close()
     last = _numpy_actor(model, t)
     val = t.validate_policy(last)
-    if val > result.best_validation_return:
-        result.best_validation_return, result.policy = val, last
+    result.consider(last, val)
     result.final_policy = last
     result.env_steps = int(model.num_timesteps)
     result.wall_s = time.perf_counter() - started
