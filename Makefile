@@ -54,7 +54,7 @@ train: build ## the default training recipe (ARS, residual over the sensor-only 
 	$(PY) -m bekker train --minutes 30 --iterations 1000 --tasks ditch,step,rough,soft-patch,slope-12 \
 	  --out results/train/ars-linear-residual-sensors
 
-bench: build ## the peers (gymnasium[mujoco]), criterion benchmarks of the kernels, then `python -m bekker bench` side by side
+bench: build ## the peers (gymnasium[mujoco], envpool), criterion benchmarks of the kernels, then `python -m bekker bench` side by side
 	$(PY) -m pip install --quiet -r requirements-bench.txt
 	cargo bench -p bekker-env-core
 	$(PY) scripts/bench_python.py

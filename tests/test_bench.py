@@ -5,11 +5,18 @@ from __future__ import annotations
 
 import math
 
+import pytest
+
 from bekker import bench
 
 
-def test_a_quick_bench_measures_every_row() -> None:
-    res = bench.run(quick=True, progress=None)
+@pytest.fixture(scope="module")
+def quick() -> bench.Results:
+    return bench.run(quick=True, progress=None)
+
+
+def test_a_quick_bench_measures_every_row(quick: bench.Results) -> None:
+    res = quick
     assert res.single[bench.BEKKER_ID] > 0
     assert res.single["Pendulum-v1"] > 0
     assert all(rate > 0 for per in res.vector.values() for rate in per.values())
@@ -24,3 +31,32 @@ def test_a_quick_bench_measures_every_row() -> None:
     table = bench.markdown(res)
     assert "| target | wanted | measured | met |" in table
     assert "HalfCheetah-v5" in table  # measured, or listed as not measured
+
+
+def test_a_quick_bench_measures_envpool_at_bekkers_n_and_threads(quick: bench.Results) -> None:
+    pytest.importorskip("envpool")
+    res = quick
+    assert set(res.envpool) == set(bench.ENVPOOL_PEERS)
+    for task_id, per in res.envpool.items():
+        assert set(per) == set(bench.ENVPOOL_THREADS), task_id
+        assert all(rate > 0 and math.isfinite(rate) for rate in per.values()), task_id
+    n = res.envpool_n
+    for threads in bench.ENVPOOL_THREADS:
+        assert res.vector[f"bekker make_vec, {bench._threads(threads)}"][n] > 0
+    table = bench.markdown(res)
+    assert f"N = {n}, sub-env steps/s | 1 thread | 2 threads |" in table
+    for task_id in bench.ENVPOOL_PEERS:
+        assert f"| EnvPool {task_id} | " in table
+    assert "| bekker ÷ EnvPool HalfCheetah-v5, same threads | " in table
+    assert "envpool not installed" not in table
+
+
+def test_without_envpool_its_rows_say_so(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(bench, "_has_envpool", lambda: False)
+    res = bench.run(quick=True, progress=None)
+    assert res.envpool == {}
+    assert any("envpool not installed" in m for m in res.missing)
+    table = bench.markdown(res)
+    for task_id in bench.ENVPOOL_PEERS:
+        assert f"| EnvPool {task_id} | envpool not installed | envpool not installed |" in table
+    assert "envpool 1." not in table  # no version claimed for what was not measured

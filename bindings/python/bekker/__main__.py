@@ -5,7 +5,8 @@ Commands:
                   control (and the other baselines): plots, CSV and a table beside the paper's
                   numbers, written into an output folder (what ``make demo`` runs).
     bench         bekker's speed beside HalfCheetah-v5 (MuJoCo) and Pendulum-v1, single and vector
-                  envs, the kernels, the binding overhead and the memory per sub-env.
+                  envs (Gymnasium's and EnvPool's), the kernels, the binding overhead and the
+                  memory per sub-env.
     compare       every baseline and SMC strategy on flat, slope, ditch and seeded rough terrains:
                   energy per metre, mean |λ − λ̄|, time to goal (the README's table).
     evaluate      policies on a benchmark suite's held-out seeds (traction-v1 by default): the
@@ -137,7 +138,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     compare.add_argument("--threads", type=int, default=0, help="threads (default: one per core)")
     sub.add_parser("evaluate", help="policies on a benchmark suite (see evaluate --help)")
     sub.add_parser("train", help="ARS, CMA-ES or PPO on a suite's train split (see train --help)")
-    bench = sub.add_parser("bench", help="throughput beside the MuJoCo envs, kernels, memory")
+    bench = sub.add_parser(
+        "bench", help="throughput beside MuJoCo and EnvPool envs, kernels, memory"
+    )
     bench.add_argument("--quick", action="store_true", help="short trials (rough numbers)")
     args = parser.parse_args(argv)
     try:

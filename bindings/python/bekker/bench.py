@@ -8,19 +8,26 @@ Measured side by side on the same machine, each with a warm-up and repeated tria
 - vector env through ``gymnasium.make_vec`` (N = 64, 256, 1024; the Rust batch with 1 and 2
   threads) against ``SyncVectorEnv`` of N bekker single envs and ``make_vec("HalfCheetah-v5", N,
   "sync")``;
+- EnvPool's C++ batched envs (``envpool.make(task_id, env_type="gymnasium", num_envs=N,
+  batch_size=N, num_threads=T)``: every step advances all N, as a Gymnasium vector env does) for
+  ``HalfCheetah-v5`` and ``Pendulum-v1`` at the N of the targets (256) with 1 and 2 threads, beside
+  bekker's vector env at the same N and threads;
 - the physics kernels timed in Rust (one wheel's Wong–Reece forces, one physics substep), and the
   share of a vector step's wall time spent outside the Rust batch (argument checks, bindings,
   Gymnasium, Python) at N = 256;
 - memory per sub-env: the resident-set growth from N = 1 000 to N = 100 000 sub-envs, each
   measured in a fresh process.
 
-The peers need ``gymnasium[mujoco]`` (``make bench`` installs it); without it their rows say so.
+The peers need ``gymnasium[mujoco]`` and ``envpool`` (``make bench`` installs both; EnvPool's
+wheels need Python ≥ 3.11); without them their rows say so.
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime
+import importlib.metadata
+import importlib.util
 import json
 import os
 import platform
@@ -28,6 +35,7 @@ import statistics
 import subprocess
 import sys
 import time
+import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -43,6 +51,10 @@ __all__ = ["Results", "main", "run"]
 BEKKER_ID = "bekker/PaperSlope-v1"
 PEERS = ("HalfCheetah-v5", "Pendulum-v1")
 VECTOR_SIZES = (64, 256, 1024)
+#: EnvPool's task ids measured (EnvPool's own ports, registered under Gymnasium's names and
+#: versions), at ``Results.envpool_n`` sub-envs with each of ``ENVPOOL_THREADS``.
+ENVPOOL_PEERS = ("HalfCheetah-v5", "Pendulum-v1")
+ENVPOOL_THREADS = (1, 2)
 
 #: The targets of issue 7 (ratios on the 2-core machine, same run).
 TARGETS = {
@@ -59,6 +71,9 @@ class Results:
 
     single: dict[str, float] = field(default_factory=dict)
     vector: dict[str, dict[int, float]] = field(default_factory=dict)
+    #: EnvPool's sub-env steps/s at ``envpool_n`` sub-envs: task id → threads → rate (empty
+    #: without envpool).
+    envpool: dict[str, dict[int, float]] = field(default_factory=dict)
     kernels: dict[str, float] = field(default_factory=dict)
     outside_rust_fraction: float = float("nan")
     memory_per_env_bytes: float = float("nan")
@@ -66,6 +81,8 @@ class Results:
     #: How it was measured: trials per row, the N of the overhead row, the memory range.
     trials: int = 5
     overhead_n: int = 256
+    #: The N of the EnvPool rows (and of bekker's vector rows they are compared with).
+    envpool_n: int = 256
     memory_range: tuple[int, int] = (1_000, 100_000)
 
 
@@ -144,6 +161,37 @@ def vector_env_rate(make: Callable[[], Any], num_envs: int, steps: int, trials: 
     return rate
 
 
+def envpool_rate(task_id: str, num_envs: int, num_threads: int, steps: int, trials: int) -> float:
+    """Sub-env steps/s of EnvPool's ``task_id`` with ``num_envs`` sub-envs stepped together
+    (``batch_size = num_envs``) on ``num_threads`` threads (its autoreset handles episode ends)."""
+    envpool = importlib.import_module("envpool")
+    with _quiet_native(), warnings.catch_warnings():
+        # Gymnasium warns (once, as EnvPool builds its spaces) that a float64 bound of
+        # Pendulum's observation space is cast to float32: EnvPool's, not ours.
+        warnings.filterwarnings("ignore", ".*precision lowered by casting", UserWarning)
+        env = envpool.make(
+            task_id,
+            env_type="gymnasium",
+            num_envs=num_envs,
+            batch_size=num_envs,
+            num_threads=num_threads,
+            seed=0,
+        )
+        env.reset()  # seeded by `seed` above: EnvPool ignores reset(seed=…), with a warning
+    # Its action space is one sub-env's: the batch of N is drawn from the batched space.
+    actions = _actions(gym.vector.utils.batch_space(env.action_space, num_envs), 16)
+    k = 0
+
+    def step() -> None:
+        nonlocal k
+        env.step(actions[k % len(actions)])
+        k += 1
+
+    rate = _rate(step, steps, trials, per_step=num_envs)
+    env.close()
+    return rate
+
+
 def outside_rust_fraction(num_envs: int = 256, steps: int = 20, trials: int = 5) -> float:
     """Share of ``make_vec`` step wall time spent outside the Rust batch step (median)."""
     env = bekker.RoverVectorEnv("paper-slope", num_envs)
@@ -200,9 +248,11 @@ def memory_per_env(small: int = 1_000, large: int = 100_000) -> float:
 
 
 def _has_mujoco() -> bool:
-    import importlib.util
-
     return importlib.util.find_spec("mujoco") is not None
+
+
+def _has_envpool() -> bool:
+    return importlib.util.find_spec("envpool") is not None
 
 
 def run(*, quick: bool = False, progress: Callable[[str], None] | None = print) -> Results:
@@ -213,6 +263,7 @@ def run(*, quick: bool = False, progress: Callable[[str], None] | None = print) 
     res = Results(
         trials=trials,
         overhead_n=64 if quick else 256,
+        envpool_n=64 if quick else 256,
         memory_range=(100, 2_000) if quick else (1_000, 100_000),
     )
     peers = [p for p in PEERS if p != "HalfCheetah-v5" or _has_mujoco()]
@@ -250,7 +301,23 @@ def run(*, quick: bool = False, progress: Callable[[str], None] | None = print) 
         res.vector[name] = {}
         for n in sizes:
             res.vector[name][n] = vector_env_rate(maker(n), n, vec_steps(n), trials)
-            say(f"vector {name:30s} N={n:5d} {res.vector[name][n]:10.0f} sub-env steps/s")
+            say(f"vector {name:33s} N={n:5d} {res.vector[name][n]:10.0f} sub-env steps/s")
+
+    n = res.envpool_n
+    if _has_envpool():
+        for task_id in ENVPOOL_PEERS:
+            res.envpool[task_id] = {}
+            for threads in ENVPOOL_THREADS:
+                rate = envpool_rate(task_id, n, threads, vec_steps(n), trials)
+                res.envpool[task_id][threads] = rate
+                label = f"EnvPool {task_id}, {_threads(threads)}"
+                say(f"vector {label:33s} N={n:5d} {rate:10.0f} sub-env steps/s")
+    else:
+        res.missing.append(
+            f"EnvPool {', '.join(ENVPOOL_PEERS)} (envpool not installed: pip install envpool, "
+            "Python ≥ 3.11)"
+        )
+        say("envpool not installed: no EnvPool rows")
 
     res.kernels = _native.kernel_timings(3 if quick else 7)
     say(
@@ -265,6 +332,10 @@ def run(*, quick: bool = False, progress: Callable[[str], None] | None = print) 
     return res
 
 
+def _threads(count: int) -> str:
+    return f"{count} thread" + ("" if count == 1 else "s")
+
+
 def _ratio(a: float | None, b: float | None) -> float:
     return float("nan") if not a or not b else a / b
 
@@ -272,11 +343,16 @@ def _ratio(a: float | None, b: float | None) -> float:
 def markdown(res: Results) -> str:
     """The results as the README's Markdown tables."""
     cpu = _cpu_model()
+    peers = "".join(
+        f", {name} {importlib.metadata.version(name)}"
+        for name, present in (("mujoco", _has_mujoco()), ("envpool", _has_envpool()))
+        if present
+    )
     lines = [
         f"Measured {datetime.date.today().isoformat()} with `make bench` (`python -m bekker bench`)"
         f" on {os.cpu_count()} cores ({cpu}), Python {platform.python_version()}, numpy "
         f"{np.__version__}, gymnasium {gym.__version__}, bekker {bekker.__version__}"
-        + (f", mujoco {_mujoco_version()}" if _has_mujoco() else "")
+        + peers
         + f". Medians of {res.trials} trials after a warm-up.",
         "",
         "| single env (`gymnasium.make`, random actions) | env-steps/s | bekker ÷ it |",
@@ -308,6 +384,42 @@ def markdown(res: Results) -> str:
         + " | ".join(f"{_ratio(two.get(n), one.get(n)):.2f}×" for n in sizes)
         + " |",
     ]
+    n = res.envpool_n
+    bekker_at_n = {
+        t: res.vector.get(f"bekker make_vec, {_threads(t)}", {}).get(n) for t in ENVPOOL_THREADS
+    }
+    cheetah_pool = res.envpool.get("HalfCheetah-v5", {})
+
+    def pool_cell(task_id: str, threads: int) -> str:
+        rate = res.envpool.get(task_id, {}).get(threads)
+        return "envpool not installed" if rate is None else f"{rate:,.0f}"
+
+    lines += [
+        "",
+        f"| EnvPool (`envpool.make`, batch_size = N), N = {n}, sub-env steps/s | "
+        + " | ".join(_threads(t) for t in ENVPOOL_THREADS)
+        + " |",
+        "|---|" + "---:|" * len(ENVPOOL_THREADS),
+        f"| bekker make_vec ({BEKKER_ID}) | "
+        + " | ".join(f"{bekker_at_n[t] or float('nan'):,.0f}" for t in ENVPOOL_THREADS)
+        + " |",
+    ]
+    for task_id in ENVPOOL_PEERS:
+        lines.append(
+            f"| EnvPool {task_id} | "
+            + " | ".join(pool_cell(task_id, t) for t in ENVPOOL_THREADS)
+            + " |"
+        )
+    lines.append(
+        "| bekker ÷ EnvPool HalfCheetah-v5, same threads | "
+        + " | ".join(
+            f"{_ratio(bekker_at_n[t], cheetah_pool[t]):.2f}×"
+            if t in cheetah_pool
+            else "envpool not installed"
+            for t in ENVPOOL_THREADS
+        )
+        + " |"
+    )
     k = res.kernels
     lines += [
         "",
@@ -358,12 +470,6 @@ def _cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
-
-
-def _mujoco_version() -> str:
-    import importlib.metadata
-
-    return importlib.metadata.version("mujoco")
 
 
 def main(argv: list[str] | None = None) -> int:
