@@ -1,5 +1,5 @@
-//! Criterion benchmarks of the wheel–soil kernels: one wheel's force evaluation (fast path and
-//! converged rule), the static sinkage solve, and a 100 000-element batch (rayon, global pool).
+//! Criterion benchmarks of the wheel–soil kernels: one wheel's force evaluation (fast path, with
+//! its partials, and the converged rule), the static sinkage solve, and a 100 000-element batch (rayon, global pool).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing benchmark may panic
 
@@ -18,6 +18,9 @@ fn single_wheel(c: &mut Criterion) {
             b.iter(|| fast.forces_unchecked(black_box(0.0102), black_box(slip)))
         });
     }
+    group.bench_function("fast_8pt_with_partials/driving", |b| {
+        b.iter(|| fast.forces_and_partials_unchecked(black_box(0.0102), black_box(0.3)))
+    });
     group.bench_function("converged_256pt/driving", |b| {
         b.iter(|| conv.forces_unchecked(black_box(0.0102), black_box(0.3)))
     });

@@ -28,6 +28,7 @@ pub mod control;
 pub mod drive;
 pub mod env;
 pub mod error;
+pub mod fastmath;
 pub mod metrics;
 pub mod observation;
 pub mod quadrature;
@@ -43,5 +44,5 @@ pub mod wheel;
 
 pub use error::{CoreError, Result};
 pub use soil::{SoilParams, SoilPreset, SoilSpec};
-pub use terramechanics::{ContactForces, StaticSolution, WongReece};
+pub use terramechanics::{ContactForces, ForcePartials, StaticSolution, WongReece};
 pub use wheel::Wheel;

@@ -36,7 +36,7 @@
 //! feels the symmetric average: no compaction resistance without motion, continuous through v = 0.
 //!
 //! The soil is not a spring: W(z) is the soil's plastic bearing response, and the contact adds a
-//! normal damping −c vₙ with c = 2ζ√(k m_eff), k = ∂W/∂z at the current sinkage and m_eff a third
+//! normal damping −c vₙ with c = 2ζ√(k m_eff), k = ∂W/∂z at the current sinkage and slip and m_eff a third
 //! of the side's mass, ζ = [`RoverConfig::contact_damping_ratio`] (critical by default): just what
 //! keeps a landing wheel from bouncing. The normal force is clamped at zero (no adhesion). Beyond
 //! z = r (only reached when a wall is hit hard) W continues with its slope at z = r, so a wheel
@@ -47,8 +47,12 @@
 //! cloth simulation*; Hairer & Wanner, *Solving ODEs II*, §IV.9):
 //! (M − h D − h² K) Δv = h (Q + h K v), v' = v + Δv, q' = q + h v', with D = ∂Q/∂v and K = ∂Q/∂q
 //! of the contact and joint-limit forces (the stiff ones: the slip dynamics make ∂T/∂ω large at low
-//! wheel speed). The contact partials come from one-sided differences of the contact law in z, v_t
-//! and rω. A locked (braked) wheel replaces its row by ωᵢ' = 0. Everything is fixed-size
+//! wheel speed). The contact partials in z, v_t and rω are analytic: the Wong–Reece quadrature
+//! returns ∂/∂z and ∂/∂λ of its sums in the same pass as the forces
+//! ([`WongReece::forces_and_partials_unchecked`]), chained through the slip, the forward/backward
+//! blend and the unloading; the damping coefficient is held fixed in them. They are evaluated at
+//! every step by default ([`RoverConfig::jacobian_interval`] = 1). A locked (braked) wheel replaces
+//! its row by ωᵢ' = 0. Everything is fixed-size
 //! (nalgebra `SMatrix`): a step allocates nothing.
 //!
 //! # Energy (SPEC.md §6)
@@ -140,9 +144,10 @@ pub struct RoverConfig {
     /// Gauss–Legendre points per contact segment of the wheel–soil model. Default 8.
     pub quadrature_points: usize,
     /// Physics steps between re-evaluations of the stiff partials D = ∂Q/∂v, K = ∂Q/∂q and of the
-    /// contact stiffness ∂W/∂z (dimensionless). Default 5 ([`JACOBIAN_INTERVAL_DEFAULT`]). Allowed
-    /// [1, 100]; 1 evaluates them at every step. In between, the linearly implicit step reuses
-    /// them (a W-method: still first order, still implicit in the stiff directions); they are
+    /// contact stiffness ∂W/∂z (dimensionless). Default 1 ([`JACOBIAN_INTERVAL_DEFAULT`]): the
+    /// exact linearly implicit scheme, the partials fresh at every step (they come out of the same
+    /// quadrature pass as the forces, so this costs about 2.3× a force-only pass). Allowed
+    /// [1, 100]. With a larger interval the linearly implicit step reuses them in between (a W-method: still first order, still implicit in the stiff directions); they are
     /// re-evaluated at once whenever a wheel's contact regions change (count, soil, or a normal
     /// tilting by more than about 3°). The contact damping coefficient 2ζ√(k m_eff) reuses the
     /// stiffness k = ∂W/∂z of the same evaluation, so it too is up to that many steps old.
@@ -181,7 +186,7 @@ impl Default for RoverConfig {
 }
 
 /// Default of [`RoverConfig::jacobian_interval`].
-pub const JACOBIAN_INTERVAL_DEFAULT: usize = 5;
+pub const JACOBIAN_INTERVAL_DEFAULT: usize = 1;
 
 impl RoverConfig {
     /// Checks every field, naming it with the prefix `path` (e.g. `"rover"`).
@@ -509,6 +514,15 @@ struct ContactWrench {
     entry_angle_rad: f64,
     /// The damping is unloading the contact (0 < N < W): DP and T scale with N.
     unloading: bool,
+}
+
+/// Partial derivatives of a [`ContactWrench`]'s normal force, tangential force and torque with
+/// respect to [penetration z, axle speed along the tangent v_t, rim speed r ω_abs].
+#[derive(Debug, Clone, Copy, Default)]
+struct WrenchPartials {
+    normal: [f64; 3],
+    tangential: [f64; 3],
+    torque: [f64; 3],
 }
 
 /// The simulated half-rover on a terrain.
@@ -857,38 +871,120 @@ impl Rover {
     }
 
     /// The contact law of one contact: the wrench at penetration `z`, axle speed along the tangent
-    /// `v_t`, rim speed `r ω_abs` and normal speed `v_n` (see the module docs).
-    fn contact_law(
+    /// `v_t`, rim speed `r ω_abs` and normal speed `v_n` (see the module docs), and, if
+    /// `PARTIALS`, its partial derivatives with respect to z, v_t and r ω_abs (at fixed v_n and
+    /// fixed damping coefficient), from the analytic partials of the Wong–Reece quadrature by the
+    /// chain rule through the slip, the forward/backward blend and the unloading. Also returns the
+    /// contact stiffness ∂W/∂z of this evaluation (at the contact's own slip, after the blend).
+    /// `stiffness` is the ∂W/∂z the damping and the wall extension use: `None` takes this
+    /// evaluation's (which needs `PARTIALS`).
+    fn contact_law<const PARTIALS: bool>(
         &self,
         model: &WongReece,
         z: f64,
         v_t: f64,
         rim_speed: f64,
         v_n: f64,
-        stiffness: f64,
-    ) -> ContactWrench {
+        stiffness: Option<f64>,
+    ) -> (ContactWrench, WrenchPartials, f64) {
         let eps = self.config.slip_velocity_epsilon_m_s;
         let r = self.config.wheel.radius_m;
         let den = rim_speed.abs().max(v_t.abs()).max(eps);
-        let slip_fwd = ((rim_speed - v_t) / den).clamp(-1.0, 1.0);
+        let raw_slip = (rim_speed - v_t) / den;
+        let slip_fwd = raw_slip.clamp(-1.0, 1.0);
+        // ∂λ/∂(r ω) and ∂λ/∂v_t of λ = (rω − v_t)/max(|rω|, |v_t|, ε), zero where clamped.
+        let (dslip_drim, dslip_dvt) = if !PARTIALS || raw_slip.abs() > 1.0 {
+            (0.0, 0.0)
+        } else if den == rim_speed.abs() && den > eps {
+            ((1.0 - raw_slip * rim_speed.signum()) / den, -1.0 / den)
+        } else if den == v_t.abs() && den > eps {
+            (1.0 / den, (-1.0 - raw_slip * v_t.signum()) / den)
+        } else {
+            (1.0 / den, -1.0 / den)
+        };
         let z_eval = z.min(r);
-        let fwd = model.forces_unchecked(z_eval, slip_fwd);
-        let (mut w, mut dp, mut t) = (fwd.normal_force_n, fwd.drawbar_pull_n, fwd.soil_torque_nm);
+        // Each Wong–Reece evaluation as (W, DP, T) and its (∂/∂z, ∂/∂λ) pairs.
+        let eval = |slip: f64| {
+            if PARTIALS {
+                let (f, p) = model.forces_and_partials_unchecked(z_eval, slip);
+                (
+                    [f.normal_force_n, f.drawbar_pull_n, f.soil_torque_nm],
+                    [
+                        [p.normal_force_dz, p.normal_force_dslip],
+                        [p.drawbar_pull_dz, p.drawbar_pull_dslip],
+                        [p.soil_torque_dz, p.soil_torque_dslip],
+                    ],
+                    f.entry_angle_rad,
+                )
+            } else {
+                let f = model.forces_unchecked(z_eval, slip);
+                (
+                    [f.normal_force_n, f.drawbar_pull_n, f.soil_torque_nm],
+                    [[0.0; 2]; 3],
+                    f.entry_angle_rad,
+                )
+            }
+        };
+        // The wrench (W, DP, T) and its partials per [z, v_t, rim].
+        let mut wrench = [0.0; 3];
+        let mut d = [[0.0; 3]; 3];
+        let fwd_entry;
+        let forward = |(f, p, _): &([f64; 3], [[f64; 2]; 3], f64), sign: f64, weight: f64| {
+            // sign = +1: the forward contact at λ; −1: the mirrored one at −λ with DP, T negated.
+            let mut w = [0.0; 3];
+            let mut dw = [[0.0; 3]; 3];
+            for q in 0..3 {
+                let flip = if q == 0 { 1.0 } else { sign };
+                w[q] = weight * flip * f[q];
+                let dslip = sign * p[q][1];
+                dw[q] = [
+                    weight * flip * p[q][0],
+                    weight * flip * dslip * dslip_dvt,
+                    weight * flip * dslip * dslip_drim,
+                ];
+            }
+            (w, dw)
+        };
+        let accumulate =
+            |wrench: &mut [f64; 3], d: &mut [[f64; 3]; 3], (w, dw): ([f64; 3], [[f64; 3]; 3])| {
+                for q in 0..3 {
+                    wrench[q] += w[q];
+                    for x in 0..3 {
+                        d[q][x] += dw[q][x];
+                    }
+                }
+            };
         if v_t.abs() < eps {
             // Blend with the mirrored (backward-rolling) contact: at rest the average is symmetric.
             let weight = 0.5 + 0.5 * v_t / eps;
-            let bwd = model.forces_unchecked(z_eval, -slip_fwd);
-            w = weight * w + (1.0 - weight) * bwd.normal_force_n;
-            dp = weight * dp - (1.0 - weight) * bwd.drawbar_pull_n;
-            t = weight * t - (1.0 - weight) * bwd.soil_torque_nm;
+            let fwd = eval(slip_fwd);
+            let bwd = eval(-slip_fwd);
+            fwd_entry = fwd.2;
+            accumulate(&mut wrench, &mut d, forward(&fwd, 1.0, weight));
+            accumulate(&mut wrench, &mut d, forward(&bwd, -1.0, 1.0 - weight));
+            // ∂weight/∂v_t = 1/(2ε) times (forward − mirrored).
+            for (q, dq) in d.iter_mut().enumerate() {
+                let flip = if q == 0 { 1.0 } else { -1.0 };
+                dq[1] += 0.5 / eps * (fwd.0[q] - flip * bwd.0[q]);
+            }
         } else if v_t < 0.0 {
-            let bwd = model.forces_unchecked(z_eval, -slip_fwd);
-            w = bwd.normal_force_n;
-            dp = -bwd.drawbar_pull_n;
-            t = -bwd.soil_torque_nm;
+            let bwd = eval(-slip_fwd);
+            fwd_entry = bwd.2;
+            accumulate(&mut wrench, &mut d, forward(&bwd, -1.0, 1.0));
+        } else {
+            let fwd = eval(slip_fwd);
+            fwd_entry = fwd.2;
+            accumulate(&mut wrench, &mut d, forward(&fwd, 1.0, 1.0));
         }
+        let own_stiffness = d[0][0];
+        let stiffness = stiffness.unwrap_or(own_stiffness);
+        let [mut w, dp, t] = wrench;
         if z > r {
+            // Beyond z = r the forces are those at r (no z-dependence) and W continues linearly.
             w += stiffness * (z - r);
+            d[0][0] = stiffness;
+            d[1][0] = 0.0;
+            d[2][0] = 0.0;
         }
         let m_eff = self.config.side_mass_kg() / NUM_WHEELS as f64;
         let damping = 2.0 * self.config.contact_damping_ratio * (stiffness.max(0.0) * m_eff).sqrt();
@@ -896,25 +992,33 @@ impl Rover {
         // A wheel lifting off faster than the damping allows unloads the soil: the shear stresses
         // (DP and T) fall with the normal force instead of acting with no load.
         let unload = if w > 0.0 { (normal / w).min(1.0) } else { 0.0 };
-        ContactWrench {
+        let unloading = normal > 0.0 && unload < 1.0;
+        let mut partials = WrenchPartials::default();
+        if PARTIALS {
+            let [dw_all, dtan_all, dtq_all] = d;
+            for x in 0..3 {
+                let dw = dw_all[x];
+                let dnormal = if normal > 0.0 { dw } else { 0.0 };
+                // unload = N/W = 1 − c vₙ/W while unloading: ∂unload = c vₙ ∂W / W².
+                let dunload = if unloading {
+                    damping * v_n * dw / (w * w)
+                } else {
+                    0.0
+                };
+                partials.normal[x] = dnormal;
+                partials.tangential[x] = dtan_all[x] * unload + dp * dunload;
+                partials.torque[x] = dtq_all[x] * unload + t * dunload;
+            }
+        }
+        let wrench = ContactWrench {
             normal_n: normal,
             tangential_n: dp * unload,
             torque_nm: t * unload,
             slip: slip_fwd,
-            entry_angle_rad: fwd.entry_angle_rad,
-            unloading: normal > 0.0 && unload < 1.0,
-        }
-    }
-
-    /// ∂W/∂z at penetration z (at zero slip; the damping coefficient and the wall extension use it).
-    fn normal_stiffness(&self, model: &WongReece, z: f64) -> f64 {
-        let r = self.config.wheel.radius_m;
-        let z = z.clamp(1e-6 * r, r);
-        let h = 1e-6 * r;
-        let lo = (z - h).max(0.0);
-        (model.forces_unchecked(z, 0.0).normal_force_n
-            - model.forces_unchecked(lo, 0.0).normal_force_n)
-            / (z - lo)
+            entry_angle_rad: fwd_entry,
+            unloading,
+        };
+        (wrench, partials, own_stiffness)
     }
 
     /// Generalised forces Q(q, v) and, if `jac` is given, their stiff partials D = ∂Q/∂v and
@@ -994,14 +1098,16 @@ impl Rover {
                 let z = contact.penetration_m;
                 let (v_t, v_n) = (t.dot(&v_axle), n.dot(&v_axle));
                 let rim = r * spin_abs;
-                let stiffness = match known_stiffness {
-                    Some(known) => known[i][k],
-                    None => self.normal_stiffness(model, z),
+                let known = known_stiffness.map(|known| known[i][k]);
+                let (w, dw, stiffness) = if jac.is_some() || known.is_none() {
+                    self.contact_law::<true>(model, z, v_t, rim, v_n, known)
+                } else {
+                    self.contact_law::<false>(model, z, v_t, rim, v_n, known)
                 };
+                let stiffness = known.unwrap_or(stiffness);
                 stiffnesses[i][k] = stiffness;
                 key.soils[i][k] = contact.soil_index;
                 key.normal_x[i][k] = n.x;
-                let w = self.contact_law(model, z, v_t, rim, v_n, stiffness);
                 axle.add_force(w.normal_n * n + w.tangential_n * t, &mut q);
                 // Soil torque T (opposing forward spin) acts on the wheel body, whose forward spin
                 // is spin_abs: Q += −T ∂(spin_abs)/∂v.
@@ -1018,13 +1124,6 @@ impl Rover {
                 out.drawbar_pull_n += w.tangential_n;
                 out.soil_torque_nm += w.torque_nm;
                 if let Some((d, kq)) = jac.as_mut() {
-                    // One-sided differences of the contact law in z, v_t and rim speed.
-                    let scale = v_t.abs().max(rim.abs()).max(c.slip_velocity_epsilon_m_s);
-                    let hv = 1e-4 * scale;
-                    let hz = 1e-6 * r;
-                    let dz = self.contact_law(model, z + hz, v_t, rim, v_n, stiffness);
-                    let dvt = self.contact_law(model, z, v_t + hv, rim, v_n, stiffness);
-                    let drim = self.contact_law(model, z, v_t, rim + hv, v_n, stiffness);
                     let m_eff = c.side_mass_kg() / NUM_WHEELS as f64;
                     let damping = if w.normal_n > 0.0 {
                         2.0 * c.contact_damping_ratio * (stiffness.max(0.0) * m_eff).sqrt()
@@ -1033,18 +1132,10 @@ impl Rover {
                     };
                     let row_t = axle.row(t);
                     let row_n = axle.row(n);
-                    let partial = |a: &ContactWrench, h: f64| {
-                        (
-                            (a.normal_n - w.normal_n) / h,
-                            (a.tangential_n - w.tangential_n) / h,
-                            (a.torque_nm - w.torque_nm) / h,
-                        )
-                    };
-                    let pz = partial(&dz, hz);
-                    let pvt = partial(&dvt, hv);
-                    let prim = partial(&drim, hv);
+                    // (∂/∂z, ∂/∂v_t, ∂/∂rim) of the normal force, tangential force and torque.
+                    let (pn, pt, pq) = (dw.normal, dw.tangential, dw.torque);
                     // ∂(wrench)/∂v as rows, then Q = A·wrench with A = [Jᵀn, Jᵀt, −spin_row].
-                    let dn_dv = pvt.0 * row_t + prim.0 * r * spin_row - damping * row_n;
+                    let dn_dv = pn[1] * row_t + pn[2] * r * spin_row - damping * row_n;
                     // While unloading, DP and T scale with N = W − c vₙ: ∂/∂vₙ = −(DP, T) c / N.
                     let (dtan_dvn, dtq_dvn) = if w.unloading {
                         (
@@ -1054,15 +1145,15 @@ impl Rover {
                     } else {
                         (0.0, 0.0)
                     };
-                    let dt_dv = pvt.1 * row_t + prim.1 * r * spin_row + dtan_dvn * row_n;
-                    let dtq_dv = pvt.2 * row_t + prim.2 * r * spin_row + dtq_dvn * row_n;
+                    let dt_dv = pt[1] * row_t + pt[2] * r * spin_row + dtan_dvn * row_n;
+                    let dtq_dv = pq[1] * row_t + pq[2] * r * spin_row + dtq_dvn * row_n;
                     // Penetration falls as the axle moves along n: ∂z/∂q = −nᵀJ.
                     let dz_dq = -row_n;
                     let col_n = row_n;
                     let col_t = row_t;
                     **d += col_n * dn_dv.transpose() + col_t * dt_dv.transpose()
                         - spin_row * dtq_dv.transpose();
-                    **kq += (col_n * pz.0 + col_t * pz.1 - spin_row * pz.2) * dz_dq.transpose();
+                    **kq += (col_n * pn[0] + col_t * pt[0] - spin_row * pq[0]) * dz_dq.transpose();
                 }
             }
         }
@@ -1278,10 +1369,13 @@ mod tests {
             let u = [1.0, 1.0, 1.0];
             let kin = rover.kinematics(&pose, &v);
             let (mut d, mut kq) = (Mat7::zeros(), Mat7::zeros());
-            rover.forces(&kin, &pose, &v, &u, Some((&mut d, &mut kq)), None);
+            let (_, _, stiffness, _) =
+                rover.forces(&kin, &pose, &v, &u, Some((&mut d, &mut kq)), None);
+            // D holds the contact damping coefficient 2ζ√(k m_eff) fixed (k = ∂W/∂z of the base
+            // evaluation), so the differences do too.
             let q_at = |v: &Vec7| {
                 let kin = rover.kinematics(&pose, v);
-                rover.forces(&kin, &pose, v, &u, None, None).0
+                rover.forces(&kin, &pose, v, &u, None, Some(&stiffness)).0
             };
             // The velocity-product terms are not part of D (they are explicit): remove them by
             // differencing with the J̇v part evaluated at the base velocity.

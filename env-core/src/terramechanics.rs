@@ -30,6 +30,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result, check_range};
+use crate::fastmath::{self, F64x8};
 use crate::quadrature::GaussLegendre;
 use crate::soil::SoilParams;
 use crate::wheel::Wheel;
@@ -67,6 +68,24 @@ pub struct StaticSolution {
     pub forces: ContactForces,
 }
 
+/// Partial derivatives of the forces of one wheel with respect to its sinkage z and slip λ (see
+/// [`WongReece::forces_and_partials_unchecked`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct ForcePartials {
+    /// ∂W/∂z, N/m.
+    pub normal_force_dz: f64,
+    /// ∂DP/∂z, N/m.
+    pub drawbar_pull_dz: f64,
+    /// ∂T/∂z, N·m/m.
+    pub soil_torque_dz: f64,
+    /// ∂W/∂λ, N per unit slip.
+    pub normal_force_dslip: f64,
+    /// ∂DP/∂λ, N per unit slip.
+    pub drawbar_pull_dslip: f64,
+    /// ∂T/∂λ, N·m per unit slip.
+    pub soil_torque_dslip: f64,
+}
+
 /// Angles and kinematics of one contact, shared by every quadrature node.
 #[derive(Debug, Clone, Copy)]
 struct ContactGeometry {
@@ -88,7 +107,86 @@ pub struct WongReece {
     stress_coefficient: f64,
     tan_phi: f64,
     rule: GaussLegendre,
+    /// The rule's node fractions a = (1 + x)/2 ∈ (0, 1), padded to a multiple of [`LANES`] with
+    /// zero-weight nodes at a = ½.
+    fractions: Vec<f64>,
+    /// The rule's weights, padded with zeros like `fractions`.
+    weights: Vec<f64>,
+    /// The vector instructions the quadrature pass uses.
+    isa: Isa,
 }
+
+/// The Janosi–Hanamoto shear of one contact on eight nodes (a plain method rather than a closure,
+/// so that it inlines into the vector-compiled pass).
+#[derive(Clone, Copy)]
+struct Shear {
+    r: f64,
+    theta1: f64,
+    sin1: f64,
+    rho: f64,
+    inv_shear_modulus: f64,
+    strength: F64x8,
+}
+
+impl Shear {
+    /// (e^(−|j|/K), (1 − e^(−|j|/K)) sgn j, τ) at angles θ with sines sin θ.
+    #[inline(always)]
+    fn at(&self, theta: F64x8, sin_t: F64x8) -> (F64x8, F64x8, F64x8) {
+        let j = self.r * ((self.theta1 - theta) - self.rho * (self.sin1 - sin_t));
+        let decay = fastmath::exp_neg(j.abs() * self.inv_shear_modulus);
+        let mobilised = (1.0 - decay) * j.signum();
+        (decay, mobilised, self.strength * mobilised)
+    }
+}
+
+/// The instruction sets the quadrature pass is compiled for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Isa {
+    Baseline,
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+    Avx2,
+}
+
+impl Isa {
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Baseline
+    }
+}
+
+/// The quadrature pass compiled with AVX2 enabled (AVX-512 was measured no faster: the pass is
+/// bound by its dependency chains, not by the vector width). Calling a function compiled for
+/// instructions the CPU lacks is undefined behaviour, hence `unsafe`: [`WongReece::new`] only
+/// selects it after `is_x86_feature_detected!` found AVX2.
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+mod simd {
+    use super::{ContactForces, ForcePartials, Isa, WongReece};
+
+    #[target_feature(enable = "avx2")]
+    fn avx2<const P: bool>(m: &WongReece, z: f64, slip: f64) -> (ContactForces, ForcePartials) {
+        m.evaluate_inline::<P>(z, slip)
+    }
+
+    #[inline]
+    pub(super) fn evaluate_avx2<const P: bool>(
+        m: &WongReece,
+        z: f64,
+        slip: f64,
+    ) -> (ContactForces, ForcePartials) {
+        debug_assert_eq!(m.isa, Isa::Avx2);
+        // SAFETY: `m.isa` is `Avx2` only when the CPU reported AVX2 (`Isa::detect`).
+        unsafe { avx2::<P>(m, z, slip) }
+    }
+}
+
+/// Nodes evaluated side by side in the quadrature loop (the width the compiler vectorises).
+const LANES: usize = 8;
 
 impl WongReece {
     /// Builds the model with `points_per_segment` Gauss–Legendre points on each side of θm.
@@ -106,12 +204,23 @@ impl WongReece {
                 ),
             ));
         }
+        let rule = GaussLegendre::new(points_per_segment)?;
+        let padded = rule.len().div_ceil(LANES) * LANES;
+        let mut fractions = vec![0.5; padded];
+        let mut weights = vec![0.0; padded];
+        for (k, (x, w)) in rule.nodes().iter().zip(rule.weights()).enumerate() {
+            fractions[k] = 0.5 * (1.0 + x);
+            weights[k] = *w;
+        }
         Ok(Self {
             wheel,
             soil,
             stress_coefficient: modulus * wheel.radius_m.powf(soil.sinkage_exponent),
             tan_phi: soil.friction_angle_rad().tan(),
-            rule: GaussLegendre::new(points_per_segment)?,
+            rule,
+            fractions,
+            weights,
+            isa: Isa::detect(),
         })
     }
 
@@ -160,45 +269,253 @@ impl WongReece {
 
     /// Wong–Reece forces without input checks, for hot loops whose inputs are valid by
     /// construction. Sinkage is clamped to [0, r] and slip to [−1, 1]; NaN inputs give NaN
-    /// outputs. Allocates nothing.
+    /// outputs. Allocates nothing. See [`Self::forces_and_partials_unchecked`] for the method.
     pub fn forces_unchecked(&self, sinkage_m: f64, slip: f64) -> ContactForces {
+        self.evaluate::<false>(sinkage_m, slip).0
+    }
+
+    /// The forces of [`Self::forces_unchecked`] and their partial derivatives with respect to the
+    /// sinkage and the slip, in one quadrature pass, bit for bit the same forces.
+    ///
+    /// The partials are the exact derivatives of the quadrature sum (not of the converged
+    /// integral): with θ_k = θm + a_k(θ1 − θm) on the front segment and θ2 + a_k(θm − θ2) on the
+    /// rear one, ∂/∂p [h Σ w_k g(θ_k; p)] = ∂h/∂p Σ w_k g + h Σ w_k (∂g/∂θ ∂θ_k/∂p + ∂g/∂p), with
+    /// ∂θ1/∂z = 1/(r sin θ1), ∂θ2/∂z = −κ/(r sin|θ2|), ∂θm/∂z = (a0 + a1 λ) ∂θ1/∂z,
+    /// ∂θm/∂λ = a1 θ1 and ∂ρ/∂λ = −1 (driving) or −1/(1 + λ)² (braking); the shear mobilisation's
+    /// derivative is d[(1 − e^(−|j|/K)) sgn j]/dj = e^(−|j|/K)/K. They agree with central
+    /// differences of the forces to about 1e-7 (tests). Zero at z = 0 and beyond the clamps (one-sided at z = r and λ = ±1).
+    ///
+    /// The rear σ needs no cosine of its own: the rear node at fraction 1 − a_k maps to the angle
+    /// θm + a_k(θ1 − θm), the front node k's, so both share cos θ_k. The sines and cosines are
+    /// the polynomials of [`crate::fastmath`] (error below 1e-13 on [−π/2, π/2]).
+    pub fn forces_and_partials_unchecked(
+        &self,
+        sinkage_m: f64,
+        slip: f64,
+    ) -> (ContactForces, ForcePartials) {
+        self.evaluate::<true>(sinkage_m, slip)
+    }
+
+    /// The quadrature pass, compiled for the widest vector instructions the CPU has (checked once,
+    /// at construction). Every variant gives the same bits (see [`crate::fastmath`]).
+    #[inline]
+    fn evaluate<const PARTIALS: bool>(
+        &self,
+        sinkage_m: f64,
+        slip: f64,
+    ) -> (ContactForces, ForcePartials) {
+        #[cfg(target_arch = "x86_64")]
+        match self.isa {
+            Isa::Avx2 => return simd::evaluate_avx2::<PARTIALS>(self, sinkage_m, slip),
+            Isa::Baseline => {}
+        }
+        self.evaluate_inline::<PARTIALS>(sinkage_m, slip)
+    }
+
+    /// The quadrature pass: forces, and their partials if `PARTIALS`.
+    #[inline(always)]
+    fn evaluate_inline<const PARTIALS: bool>(
+        &self,
+        sinkage_m: f64,
+        slip: f64,
+    ) -> (ContactForces, ForcePartials) {
+        if self.soil.sinkage_exponent == 1.0 {
+            self.evaluate_with::<PARTIALS, true>(sinkage_m, slip)
+        } else {
+            self.evaluate_with::<PARTIALS, false>(sinkage_m, slip)
+        }
+    }
+
+    #[inline(always)]
+    fn evaluate_with<const PARTIALS: bool, const LINEAR: bool>(
+        &self,
+        sinkage_m: f64,
+        slip: f64,
+    ) -> (ContactForces, ForcePartials) {
         let r = self.wheel.radius_m;
+        let in_range = (0.0..=r).contains(&sinkage_m);
         let z = sinkage_m.clamp(0.0, r);
+        let slip_in_range = (-SLIP_LIMIT..=SLIP_LIMIT).contains(&slip);
         let slip = slip.clamp(-SLIP_LIMIT, SLIP_LIMIT);
         if z <= 0.0 {
             // No penetration: no contact. (The peak-angle fraction is still reported as 0 rad.)
-            return ContactForces::default();
+            return (ContactForces::default(), ForcePartials::default());
         }
         let g = self.geometry(z, slip);
-        let (mut sum_w, mut sum_dp, mut sum_t) = (0.0, 0.0, 0.0);
-        for (lo, hi, rear) in [(g.theta2, g.theta_m, true), (g.theta_m, g.theta1, false)] {
-            let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
-            if half <= 0.0 {
-                continue;
+        let soil = &self.soil;
+        // ∂/∂z and ∂/∂λ of the geometry ([0] = z, [1] = λ).
+        let share = soil.a0 + soil.a1 * slip;
+        let d_theta1_dz = if g.sin_theta1 > 0.0 {
+            1.0 / (r * g.sin_theta1)
+        } else {
+            0.0
+        };
+        let sin_theta2 = (-g.theta2).sin();
+        let d_theta2_dz = if sin_theta2 > 0.0 {
+            -soil.rebound_ratio / (r * sin_theta2)
+        } else {
+            0.0
+        };
+        let d_rho_dslip = if slip >= 0.0 {
+            -1.0
+        } else if 1.0 + slip > 1e-12 {
+            -1.0 / ((1.0 + slip) * (1.0 + slip))
+        } else {
+            0.0
+        };
+        let d_theta1 = [d_theta1_dz, 0.0];
+        let d_theta2 = [d_theta2_dz, 0.0];
+        let d_theta_m = [share * d_theta1_dz, soil.a1 * g.theta1];
+        let d_cos1 = [-1.0 / r, 0.0];
+        let d_sin1 = [g.cos_theta1 * d_theta1_dz, 0.0];
+        let d_rho = [0.0, d_rho_dslip];
+
+        let (theta1, theta2, theta_m) = (g.theta1, g.theta2, g.theta_m);
+        let (cos1, sin1, rho) = (g.cos_theta1, g.sin_theta1, g.velocity_ratio);
+        let k = self.stress_coefficient;
+        let n = soil.sinkage_exponent;
+        let tan_phi = self.tan_phi;
+        let cohesion = soil.cohesion_pa;
+        let inv_shear_modulus = 1.0 / soil.shear_modulus_m;
+        let front_span = theta1 - theta_m;
+        let rear_span = theta_m - theta2;
+
+        // Per-lane accumulators: [front, rear] × [W, DP, T] values, and their ∂/∂z, ∂/∂λ.
+        let zero = F64x8::splat(0.0);
+        let mut sums = [[zero; 3]; 2];
+        let mut d_sums = [[[zero; 3]; 2]; 2];
+        for (fracs, weights) in self
+            .fractions
+            .chunks_exact(LANES)
+            .zip(self.weights.chunks_exact(LANES))
+        {
+            let (a, w) = (F64x8::from_slice(fracs), F64x8::from_slice(weights));
+            let theta_f = theta_m + a * front_span;
+            let theta_r = theta2 + (1.0 - a) * rear_span;
+            let (sin_f, cos_f) = fastmath::sin_cos(theta_f);
+            let (sin_r, cos_r) = fastmath::sin_cos(theta_r);
+            // σ at the front node; the rear node at 1 − a has the same (see above).
+            let depth = cos_f - cos1;
+            let positive = depth.positive_step();
+            let shape = if LINEAR {
+                depth.max(0.0)
+            } else {
+                depth.map(|d| if d > 0.0 { d.powf(n) } else { 0.0 })
+            };
+            let sigma = k * shape;
+            let strength = cohesion + sigma * tan_phi;
+            let shear = Shear {
+                r,
+                theta1,
+                sin1,
+                rho,
+                inv_shear_modulus,
+                strength,
+            };
+            let sides = [
+                (theta_f, sin_f, cos_f, shear.at(theta_f, sin_f)),
+                (theta_r, sin_r, cos_r, shear.at(theta_r, sin_r)),
+            ];
+            // The integrands g_W = σ cos θ + τ sin θ, g_DP = τ cos θ − σ sin θ, g_T = τ.
+            let mut integrands = [[zero; 3]; 2];
+            for ((sum, g), (_, sin_t, cos_t, (_, _, tau))) in
+                sums.iter_mut().zip(&mut integrands).zip(sides)
+            {
+                *g = [
+                    sigma * cos_t + tau * sin_t,
+                    tau * cos_t - sigma * sin_t,
+                    tau,
+                ];
+                for (acc, gq) in sum.iter_mut().zip(*g) {
+                    *acc += w * gq;
+                }
             }
-            let (mut w_acc, mut dp_acc, mut t_acc) = (0.0, 0.0, 0.0);
-            for (x, wt) in self.rule.nodes().iter().zip(self.rule.weights()) {
-                let theta = mid + half * x;
-                let (sin_t, cos_t) = theta.sin_cos();
-                let sigma = self.normal_stress_at(&g, theta, cos_t, rear);
-                let tau = self.shear_stress_at(&g, theta, sin_t, sigma);
-                w_acc += wt * (sigma * cos_t + tau * sin_t);
-                dp_acc += wt * (tau * cos_t - sigma * sin_t);
-                t_acc += wt * tau;
+            if PARTIALS {
+                for (p, d_sum) in d_sums.iter_mut().enumerate() {
+                    let d_theta_front = d_theta_m[p] + a * (d_theta1[p] - d_theta_m[p]);
+                    let d_depth = -(sin_f * d_theta_front) - d_cos1[p];
+                    let d_sigma = if LINEAR {
+                        k * d_depth * positive
+                    } else {
+                        n * sigma
+                            * d_depth
+                            * positive
+                            * depth.max(f64::MIN_POSITIVE).map(f64::recip)
+                    };
+                    let d_strength = tan_phi * d_sigma;
+                    let d_thetas = [
+                        d_theta_front,
+                        d_theta2[p] + (1.0 - a) * (d_theta_m[p] - d_theta2[p]),
+                    ];
+                    // ∂j/∂p = r(∂θ1 − ρ ∂sin θ1 − ∂ρ (sin θ1 − sin θ)) − r ∂θ (1 − ρ cos θ).
+                    let dj_fixed = r * (d_theta1[p] - rho * d_sin1[p]);
+                    for (((ds, (_, sin_t, cos_t, (decay, mobilised, _))), dtheta), g) in
+                        d_sum.iter_mut().zip(sides).zip(d_thetas).zip(integrands)
+                    {
+                        let dj = dj_fixed
+                            - (r * d_rho[p]) * (sin1 - sin_t)
+                            - r * dtheta * (1.0 - rho * cos_t);
+                        let dtau =
+                            d_strength * mobilised + strength * decay * inv_shear_modulus * dj;
+                        // ∂g_W = ∂σ cos θ + ∂τ sin θ + ∂θ g_DP; ∂g_DP = ∂τ cos θ − ∂σ sin θ − ∂θ g_W.
+                        ds[0] += w * (d_sigma * cos_t + dtau * sin_t + dtheta * g[1]);
+                        ds[1] += w * (dtau * cos_t - d_sigma * sin_t - dtheta * g[0]);
+                        ds[2] += w * dtau;
+                    }
+                }
             }
-            sum_w += half * w_acc;
-            sum_dp += half * dp_acc;
-            sum_t += half * t_acc;
+        }
+        // Segment half-widths and their partials; a segment of no width contributes nothing.
+        let halves = [(0.5 * front_span).max(0.0), (0.5 * rear_span).max(0.0)];
+        let total = |lanes: &F64x8| lanes.sum();
+        let mut value = [0.0; 3];
+        for s in 0..2 {
+            for (q, v) in value.iter_mut().enumerate() {
+                *v += halves[s] * total(&sums[s][q]);
+            }
         }
         let rb = r * self.wheel.width_m;
-        ContactForces {
-            normal_force_n: rb * sum_w,
-            drawbar_pull_n: rb * sum_dp,
-            soil_torque_nm: r * rb * sum_t,
-            entry_angle_rad: g.theta1,
-            exit_angle_rad: g.theta2,
-            peak_stress_angle_rad: g.theta_m,
+        let scale = [rb, rb, r * rb];
+        let forces = ContactForces {
+            normal_force_n: scale[0] * value[0],
+            drawbar_pull_n: scale[1] * value[1],
+            soil_torque_nm: scale[2] * value[2],
+            entry_angle_rad: theta1,
+            exit_angle_rad: theta2,
+            peak_stress_angle_rad: theta_m,
+        };
+        if !PARTIALS {
+            return (forces, ForcePartials::default());
         }
+        let mut d_value = [[0.0; 3]; 2];
+        for (p, dv) in d_value.iter_mut().enumerate() {
+            let d_halves = [
+                0.5 * (d_theta1[p] - d_theta_m[p]),
+                0.5 * (d_theta_m[p] - d_theta2[p]),
+            ];
+            for s in 0..2 {
+                if halves[s] <= 0.0 {
+                    continue;
+                }
+                for (q, d) in dv.iter_mut().enumerate() {
+                    *d += d_halves[s] * total(&sums[s][q]) + halves[s] * total(&d_sums[p][s][q]);
+                }
+            }
+        }
+        // Beyond the clamps the forces no longer change.
+        let (kz, ks) = (
+            if in_range { 1.0 } else { 0.0 },
+            if slip_in_range { 1.0 } else { 0.0 },
+        );
+        let partials = ForcePartials {
+            normal_force_dz: kz * scale[0] * d_value[0][0],
+            drawbar_pull_dz: kz * scale[1] * d_value[0][1],
+            soil_torque_dz: kz * scale[2] * d_value[0][2],
+            normal_force_dslip: ks * scale[0] * d_value[1][0],
+            drawbar_pull_dslip: ks * scale[1] * d_value[1][1],
+            soil_torque_dslip: ks * scale[2] * d_value[1][2],
+        };
+        (forces, partials)
     }
 
     /// Normal and shear stress (σ, τ) in Pa at angle θ (rad) for sinkage z (m) and slip λ, for
@@ -467,6 +784,117 @@ impl TerramechanicsConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    /// The quadrature as first written: libm `sin_cos`/`cos`/`exp_m1`, the rear σ from its own
+    /// cosine, node by node. The reference of the vectorised pass.
+    fn forces_libm(m: &WongReece, z: f64, slip: f64) -> ContactForces {
+        let g = m.geometry(z, slip);
+        let (mut sum_w, mut sum_dp, mut sum_t) = (0.0, 0.0, 0.0);
+        for (lo, hi, rear) in [(g.theta2, g.theta_m, true), (g.theta_m, g.theta1, false)] {
+            let (mid, half) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+            if half <= 0.0 {
+                continue;
+            }
+            let (mut w_acc, mut dp_acc, mut t_acc) = (0.0, 0.0, 0.0);
+            for (x, wt) in m.rule.nodes().iter().zip(m.rule.weights()) {
+                let theta = mid + half * x;
+                let (sin_t, cos_t) = theta.sin_cos();
+                let sigma = m.normal_stress_at(&g, theta, cos_t, rear);
+                let tau = m.shear_stress_at(&g, theta, sin_t, sigma);
+                w_acc += wt * (sigma * cos_t + tau * sin_t);
+                dp_acc += wt * (tau * cos_t - sigma * sin_t);
+                t_acc += wt * tau;
+            }
+            sum_w += half * w_acc;
+            sum_dp += half * dp_acc;
+            sum_t += half * t_acc;
+        }
+        let (r, rb) = (m.wheel.radius_m, m.wheel.radius_m * m.wheel.width_m);
+        ContactForces {
+            normal_force_n: rb * sum_w,
+            drawbar_pull_n: rb * sum_dp,
+            soil_torque_nm: r * rb * sum_t,
+            entry_angle_rad: g.theta1,
+            exit_angle_rad: g.theta2,
+            peak_stress_angle_rad: g.theta_m,
+        }
+    }
+
+    fn any_model() -> impl Strategy<Value = WongReece> {
+        (
+            prop::sample::select(crate::SoilPreset::ALL.to_vec()),
+            prop::bool::ANY,
+            0.05f64..=0.5,
+            0.05f64..=0.5,
+            prop::sample::select(vec![1.0, 0.8, 1.3]),
+            prop::sample::select(vec![4usize, 8, 13]),
+        )
+            .prop_map(|(preset, rebound, radius_m, width_m, n, points)| {
+                let mut soil = preset.params();
+                soil.rebound_ratio = if rebound { 0.9 } else { 0.0 };
+                soil.sinkage_exponent = n;
+                WongReece::new(Wheel { radius_m, width_m }, soil, points).unwrap()
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(512))]
+
+        /// The vectorised pass computes the same sums as the node-by-node libm one: the only
+        /// difference is the polynomial sin/cos/exp (< 1e-13), so they agree to 1e-10 of the
+        /// gross size r b k r⁰ … (here: of |W| + |DP| + |T|/r, at least 1e-12 N).
+        #[test]
+        fn fast_pass_matches_the_libm_quadrature(
+            m in any_model(), z_frac in 1e-4f64..=1.0, slip in -1.0f64..=1.0,
+        ) {
+            let z = z_frac * m.wheel.radius_m;
+            let a = m.forces_unchecked(z, slip);
+            let b = forces_libm(&m, z, slip);
+            let size = b.normal_force_n.abs() + b.drawbar_pull_n.abs()
+                + b.soil_torque_nm.abs() / m.wheel.radius_m + 1e-12;
+            for (x, y) in [
+                (a.normal_force_n, b.normal_force_n),
+                (a.drawbar_pull_n, b.drawbar_pull_n),
+                (a.soil_torque_nm / m.wheel.radius_m, b.soil_torque_nm / m.wheel.radius_m),
+            ] {
+                prop_assert!((x - y).abs() <= 1e-10 * size, "{x} vs {y} (z {z}, slip {slip})");
+            }
+            prop_assert_eq!(a, m.forces_and_partials_unchecked(z, slip).0);
+        }
+
+        /// The analytic partials agree with central differences of the same quadrature
+        /// (step 1e-6 of the variable's range; agreement to 1e-5 of the gross size per unit).
+        #[test]
+        fn partials_match_central_differences(
+            m in any_model(), z_frac in 0.01f64..=0.95, slip in -0.97f64..=0.97,
+        ) {
+            let r = m.wheel.radius_m;
+            let z = z_frac * r;
+            let (f, p) = m.forces_and_partials_unchecked(z, slip);
+            let triple = |c: ContactForces| [c.normal_force_n, c.drawbar_pull_n, c.soil_torque_nm / r];
+            let (hz, hs) = (1e-6 * r, 1e-6);
+            let dz = |k: usize| {
+                (triple(m.forces_unchecked(z + hz, slip))[k]
+                    - triple(m.forces_unchecked(z - hz, slip))[k]) / (2.0 * hz)
+            };
+            let ds = |k: usize| {
+                (triple(m.forces_unchecked(z, slip + hs))[k]
+                    - triple(m.forces_unchecked(z, slip - hs))[k]) / (2.0 * hs)
+            };
+            let size = triple(f).iter().map(|x| x.abs()).sum::<f64>() + 1e-9;
+            let analytic_z = [p.normal_force_dz, p.drawbar_pull_dz, p.soil_torque_dz / r];
+            let analytic_s = [p.normal_force_dslip, p.drawbar_pull_dslip, p.soil_torque_dslip / r];
+            for k in 0..3 {
+                let (a, n) = (analytic_z[k], dz(k));
+                prop_assert!((a - n).abs() <= 1e-5 * size / z + 1e-6 * n.abs(),
+                    "d/dz [{k}]: {a} vs {n} (z {z}, slip {slip})");
+                let (a, n) = (analytic_s[k], ds(k));
+                prop_assert!((a - n).abs() <= 1e-5 * size + 1e-6 * n.abs(),
+                    "d/dslip [{k}]: {a} vs {n} (z {z}, slip {slip})");
+            }
+        }
+    }
 
     fn model() -> WongReece {
         WongReece::converged(Wheel::default(), SoilParams::default()).unwrap()

@@ -354,8 +354,10 @@ fn restoring_a_snapshot_also_restores_the_reused_partials() {
     // restored after a detour must continue exactly as a twin that never left (the env relies on
     // this when a step fails).
     let t = ditch_terrain();
-    let cfg = RoverConfig::default();
-    assert!(cfg.jacobian_interval > 1);
+    let cfg = RoverConfig {
+        jacobian_interval: 5,
+        ..RoverConfig::default()
+    };
     let mut rover = Rover::new(cfg, t, 0.0).unwrap();
     let mut hold = SpeedHold::paper(cfg.motor_torque_limit_nm);
     for _ in 0..(cfg.jacobian_interval * 400 + 2) {
