@@ -36,7 +36,7 @@
 //! feels the symmetric average: no compaction resistance without motion, continuous through v = 0.
 //!
 //! The soil is not a spring: W(z) is the soil's plastic bearing response, and the contact adds a
-//! normal damping −c vₙ with c = 2ζ√(k m_eff), k = ∂W/∂z at the current sinkage and slip and m_eff a third
+//! normal damping −c vₙ with c = 2ζ√(k m_eff), k = ∂W/∂z at the current sinkage (at zero slip) and m_eff a third
 //! of the side's mass, ζ = [`RoverConfig::contact_damping_ratio`] (critical by default): just what
 //! keeps a landing wheel from bouncing. The normal force is clamped at zero (no adhesion). Beyond
 //! z = r (only reached when a wall is hit hard) W continues with its slope at z = r, so a wheel
@@ -146,7 +146,7 @@ pub struct RoverConfig {
     /// Physics steps between re-evaluations of the stiff partials D = ∂Q/∂v, K = ∂Q/∂q and of the
     /// contact stiffness ∂W/∂z (dimensionless). Default 1 ([`JACOBIAN_INTERVAL_DEFAULT`]): the
     /// exact linearly implicit scheme, the partials fresh at every step (they come out of the same
-    /// quadrature pass as the forces, so this costs about 2.3× a force-only pass). Allowed
+    /// quadrature pass as the forces, at about 2.3× the cost of a force-only pass). Allowed
     /// [1, 100]. With a larger interval the linearly implicit step reuses them in between (a W-method: still first order, still implicit in the stiff directions); they are
     /// re-evaluated at once whenever a wheel's contact regions change (count, soil, or a normal
     /// tilting by more than about 3°). The contact damping coefficient 2ζ√(k m_eff) reuses the
@@ -875,9 +875,9 @@ impl Rover {
     /// `PARTIALS`, its partial derivatives with respect to z, v_t and r ω_abs (at fixed v_n and
     /// fixed damping coefficient), from the analytic partials of the Wong–Reece quadrature by the
     /// chain rule through the slip, the forward/backward blend and the unloading. Also returns the
-    /// contact stiffness ∂W/∂z of this evaluation (at the contact's own slip, after the blend).
-    /// `stiffness` is the ∂W/∂z the damping and the wall extension use: `None` takes this
-    /// evaluation's (which needs `PARTIALS`).
+    /// contact stiffness k = ∂W/∂z at zero slip
+    /// ([`WongReece::zero_slip_stiffness`]) that the damping and the wall extension used: the
+    /// given `stiffness`, or if `None` this penetration's.
     fn contact_law<const PARTIALS: bool>(
         &self,
         model: &WongReece,
@@ -976,8 +976,7 @@ impl Rover {
             fwd_entry = fwd.2;
             accumulate(&mut wrench, &mut d, forward(&fwd, 1.0, 1.0));
         }
-        let own_stiffness = d[0][0];
-        let stiffness = stiffness.unwrap_or(own_stiffness);
+        let stiffness = stiffness.unwrap_or_else(|| model.zero_slip_stiffness(z_eval));
         let [mut w, dp, t] = wrench;
         if z > r {
             // Beyond z = r the forces are those at r (no z-dependence) and W continues linearly.
@@ -1018,7 +1017,7 @@ impl Rover {
             entry_angle_rad: fwd_entry,
             unloading,
         };
-        (wrench, partials, own_stiffness)
+        (wrench, partials, stiffness)
     }
 
     /// Generalised forces Q(q, v) and, if `jac` is given, their stiff partials D = ∂Q/∂v and
@@ -1099,12 +1098,11 @@ impl Rover {
                 let (v_t, v_n) = (t.dot(&v_axle), n.dot(&v_axle));
                 let rim = r * spin_abs;
                 let known = known_stiffness.map(|known| known[i][k]);
-                let (w, dw, stiffness) = if jac.is_some() || known.is_none() {
+                let (w, dw, stiffness) = if jac.is_some() {
                     self.contact_law::<true>(model, z, v_t, rim, v_n, known)
                 } else {
                     self.contact_law::<false>(model, z, v_t, rim, v_n, known)
                 };
-                let stiffness = known.unwrap_or(stiffness);
                 stiffnesses[i][k] = stiffness;
                 key.soils[i][k] = contact.soil_index;
                 key.normal_x[i][k] = n.x;

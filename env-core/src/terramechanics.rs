@@ -26,6 +26,8 @@
 //! so the [`FAST_POINTS`]-point rule agrees with the converged integral ([`CONVERGED_POINTS`]) to
 //! well under 1% over the operating box (proved by `tests/fast_path.rs`).
 
+use std::sync::OnceLock;
+
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -114,7 +116,13 @@ pub struct WongReece {
     weights: Vec<f64>,
     /// The vector instructions the quadrature pass uses.
     isa: Isa,
+    /// ∂W/∂z at zero slip on a grid in √(z/r), built on first use
+    /// ([`WongReece::zero_slip_stiffness`]).
+    stiffness_table: OnceLock<Box<[f64]>>,
 }
+
+/// Intervals of the zero-slip stiffness table, uniform in √(z/r) on [0, 1].
+const STIFFNESS_INTERVALS: usize = 256;
 
 /// The Janosi–Hanamoto shear of one contact on eight nodes (a plain method rather than a closure,
 /// so that it inlines into the vector-compiled pass).
@@ -221,6 +229,7 @@ impl WongReece {
             fractions,
             weights,
             isa: Isa::detect(),
+            stiffness_table: OnceLock::new(),
         })
     }
 
@@ -516,6 +525,30 @@ impl WongReece {
             soil_torque_dslip: ks * scale[2] * d_value[1][2],
         };
         (forces, partials)
+    }
+
+    /// The contact stiffness ∂W/∂z at zero slip, N/m, at sinkage z (clamped to [0, r]): the
+    /// stiffness of the rover's normal contact damping. Interpolated linearly in √(z/r) on a
+    /// table of [`STIFFNESS_INTERVALS`] intervals of the analytic ∂W/∂z of
+    /// [`Self::forces_and_partials_unchecked`], built on the first call (W grows like z^(n+½)
+    /// near z = 0, so ∂W/∂z is smooth in √z). Within 1e-4 of the direct value over (0, r]
+    /// (tests). Allocates only on the first call.
+    pub fn zero_slip_stiffness(&self, sinkage_m: f64) -> f64 {
+        let r = self.wheel.radius_m;
+        let table = self.stiffness_table.get_or_init(|| {
+            (0..=STIFFNESS_INTERVALS)
+                .map(|i| {
+                    let s = i as f64 / STIFFNESS_INTERVALS as f64;
+                    self.forces_and_partials_unchecked(s * s * r, 0.0)
+                        .1
+                        .normal_force_dz
+                })
+                .collect()
+        });
+        let x = (sinkage_m / r).clamp(0.0, 1.0).sqrt() * STIFFNESS_INTERVALS as f64;
+        let i = (x as usize).min(STIFFNESS_INTERVALS - 1);
+        let f = x - i as f64;
+        table[i] + f * (table[i + 1] - table[i])
     }
 
     /// Normal and shear stress (σ, τ) in Pa at angle θ (rad) for sinkage z (m) and slip λ, for
@@ -836,6 +869,24 @@ mod tests {
                 soil.sinkage_exponent = n;
                 WongReece::new(Wheel { radius_m, width_m }, soil, points).unwrap()
             })
+    }
+
+    #[test]
+    fn zero_slip_stiffness_table_matches_the_direct_partial() {
+        for preset in crate::SoilPreset::ALL {
+            let m = WongReece::fast(Wheel::default(), preset.params()).unwrap();
+            let r = m.wheel.radius_m;
+            let scale = m.forces_and_partials_unchecked(r, 0.0).1.normal_force_dz;
+            for i in 1..=1000 {
+                let z = r * (i as f64 / 1000.0).powi(2);
+                let direct = m.forces_and_partials_unchecked(z, 0.0).1.normal_force_dz;
+                let table = m.zero_slip_stiffness(z);
+                assert!(
+                    (table - direct).abs() <= 1e-4 * direct.abs().max(1e-3 * scale),
+                    "{preset:?} z {z}: {table} vs {direct}"
+                );
+            }
+        }
     }
 
     proptest! {
