@@ -1145,13 +1145,13 @@ impl Rover {
                     };
                     let dt_dv = pt[1] * row_t + pt[2] * r * spin_row + dtan_dvn * row_n;
                     let dtq_dv = pq[1] * row_t + pq[2] * r * spin_row + dtq_dvn * row_n;
+                    // D += Jᵀn ∂N/∂v + Jᵀt ∂DP/∂v − spin_row ∂T/∂v (rank-one updates in place).
+                    d.ger(1.0, &row_n, &dn_dv, 1.0);
+                    d.ger(1.0, &row_t, &dt_dv, 1.0);
+                    d.ger(-1.0, &spin_row, &dtq_dv, 1.0);
                     // Penetration falls as the axle moves along n: ∂z/∂q = −nᵀJ.
-                    let dz_dq = -row_n;
-                    let col_n = row_n;
-                    let col_t = row_t;
-                    **d += col_n * dn_dv.transpose() + col_t * dt_dv.transpose()
-                        - spin_row * dtq_dv.transpose();
-                    **kq += (col_n * pn[0] + col_t * pt[0] - spin_row * pq[0]) * dz_dq.transpose();
+                    let dq_dz = row_n * pn[0] + row_t * pt[0] - spin_row * pq[0];
+                    kq.ger(-1.0, &dq_dz, &row_n, 1.0);
                 }
             }
         }
@@ -1168,7 +1168,8 @@ impl Rover {
         let mut add_point = |p: &PointKin, mass: f64| {
             let rx = p.row(Vec2::new(1.0, 0.0));
             let rz = p.row(Vec2::new(0.0, 1.0));
-            m += mass * (rx * rx.transpose() + rz * rz.transpose());
+            m.ger(mass, &rx, &rx, 1.0);
+            m.ger(mass, &rz, &rz, 1.0);
         };
         add_point(&kin.main_com, geo.main_mass);
         add_point(&kin.bogie_com, geo.bogie_mass);

@@ -389,10 +389,27 @@ impl WongReece {
         let front_span = theta1 - theta_m;
         let rear_span = theta_m - theta2;
 
-        // Per-lane accumulators: [front, rear] × [W, DP, T] values, and their ∂/∂z, ∂/∂λ.
+        // Segment half-widths h = (θ1 − θm)/2, (θm − θ2)/2 and their partials; a segment of no
+        // width contributes nothing. They scale the weights, so the lanes accumulate finished
+        // sums, Σ w (h_f g_f + h_r g_r) and Σ w (∂h_f g_f + h_f ∂g_f + ∂h_r g_r + h_r ∂g_r): nine
+        // accumulators, few enough to stay in registers.
+        let halves = [(0.5 * front_span).max(0.0), (0.5 * rear_span).max(0.0)];
+        let d_halves = [0, 1].map(|p| {
+            let front = if halves[0] > 0.0 {
+                0.5 * (d_theta1[p] - d_theta_m[p])
+            } else {
+                0.0
+            };
+            let rear = if halves[1] > 0.0 {
+                0.5 * (d_theta_m[p] - d_theta2[p])
+            } else {
+                0.0
+            };
+            [front, rear]
+        });
         let zero = F64x8::splat(0.0);
-        let mut sums = [[zero; 3]; 2];
-        let mut d_sums = [[[zero; 3]; 2]; 2];
+        let mut sums = [zero; 3];
+        let mut d_sums = [[zero; 3]; 2];
         for (fracs, weights) in self
             .fractions
             .chunks_exact(LANES)
@@ -422,22 +439,20 @@ impl WongReece {
                 strength,
             };
             let sides = [
-                (theta_f, sin_f, cos_f, shear.at(theta_f, sin_f)),
-                (theta_r, sin_r, cos_r, shear.at(theta_r, sin_r)),
+                (sin_f, cos_f, shear.at(theta_f, sin_f)),
+                (sin_r, cos_r, shear.at(theta_r, sin_r)),
             ];
             // The integrands g_W = σ cos θ + τ sin θ, g_DP = τ cos θ − σ sin θ, g_T = τ.
-            let mut integrands = [[zero; 3]; 2];
-            for ((sum, g), (_, sin_t, cos_t, (_, _, tau))) in
-                sums.iter_mut().zip(&mut integrands).zip(sides)
-            {
-                *g = [
+            let g = sides.map(|(sin_t, cos_t, (_, _, tau))| {
+                [
                     sigma * cos_t + tau * sin_t,
                     tau * cos_t - sigma * sin_t,
                     tau,
-                ];
-                for (acc, gq) in sum.iter_mut().zip(*g) {
-                    *acc += w * gq;
-                }
+                ]
+            });
+            let wh = [w * halves[0], w * halves[1]];
+            for (q, acc) in sums.iter_mut().enumerate() {
+                *acc += wh[0] * g[0][q] + wh[1] * g[1][q];
             }
             if PARTIALS {
                 for (p, d_sum) in d_sums.iter_mut().enumerate() {
@@ -458,31 +473,29 @@ impl WongReece {
                     ];
                     // ∂j/∂p = r(∂θ1 − ρ ∂sin θ1 − ∂ρ (sin θ1 − sin θ)) − r ∂θ (1 − ρ cos θ).
                     let dj_fixed = r * (d_theta1[p] - rho * d_sin1[p]);
-                    for (((ds, (_, sin_t, cos_t, (decay, mobilised, _))), dtheta), g) in
-                        d_sum.iter_mut().zip(sides).zip(d_thetas).zip(integrands)
-                    {
+                    for side in 0..2 {
+                        let (sin_t, cos_t, (decay, mobilised, _)) = sides[side];
+                        let (dtheta, gs) = (d_thetas[side], g[side]);
+                        let wdh = w * d_halves[p][side];
                         let dj = dj_fixed
                             - (r * d_rho[p]) * (sin1 - sin_t)
                             - r * dtheta * (1.0 - rho * cos_t);
                         let dtau =
                             d_strength * mobilised + strength * decay * inv_shear_modulus * dj;
                         // ∂g_W = ∂σ cos θ + ∂τ sin θ + ∂θ g_DP; ∂g_DP = ∂τ cos θ − ∂σ sin θ − ∂θ g_W.
-                        ds[0] += w * (d_sigma * cos_t + dtau * sin_t + dtheta * g[1]);
-                        ds[1] += w * (dtau * cos_t - d_sigma * sin_t - dtheta * g[0]);
-                        ds[2] += w * dtau;
+                        let dg = [
+                            d_sigma * cos_t + dtau * sin_t + dtheta * gs[1],
+                            dtau * cos_t - d_sigma * sin_t - dtheta * gs[0],
+                            dtau,
+                        ];
+                        for q in 0..3 {
+                            d_sum[q] += wh[side] * dg[q] + wdh * gs[q];
+                        }
                     }
                 }
             }
         }
-        // Segment half-widths and their partials; a segment of no width contributes nothing.
-        let halves = [(0.5 * front_span).max(0.0), (0.5 * rear_span).max(0.0)];
-        let total = |lanes: &F64x8| lanes.sum();
-        let mut value = [0.0; 3];
-        for s in 0..2 {
-            for (q, v) in value.iter_mut().enumerate() {
-                *v += halves[s] * total(&sums[s][q]);
-            }
-        }
+        let value = sums.map(F64x8::sum);
         let rb = r * self.wheel.width_m;
         let scale = [rb, rb, r * rb];
         let forces = ContactForces {
@@ -496,21 +509,7 @@ impl WongReece {
         if !PARTIALS {
             return (forces, ForcePartials::default());
         }
-        let mut d_value = [[0.0; 3]; 2];
-        for (p, dv) in d_value.iter_mut().enumerate() {
-            let d_halves = [
-                0.5 * (d_theta1[p] - d_theta_m[p]),
-                0.5 * (d_theta_m[p] - d_theta2[p]),
-            ];
-            for s in 0..2 {
-                if halves[s] <= 0.0 {
-                    continue;
-                }
-                for (q, d) in dv.iter_mut().enumerate() {
-                    *d += d_halves[s] * total(&sums[s][q]) + halves[s] * total(&d_sums[p][s][q]);
-                }
-            }
-        }
+        let d_value = d_sums.map(|d| d.map(F64x8::sum));
         // Beyond the clamps the forces no longer change.
         let (kz, ks) = (
             if in_range { 1.0 } else { 0.0 },
