@@ -528,7 +528,7 @@ impl WongReece {
 
     /// The contact stiffness ∂W/∂z at zero slip, N/m, at sinkage z (clamped to [0, r]): the
     /// stiffness of the rover's normal contact damping. Interpolated linearly in √(z/r) on a
-    /// table of [`STIFFNESS_INTERVALS`] intervals of the analytic ∂W/∂z of
+    /// table of 256 intervals of the analytic ∂W/∂z of
     /// [`Self::forces_and_partials_unchecked`], built on the first call (W grows like z^(n+½)
     /// near z = 0, so ∂W/∂z is smooth in √z). Within 1e-4 of the direct value over (0, r]
     /// (tests). Allocates only on the first call.
