@@ -23,7 +23,12 @@ def test_a_quick_bench_measures_every_row(quick: bench.Results) -> None:
     assert {"bekker make_vec, 1 thread", "SyncVectorEnv of bekker envs"} <= set(res.vector)
     k = res.kernels
     # Positive and finite only: how they compare is a benchmark's question, not a test's.
-    for name in ("wheel_forces_ns", "substep_ns", "substep_fresh_jacobian_ns"):
+    for name in (
+        "wheel_forces_ns",
+        "wheel_forces_partials_ns",
+        "substep_ns",
+        "substep_reused_jacobian_ns",
+    ):
         assert 0 < k[name] < 1e9, name
     assert 0.0 <= res.outside_rust_fraction < 1.0
     assert res.memory_per_env_bytes > 0

@@ -32,9 +32,10 @@ fn median_ns(trials: usize, calls: usize, mut f: impl FnMut()) -> f64 {
     times[times.len() / 2]
 }
 
-/// Median times, ns, of: one wheel's Wong–Reece forces on the fast path (driving, λ = 0.3), one
-/// physics substep of the default rover climbing the 8° slope under the speed hold, and the same
-/// substep re-evaluating its stiff partials every step (`jacobian_interval` = 1).
+/// Median times, ns, of: one wheel's Wong–Reece forces on the fast path (driving, λ = 0.3), the
+/// same with their partials, one physics substep of the default rover climbing the 8° slope under
+/// the speed hold (partials fresh at every step), and the same substep reusing its partials for 5
+/// steps (`jacobian_interval` = 5).
 #[pyfunction]
 #[pyo3(signature = (trials = 7))]
 fn kernel_timings<'py>(py: Python<'py>, trials: usize) -> PyResult<Bound<'py, PyDict>> {
@@ -43,10 +44,13 @@ fn kernel_timings<'py>(py: Python<'py>, trials: usize) -> PyResult<Bound<'py, Py
             "invalid argument `trials`: {trials} is out of range [1, 1000]"
         )));
     }
-    let result = crate::detach(py, || -> bekker_env_core::Result<[f64; 3]> {
+    let result = crate::detach(py, || -> bekker_env_core::Result<[f64; 4]> {
         let model = WongReece::fast(Wheel::default(), SoilParams::default())?;
         let wheel_ns = median_ns(trials, 20_000, || {
             black_box(model.forces_unchecked(black_box(0.012), black_box(0.3)));
+        });
+        let partials_ns = median_ns(trials, 20_000, || {
+            black_box(model.forces_and_partials_unchecked(black_box(0.012), black_box(0.3)));
         });
         let terrain: TerrainConfig = serde_json::from_str(
             r#"{"profile": {"family": "slope", "run_in_m": 1.0, "angle_deg": 8.0}}"#,
@@ -54,7 +58,7 @@ fn kernel_timings<'py>(py: Python<'py>, trials: usize) -> PyResult<Bound<'py, Py
         .map_err(|e| bekker_env_core::CoreError::ConfigParse(e.to_string()))?;
         let terrain = Arc::new(terrain.build(0)?);
         let mut substeps = [0.0; 2];
-        for (slot, interval) in substeps.iter_mut().zip([None, Some(1)]) {
+        for (slot, interval) in substeps.iter_mut().zip([None, Some(5)]) {
             let mut config = RoverConfig::default();
             if let Some(k) = interval {
                 config.jacobian_interval = k;
@@ -76,13 +80,14 @@ fn kernel_timings<'py>(py: Python<'py>, trials: usize) -> PyResult<Bound<'py, Py
                 return Err(e);
             }
         }
-        Ok([wheel_ns, substeps[0], substeps[1]])
+        Ok([wheel_ns, partials_ns, substeps[0], substeps[1]])
     })
     .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("wheel_forces_ns", result[0])?;
-    d.set_item("substep_ns", result[1])?;
-    d.set_item("substep_fresh_jacobian_ns", result[2])?;
+    d.set_item("wheel_forces_partials_ns", result[1])?;
+    d.set_item("substep_ns", result[2])?;
+    d.set_item("substep_reused_jacobian_ns", result[3])?;
     Ok(d)
 }
 

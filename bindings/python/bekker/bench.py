@@ -56,13 +56,16 @@ VECTOR_SIZES = (64, 256, 1024)
 ENVPOOL_PEERS = ("HalfCheetah-v5", "Pendulum-v1")
 ENVPOOL_THREADS = (1, 2)
 
-#: The targets of issue 7 (ratios on the 2-core machine, same run).
+#: The project's throughput targets (ratios on the 2-core machine, same run).
 TARGETS = {
     "single vs HalfCheetah-v5": 2.0,
-    "vector N=256 vs SyncVectorEnv of bekker": 25.0,
+    "vector N=256, 2 threads vs EnvPool HalfCheetah-v5, 2 threads": 3.0,
     "vector N=256 vs sync HalfCheetah-v5": 15.0,
     "2 threads vs 1 at N=256": 1.8,
 }
+
+#: The project's target for one physics substep with fresh partials, ns.
+SUBSTEP_TARGET_NS = 700.0
 
 
 @dataclass
@@ -321,9 +324,10 @@ def run(*, quick: bool = False, progress: Callable[[str], None] | None = print) 
 
     res.kernels = _native.kernel_timings(3 if quick else 7)
     say(
-        f"kernels: wheel forces {res.kernels['wheel_forces_ns']:.0f} ns, substep "
-        f"{res.kernels['substep_ns']:.0f} ns (fresh partials every step: "
-        f"{res.kernels['substep_fresh_jacobian_ns']:.0f} ns)"
+        f"kernels: wheel forces {res.kernels['wheel_forces_ns']:.0f} ns "
+        f"({res.kernels['wheel_forces_partials_ns']:.0f} ns with partials), substep "
+        f"{res.kernels['substep_ns']:.0f} ns (partials reused for 5 steps: "
+        f"{res.kernels['substep_reused_jacobian_ns']:.0f} ns)"
     )
     res.outside_rust_fraction = outside_rust_fraction(res.overhead_n, trials=trials)
     say(f"outside the Rust batch: {res.outside_rust_fraction:.1%} of a vector step")
@@ -426,9 +430,11 @@ def markdown(res: Results) -> str:
         "| kernel or share | measured |",
         "|---|---:|",
         f"| one wheel's Wong–Reece forces (8 + 8 points) | {k.get('wheel_forces_ns', 0):.0f} ns |",
-        f"| one physics substep (3 wheels, partials every 5th) | {k.get('substep_ns', 0):.0f} ns |",
-        "| one physics substep, partials every substep | "
-        f"{k.get('substep_fresh_jacobian_ns', 0):.0f} ns |",
+        "| the same with its partials ∂/∂z, ∂/∂λ | "
+        f"{k.get('wheel_forces_partials_ns', 0):.0f} ns |",
+        f"| one physics substep (3 wheels, partials fresh) | {k.get('substep_ns', 0):.0f} ns |",
+        "| one physics substep, partials reused for 5 steps | "
+        f"{k.get('substep_reused_jacobian_ns', 0):.0f} ns |",
         f"| vector step outside the Rust batch, N = {res.overhead_n} | "
         f"{res.outside_rust_fraction:.1%} |",
         f"| memory per sub-env (RSS, {res.memory_range[0]:,} → {res.memory_range[1]:,}) | "
@@ -437,7 +443,9 @@ def markdown(res: Results) -> str:
     n = 256
     measured = {
         "single vs HalfCheetah-v5": _ratio(ours, res.single.get("HalfCheetah-v5")),
-        "vector N=256 vs SyncVectorEnv of bekker": _ratio(two.get(n), sync.get(n)),
+        "vector N=256, 2 threads vs EnvPool HalfCheetah-v5, 2 threads": _ratio(
+            two.get(n), res.envpool.get("HalfCheetah-v5", {}).get(2)
+        ),
         "vector N=256 vs sync HalfCheetah-v5": _ratio(two.get(n), cheetah.get(n)),
         "2 threads vs 1 at N=256": _ratio(two.get(n), one.get(n)),
     }
@@ -447,6 +455,11 @@ def markdown(res: Results) -> str:
         lines.append(
             f"| {name} | ≥ {wanted:g}× | {got:.2f}× | {'yes' if got >= wanted else 'no'} |"
         )
+    substep = k.get("substep_ns", float("inf"))
+    lines.append(
+        f"| one substep, partials fresh | ≤ {SUBSTEP_TARGET_NS:.0f} ns | {substep:.0f} ns | "
+        f"{'yes' if substep <= SUBSTEP_TARGET_NS else 'no'} |"
+    )
     share_met = "yes" if res.outside_rust_fraction <= 0.10 else "no"
     lines.append(
         f"| outside the Rust batch, N = {res.overhead_n} | ≤ 10% | "
