@@ -47,7 +47,7 @@ lint: build ## cargo fmt/clippy/doc, ruff check/format, mypy, stubtest
 demo: build ## the main job: the paper's slope and ditch experiments with the baselines → ./results (plots, CSV, table)
 	$(PY) -m bekker reproduce --out results
 
-leaderboard: build ## every baseline and reference policy on traction-v1's test split → results/benchmark (≈ 2 min)
+leaderboard: build ## every baseline and reference policy on traction-v1's test split → results/benchmark (≈ 1 min)
 	$(PY) -m bekker evaluate --baselines all --out results/benchmark
 
 train: build ## the default training recipe (ARS, residual over the sensor-only SMC; 30 min) → results/train, then its leaderboard

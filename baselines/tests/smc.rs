@@ -216,7 +216,8 @@ fn the_reaching_condition_holds_outside_the_boundary_layer_in_closed_loop() {
 fn where_the_reaching_condition_fails_it_is_measured() {
     // What the SMC does not achieve, pinned so a change shows (README, "The SMC"). In the ditch
     // the terrain keeps disturbing the slips: outside the layer s·ṡ < 0 holds at about 2 steps in
-    // 3 (measured 599 of 907 at 20 Hz; 444 of 712 at 200 Hz, so it is not the sampling). The
+    // 3 (measured 606 of 905 at 20 Hz; with the partials reused for 5 steps 599 of 907, and at a
+    // 200 Hz control rate 444 of 712, so it is not the sampling). The
     // reaching law with α = 1 is −(ε + k) s outside the layer, linear, with no switching margin
     // over a disturbance. A 0.25 s torque kick of +1/−0.6 N·m on the slope pushes the front wheel
     // past its traction peak (λ → 1, B → 0) and the condition fails, on and off, for ~4 s after.
