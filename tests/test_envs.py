@@ -170,6 +170,7 @@ def _valid_step_still_works(env: gym.Env) -> None:
         (np.array([True, False, True]), bekker.InputError, "real numbers"),
         (np.array([0.0, np.nan, 0.0]), bekker.InputError, "finite"),
         (np.array([0.0, 0.0, np.inf]), bekker.InputError, "finite"),
+        (np.array([0.0, np.nan, 0.0], dtype=np.float32), bekker.InputError, "finite"),
         (np.array([1j, 0, 0]), bekker.InputError, "complex"),
     ],
 )

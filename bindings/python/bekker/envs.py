@@ -17,6 +17,7 @@ tables built from the core's own specs when the module is imported (so they cann
 from __future__ import annotations
 
 import json
+import math
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any, Union
@@ -426,6 +427,21 @@ def _check_seed(seed: int) -> int:
 
 
 def _as_actions(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> npt.NDArray[np.float64]:
+    # The common case first (a float array of the right shape, e.g. `action_space.sample()` or a
+    # policy's output): a few numpy calls cost more than the rest of the Python step.
+    if (
+        type(value) is np.ndarray
+        and value.shape == shape
+        and value.dtype.kind == "f"
+        and value.dtype.itemsize <= 8
+    ):
+        array = value.astype(np.float64, copy=False)
+        if value.size <= 8:
+            finite = all(map(math.isfinite, array.reshape(-1).tolist()))
+        else:
+            finite = bool(np.isfinite(array).all())
+        if finite:
+            return np.ascontiguousarray(array)
     if np.iscomplexobj(value):
         raise InputError(f"`{name}` must be real, got a complex value")
     kind = np.asarray(value).dtype.kind
