@@ -172,8 +172,9 @@ pub fn sin_cos(theta: F64x8) -> (F64x8, F64x8) {
 
 /// e^(−x) for x ≥ 0 (x is clamped to [0, 700], beyond which e^(−x) < 1e-304 and the callers'
 /// products vanish anyway). Cody–Waite reduction x = n ln 2 + t with |t| ≤ ln 2 / 2, e^(−t) by its
-/// Taylor series through t¹² (truncation |t|¹³/13! = 1.6e-16 relative), and the scale 2⁻ⁿ built in
-/// the exponent bits (Muller, *Elementary Functions*, 3rd ed., §11.3). Relative error below 1e-15.
+/// Taylor series through t¹² (truncation |t|¹³/13! = 1.6e-16), and the scale 2⁻ⁿ built in
+/// the exponent bits (Muller, *Elementary Functions*, 3rd ed., §11.3). Relative error below 2e-15
+/// (tests).
 #[inline(always)]
 pub fn exp_neg(x: F64x8) -> F64x8 {
     const LOG2E: f64 = std::f64::consts::LOG2_E;

@@ -609,6 +609,11 @@ impl Rover {
             .iter()
             .map(|s| WongReece::new(config.wheel, *s, config.quadrature_points))
             .collect::<Result<Arc<[_]>>>()?;
+        // Build every soil's contact-stiffness table now, so that no step allocates (a wheel
+        // first meeting a soil patch would otherwise build it mid-step).
+        for model in models.iter() {
+            model.zero_slip_stiffness(0.0);
+        }
         let load = config.side_mass_kg() * config.gravity_m_s2 / NUM_WHEELS as f64;
         let static_sinkage_m = models[0].solve_sinkage(load, 0.0)?.sinkage_m;
         let mut rover = Self {
@@ -1405,6 +1410,62 @@ mod tests {
                 let scale = d.column(j).norm().max(col.norm()).max(1e-3);
                 let err = (d.column(j) - col).norm() / scale;
                 assert!(err < 1e-3, "state {k}, column {j}: relative error {err}");
+            }
+        }
+    }
+
+    /// The contact law's analytic partials in z, v_t and r ω against central differences of the
+    /// law itself (damping coefficient fixed), in each of its regimes, away from their kinks.
+    #[test]
+    fn contact_partials_match_central_differences() {
+        let rover = rover_on(r#"{"profile": {"family": "flat"}}"#);
+        let model = &rover.models[0];
+        let r = rover.config.wheel.radius_m;
+        let eps = rover.config.slip_velocity_epsilon_m_s;
+        let k = model.zero_slip_stiffness(0.01);
+        // (z, v_t, r ω, v_n)
+        let states = [
+            (0.010, 0.05, 0.07, 0.0),       // driving
+            (0.010, 0.05, 0.03, 0.0),       // braking
+            (0.010, 0.0004, 0.0002, 0.0),   // inside the blend, at rest
+            (0.010, -0.0003, 0.03, 0.0),    // inside the blend, spinning
+            (0.010, -0.05, -0.06, 0.0),     // backwards
+            (0.012, 0.05, 0.07, 0.004),     // lifting off: unloading
+            (1.05 * r, 0.05, 0.07, -0.001), // beyond z = r (a wall)
+            (0.008, 0.02, -0.01, 0.0),      // spinning against the motion (slip clamped)
+        ];
+        for (n, &(z, vt, rim, vn)) in states.iter().enumerate() {
+            let (w, p, _) = rover.contact_law::<true>(model, z, vt, rim, vn, Some(k));
+            let at = |z: f64, vt: f64, rim: f64| {
+                let (w, _, _) = rover.contact_law::<false>(model, z, vt, rim, vn, Some(k));
+                [w.normal_n, w.tangential_n, w.torque_nm / r]
+            };
+            let size = w.normal_n.abs() + w.tangential_n.abs() + w.torque_nm.abs() / r;
+            let speed = vt.abs().max(rim.abs()).max(eps);
+            let (hz, hv) = (1e-7 * r, 1e-6 * speed);
+            for (x, (h, scale)) in [
+                (hz, size / z.min(r)),
+                (hv, size / speed),
+                (hv, size / speed),
+            ]
+            .into_iter()
+            .enumerate()
+            {
+                let shift = |d: f64| match x {
+                    0 => at(z + d, vt, rim),
+                    1 => at(z, vt + d, rim),
+                    _ => at(z, vt, rim + d),
+                };
+                let (plus, minus) = (shift(h), shift(-h));
+                let analytic = [p.normal[x], p.tangential[x], p.torque[x] / r];
+                for q in 0..3 {
+                    let numeric = (plus[q] - minus[q]) / (2.0 * h);
+                    assert!(
+                        (analytic[q] - numeric).abs() <= 1e-5 * scale + 1e-5 * numeric.abs(),
+                        "state {n}, variable {x}, output {q}: {} vs {numeric}",
+                        analytic[q]
+                    );
+                }
             }
         }
     }

@@ -188,7 +188,12 @@ mod simd {
         slip: f64,
     ) -> (ContactForces, ForcePartials) {
         debug_assert_eq!(m.isa, Isa::Avx2);
-        // SAFETY: `m.isa` is `Avx2` only when the CPU reported AVX2 (`Isa::detect`).
+        // `m.isa` is `Avx2` only when the CPU reported AVX2 (`Isa::detect`); the check is repeated
+        // here (a cached atomic load) so that this function is sound on its own.
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return m.evaluate_inline::<P>(z, slip);
+        }
+        // SAFETY: the CPU has AVX2 (checked just above).
         unsafe { avx2::<P>(m, z, slip) }
     }
 }
@@ -292,7 +297,7 @@ impl WongReece {
     /// ∂θ1/∂z = 1/(r sin θ1), ∂θ2/∂z = −κ/(r sin|θ2|), ∂θm/∂z = (a0 + a1 λ) ∂θ1/∂z,
     /// ∂θm/∂λ = a1 θ1 and ∂ρ/∂λ = −1 (driving) or −1/(1 + λ)² (braking); the shear mobilisation's
     /// derivative is d[(1 − e^(−|j|/K)) sgn j]/dj = e^(−|j|/K)/K. They agree with central
-    /// differences of the forces to about 1e-7 (tests). Zero at z = 0 and beyond the clamps (one-sided at z = r and λ = ±1).
+    /// differences of the forces to 1e-5 of the forces' size (tests; the differences' own error). Zero at z = 0 and beyond the clamps (one-sided at z = r and λ = ±1).
     ///
     /// The rear σ needs no cosine of its own: the rear node at fraction 1 − a_k maps to the angle
     /// θm + a_k(θ1 − θm), the front node k's, so both share cos θ_k. The sines and cosines are
@@ -359,7 +364,8 @@ impl WongReece {
         } else {
             0.0
         };
-        let sin_theta2 = (-g.theta2).sin();
+        let cos_theta2 = 1.0 - soil.rebound_ratio * z / r;
+        let sin_theta2 = (1.0 - cos_theta2 * cos_theta2).max(0.0).sqrt();
         let d_theta2_dz = if sin_theta2 > 0.0 {
             -soil.rebound_ratio / (r * sin_theta2)
         } else {
@@ -527,27 +533,46 @@ impl WongReece {
     }
 
     /// The contact stiffness ∂W/∂z at zero slip, N/m, at sinkage z (clamped to [0, r]): the
-    /// stiffness of the rover's normal contact damping. Interpolated linearly in √(z/r) on a
-    /// table of 256 intervals of the analytic ∂W/∂z of
-    /// [`Self::forces_and_partials_unchecked`], built on the first call (W grows like z^(n+½)
-    /// near z = 0, so ∂W/∂z is smooth in √z). Within 1e-4 of the direct value over (0, r]
-    /// (tests). Allocates only on the first call.
+    /// stiffness of the rover's normal contact damping. Near z = 0, W grows like z^(n+½), so ∂W/∂z
+    /// behaves like s^(2n−1) in s = √(z/r); the table holds g(s) = (∂W/∂z)/s^(2n−1), which is
+    /// smooth, at 256 intervals uniform in s on [0, 1] (g(0) extrapolated linearly), from the
+    /// analytic ∂W/∂z of [`Self::forces_and_partials_unchecked`], and the lookup interpolates g
+    /// linearly and multiplies by s^(2n−1) (for n < ½, where ∂W/∂z → ∞ at z = 0, with s floored
+    /// at 1e-3). Within 1e-4 of the direct value from z = 1e-6 r to r for n ∈ {0.8, 1, 1.3}
+    /// (tests). The table is built on the first call (one allocation, ≈ 50 µs on the fast rule);
+    /// the rover builds it when it is constructed.
     pub fn zero_slip_stiffness(&self, sinkage_m: f64) -> f64 {
         let r = self.wheel.radius_m;
+        let power = 2.0 * self.soil.sinkage_exponent - 1.0;
+        let scale = |s: f64| {
+            if power == 1.0 {
+                s
+            } else {
+                s.max(if power < 0.0 { 1e-3 } else { 0.0 }).powf(power)
+            }
+        };
         let table = self.stiffness_table.get_or_init(|| {
-            (0..=STIFFNESS_INTERVALS)
+            let mut g: Vec<f64> = (0..=STIFFNESS_INTERVALS)
                 .map(|i| {
                     let s = i as f64 / STIFFNESS_INTERVALS as f64;
-                    self.forces_and_partials_unchecked(s * s * r, 0.0)
+                    if i == 0 {
+                        return 0.0;
+                    }
+                    let dw_dz = self
+                        .forces_and_partials_unchecked(s * s * r, 0.0)
                         .1
-                        .normal_force_dz
+                        .normal_force_dz;
+                    dw_dz / scale(s)
                 })
-                .collect()
+                .collect();
+            g[0] = 2.0 * g[1] - g[2];
+            g.into_boxed_slice()
         });
-        let x = (sinkage_m / r).clamp(0.0, 1.0).sqrt() * STIFFNESS_INTERVALS as f64;
+        let s = (sinkage_m / r).clamp(0.0, 1.0).sqrt();
+        let x = s * STIFFNESS_INTERVALS as f64;
         let i = (x as usize).min(STIFFNESS_INTERVALS - 1);
         let f = x - i as f64;
-        table[i] + f * (table[i + 1] - table[i])
+        (table[i] + f * (table[i + 1] - table[i])) * scale(s)
     }
 
     /// Normal and shear stress (σ, τ) in Pa at angle θ (rad) for sinkage z (m) and slip λ, for
@@ -870,20 +895,51 @@ mod tests {
             })
     }
 
+    /// The AVX2 build of the pass gives the same bits as the baseline build (no fused
+    /// multiply-adds, the same operation order).
+    #[test]
+    #[cfg(target_arch = "x86_64")]
+    fn every_instruction_set_gives_the_same_bits() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        for preset in crate::SoilPreset::ALL {
+            let mut soil = preset.params();
+            soil.rebound_ratio = 0.9;
+            let m = WongReece::fast(Wheel::default(), soil).unwrap();
+            for i in 0..200 {
+                let z = m.wheel.radius_m * (i as f64 + 0.5) / 200.0;
+                let slip = -1.0 + 2.0 * ((i * 37) % 200) as f64 / 199.0;
+                assert_eq!(
+                    m.evaluate_inline::<true>(z, slip),
+                    simd::evaluate_avx2::<true>(&m, z, slip),
+                    "z {z}, slip {slip}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn zero_slip_stiffness_table_matches_the_direct_partial() {
         for preset in crate::SoilPreset::ALL {
-            let m = WongReece::fast(Wheel::default(), preset.params()).unwrap();
-            let r = m.wheel.radius_m;
-            let scale = m.forces_and_partials_unchecked(r, 0.0).1.normal_force_dz;
-            for i in 1..=1000 {
-                let z = r * (i as f64 / 1000.0).powi(2);
-                let direct = m.forces_and_partials_unchecked(z, 0.0).1.normal_force_dz;
-                let table = m.zero_slip_stiffness(z);
-                assert!(
-                    (table - direct).abs() <= 1e-4 * direct.abs().max(1e-3 * scale),
-                    "{preset:?} z {z}: {table} vs {direct}"
-                );
+            for n in [1.0, 0.8, 1.3] {
+                for rebound in [0.0, 0.9] {
+                    let mut soil = preset.params();
+                    soil.sinkage_exponent = n;
+                    soil.rebound_ratio = rebound;
+                    let m = WongReece::fast(Wheel::default(), soil).unwrap();
+                    let r = m.wheel.radius_m;
+                    for i in 0..=1200 {
+                        // z from 1e-6 r to r, log-spaced.
+                        let z = r * 10f64.powf(-6.0 + 6.0 * i as f64 / 1200.0);
+                        let direct = m.forces_and_partials_unchecked(z, 0.0).1.normal_force_dz;
+                        let table = m.zero_slip_stiffness(z);
+                        assert!(
+                            (table - direct).abs() <= 1e-4 * direct.abs(),
+                            "{preset:?} n {n} κ {rebound} z {z}: {table} vs {direct}"
+                        );
+                    }
+                }
             }
         }
     }
