@@ -8,7 +8,8 @@ use bekker_env_core::scenario::{ActionMode, BUILTIN_SCENARIOS, ScenarioConfig};
 use bekker_env_core::vec_env::{AutoresetMode, VecEnv};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{PyDict, PyList, PyString};
 
 use crate::errors::{ConfigError, InputError, to_py};
 
@@ -112,18 +113,40 @@ const TRIPLE_INFO: [Triple; 5] = [
     ("episode_mean_slip", |i| i.episode.mean_slip()),
 ];
 
+/// The info dict's keys as interned Python strings, made once (a step then builds no key).
+static INFO_KEYS: PyOnceLock<Vec<Py<PyString>>> = PyOnceLock::new();
+
+fn info_keys(py: Python<'_>) -> &[Py<PyString>] {
+    INFO_KEYS.get_or_init(py, || {
+        SCALAR_INFO
+            .iter()
+            .map(|(k, _)| *k)
+            .chain(COUNT_INFO.iter().map(|(k, _)| *k))
+            .chain(TRIPLE_INFO.iter().map(|(k, _)| *k))
+            .chain(["end_reason"])
+            .map(|k| PyString::intern(py, k).unbind())
+            .collect()
+    })
+}
+
 fn info_dict<'py>(py: Python<'py>, info: &StepInfo) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    for (key, f) in SCALAR_INFO {
-        d.set_item(key, f(info))?;
+    let keys = info_keys(py);
+    let (scalars, rest) = keys.split_at(SCALAR_INFO.len());
+    let (counts, rest) = rest.split_at(COUNT_INFO.len());
+    let (triples, last) = rest.split_at(TRIPLE_INFO.len());
+    for (key, (_, f)) in scalars.iter().zip(SCALAR_INFO) {
+        d.set_item(key.bind(py), f(info))?;
     }
-    for (key, f) in COUNT_INFO {
-        d.set_item(key, f(info))?;
+    for (key, (_, f)) in counts.iter().zip(COUNT_INFO) {
+        d.set_item(key.bind(py), f(info))?;
     }
-    for (key, f) in TRIPLE_INFO {
-        d.set_item(key, PyArray1::from_slice(py, &f(info)))?;
+    for (key, (_, f)) in triples.iter().zip(TRIPLE_INFO) {
+        d.set_item(key.bind(py), PyArray1::from_slice(py, &f(info)))?;
     }
-    d.set_item("end_reason", info.end_reason.name())?;
+    for key in last {
+        d.set_item(key.bind(py), info.end_reason.name())?;
+    }
     Ok(d)
 }
 
