@@ -122,6 +122,17 @@ impl F64x8 {
     }
 }
 
+/// 1/k! for k = 0 … 18, each the previous one divided by k.
+const INV_FACTORIAL: [f64; 19] = {
+    let mut c = [1.0; 19];
+    let mut k = 1;
+    while k < 19 {
+        c[k] = c[k - 1] / k as f64;
+        k += 1;
+    }
+    c
+};
+
 /// sin θ and cos θ for |θ| ≤ π/2 (+ 1e-9), by their Taylor series about 0 through θ¹⁷ and θ¹⁸
 /// (Abramowitz & Stegun 4.3.65–66), evaluated in θ² by Horner's rule.
 ///
@@ -130,43 +141,17 @@ impl F64x8 {
 /// callers guarantee the range.
 #[inline(always)]
 pub fn sin_cos(theta: F64x8) -> (F64x8, F64x8) {
-    // 1/k! for k = 2 … 18.
-    const F2: f64 = 1.0 / 2.0;
-    const F3: f64 = F2 / 3.0;
-    const F4: f64 = F3 / 4.0;
-    const F5: f64 = F4 / 5.0;
-    const F6: f64 = F5 / 6.0;
-    const F7: f64 = F6 / 7.0;
-    const F8: f64 = F7 / 8.0;
-    const F9: f64 = F8 / 9.0;
-    const F10: f64 = F9 / 10.0;
-    const F11: f64 = F10 / 11.0;
-    const F12: f64 = F11 / 12.0;
-    const F13: f64 = F12 / 13.0;
-    const F14: f64 = F13 / 14.0;
-    const F15: f64 = F14 / 15.0;
-    const F16: f64 = F15 / 16.0;
-    const F17: f64 = F16 / 17.0;
-    const F18: f64 = F17 / 18.0;
-    let x2 = theta * theta;
-    let m = -x2;
-    let s = m * F17 + F15;
-    let s = s * m + F13;
-    let s = s * m + F11;
-    let s = s * m + F9;
-    let s = s * m + F7;
-    let s = s * m + F5;
-    let s = s * m + F3;
-    let s = s * m + 1.0;
-    let c = m * F18 + F16;
-    let c = c * m + F14;
-    let c = c * m + F12;
-    let c = c * m + F10;
-    let c = c * m + F8;
-    let c = c * m + F6;
-    let c = c * m + F4;
-    let c = c * m + F2;
-    let c = c * m + 1.0;
+    let m = -(theta * theta);
+    let f = &INV_FACTORIAL;
+    // sin θ/θ = Σ (−θ²)^i/(2i + 1)!, cos θ = Σ (−θ²)^i/(2i)!, highest term first.
+    let mut s = m * f[17] + f[15];
+    for k in [13, 11, 9, 7, 5, 3, 1] {
+        s = s * m + f[k];
+    }
+    let mut c = m * f[18] + f[16];
+    for k in [14, 12, 10, 8, 6, 4, 2, 0] {
+        c = c * m + f[k];
+    }
     (theta * s, c)
 }
 
@@ -188,17 +173,8 @@ pub fn exp_neg(x: F64x8) -> F64x8 {
     let n = shifted - SHIFTER;
     let t = (y - n * LN2_HI) - n * LN2_LO;
     // Horner in t with the coefficients 1/k!.
-    const C: [f64; 13] = {
-        let mut c = [1.0; 13];
-        let mut k = 1;
-        while k < 13 {
-            c[k] = c[k - 1] / k as f64;
-            k += 1;
-        }
-        c
-    };
-    let mut e = F64x8::splat(C[12]);
-    for c in C[..12].iter().rev() {
+    let mut e = F64x8::splat(INV_FACTORIAL[12]);
+    for c in INV_FACTORIAL[..12].iter().rev() {
         e = e * t + *c;
     }
     // 2ⁿ: n ∈ [−1010, 0] is in the low bits of `shifted`; add it to the exponent of 1.0.

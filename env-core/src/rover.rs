@@ -934,39 +934,30 @@ impl Rover {
         let mut wrench = [0.0; 3];
         let mut d = [[0.0; 3]; 3];
         let fwd_entry;
-        let forward = |(f, p, _): &([f64; 3], [[f64; 2]; 3], f64), sign: f64, weight: f64| {
-            // sign = +1: the forward contact at λ; −1: the mirrored one at −λ with DP, T negated.
-            let mut w = [0.0; 3];
-            let mut dw = [[0.0; 3]; 3];
+        // Adds `weight` × the forward contact at λ (sign +1) or the mirrored one at −λ, whose DP
+        // and T are negated (sign −1), and the same share of its partials.
+        let add = |wrench: &mut [f64; 3],
+                   d: &mut [[f64; 3]; 3],
+                   (f, p, _): &([f64; 3], [[f64; 2]; 3], f64),
+                   sign: f64,
+                   weight: f64| {
             for q in 0..3 {
-                let flip = if q == 0 { 1.0 } else { sign };
-                w[q] = weight * flip * f[q];
-                let dslip = sign * p[q][1];
-                dw[q] = [
-                    weight * flip * p[q][0],
-                    weight * flip * dslip * dslip_dvt,
-                    weight * flip * dslip * dslip_drim,
-                ];
+                let k = weight * if q == 0 { 1.0 } else { sign };
+                wrench[q] += k * f[q];
+                let dslip = k * sign * p[q][1];
+                d[q][0] += k * p[q][0];
+                d[q][1] += dslip * dslip_dvt;
+                d[q][2] += dslip * dslip_drim;
             }
-            (w, dw)
         };
-        let accumulate =
-            |wrench: &mut [f64; 3], d: &mut [[f64; 3]; 3], (w, dw): ([f64; 3], [[f64; 3]; 3])| {
-                for q in 0..3 {
-                    wrench[q] += w[q];
-                    for x in 0..3 {
-                        d[q][x] += dw[q][x];
-                    }
-                }
-            };
         if v_t.abs() < eps {
             // Blend with the mirrored (backward-rolling) contact: at rest the average is symmetric.
             let weight = 0.5 + 0.5 * v_t / eps;
             let fwd = eval(slip_fwd);
             let bwd = eval(-slip_fwd);
             fwd_entry = fwd.2;
-            accumulate(&mut wrench, &mut d, forward(&fwd, 1.0, weight));
-            accumulate(&mut wrench, &mut d, forward(&bwd, -1.0, 1.0 - weight));
+            add(&mut wrench, &mut d, &fwd, 1.0, weight);
+            add(&mut wrench, &mut d, &bwd, -1.0, 1.0 - weight);
             // ∂weight/∂v_t = 1/(2ε) times (forward − mirrored).
             for (q, dq) in d.iter_mut().enumerate() {
                 let flip = if q == 0 { 1.0 } else { -1.0 };
@@ -975,11 +966,11 @@ impl Rover {
         } else if v_t < 0.0 {
             let bwd = eval(-slip_fwd);
             fwd_entry = bwd.2;
-            accumulate(&mut wrench, &mut d, forward(&bwd, -1.0, 1.0));
+            add(&mut wrench, &mut d, &bwd, -1.0, 1.0);
         } else {
             let fwd = eval(slip_fwd);
             fwd_entry = fwd.2;
-            accumulate(&mut wrench, &mut d, forward(&fwd, 1.0, 1.0));
+            add(&mut wrench, &mut d, &fwd, 1.0, 1.0);
         }
         let stiffness = stiffness.unwrap_or_else(|| model.zero_slip_stiffness(z_eval));
         let [mut w, dp, t] = wrench;

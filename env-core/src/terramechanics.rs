@@ -534,41 +534,39 @@ impl WongReece {
 
     /// The contact stiffness ∂W/∂z at zero slip, N/m, at sinkage z (clamped to [0, r]): the
     /// stiffness of the rover's normal contact damping. Near z = 0, W grows like z^(n+½), so ∂W/∂z
-    /// behaves like s^(2n−1) in s = √(z/r); the table holds g(s) = (∂W/∂z)/s^(2n−1), which is
-    /// smooth, at 256 intervals uniform in s on [0, 1] (g(0) extrapolated linearly), from the
-    /// analytic ∂W/∂z of [`Self::forces_and_partials_unchecked`], and the lookup interpolates g
-    /// linearly and multiplies by s^(2n−1) (for n < ½, where ∂W/∂z → ∞ at z = 0, with s floored
-    /// at 1e-3). Within 1e-4 of the direct value from z = 1e-6 r to r for n ∈ {0.8, 1, 1.3}
-    /// (tests). The table is built on the first call (one allocation, ≈ 50 µs on the fast rule);
-    /// the rover builds it when it is constructed.
+    /// behaves like s^(2n−1) in s = √(z/r); the table holds g(s) = (∂W/∂z)/s^(2n−2), which starts
+    /// linearly from g(0) = 0, at 256 intervals uniform in s on [0, 1], from the analytic ∂W/∂z
+    /// of [`Self::forces_and_partials_unchecked`]; the lookup interpolates g linearly and
+    /// multiplies by s^(2n−2) (for n = 1 the table is ∂W/∂z itself; for n < 1, with s floored at
+    /// 1e-3). Within 1e-4 of the direct value from z = 1e-6 r to r for n ∈ {0.8, 1, 1.3}
+    /// (tests); 0 at z = 0. The table is built on the first call (one allocation, ≈ 50 µs on the
+    /// fast rule); the rover builds it when it is constructed.
     pub fn zero_slip_stiffness(&self, sinkage_m: f64) -> f64 {
         let r = self.wheel.radius_m;
-        let power = 2.0 * self.soil.sinkage_exponent - 1.0;
+        let power = 2.0 * self.soil.sinkage_exponent - 2.0;
         let scale = |s: f64| {
-            if power == 1.0 {
-                s
+            if power == 0.0 {
+                1.0
             } else {
                 s.max(if power < 0.0 { 1e-3 } else { 0.0 }).powf(power)
             }
         };
         let table = self.stiffness_table.get_or_init(|| {
-            let mut g: Vec<f64> = (0..=STIFFNESS_INTERVALS)
+            (0..=STIFFNESS_INTERVALS)
                 .map(|i| {
                     let s = i as f64 / STIFFNESS_INTERVALS as f64;
-                    if i == 0 {
-                        return 0.0;
-                    }
                     let dw_dz = self
                         .forces_and_partials_unchecked(s * s * r, 0.0)
                         .1
                         .normal_force_dz;
-                    dw_dz / scale(s)
+                    if i == 0 { 0.0 } else { dw_dz / scale(s) }
                 })
-                .collect();
-            g[0] = 2.0 * g[1] - g[2];
-            g.into_boxed_slice()
+                .collect()
         });
         let s = (sinkage_m / r).clamp(0.0, 1.0).sqrt();
+        if s == 0.0 {
+            return 0.0;
+        }
         let x = s * STIFFNESS_INTERVALS as f64;
         let i = (x as usize).min(STIFFNESS_INTERVALS - 1);
         let f = x - i as f64;

@@ -151,7 +151,11 @@ def vector_env_rate(make: Callable[[], Any], num_envs: int, steps: int, trials: 
     with _quiet_native():
         env = make()
     env.reset(seed=0)
-    actions = _actions(env.action_space, 16)
+    return _batch_rate(env, _actions(env.action_space, 16), steps, trials, num_envs)
+
+
+def _batch_rate(env: Any, actions: list[Any], steps: int, trials: int, num_envs: int) -> float:
+    """Sub-env steps/s of a vector env cycling through `actions`; closes it."""
     k = 0
 
     def step() -> None:
@@ -183,16 +187,7 @@ def envpool_rate(task_id: str, num_envs: int, num_threads: int, steps: int, tria
         env.reset()  # seeded by `seed` above: EnvPool ignores reset(seed=…), with a warning
     # Its action space is one sub-env's: the batch of N is drawn from the batched space.
     actions = _actions(gym.vector.utils.batch_space(env.action_space, num_envs), 16)
-    k = 0
-
-    def step() -> None:
-        nonlocal k
-        env.step(actions[k % len(actions)])
-        k += 1
-
-    rate = _rate(step, steps, trials, per_step=num_envs)
-    env.close()
-    return rate
+    return _batch_rate(env, actions, steps, trials, num_envs)
 
 
 def outside_rust_fraction(num_envs: int = 256, steps: int = 20, trials: int = 5) -> float:
