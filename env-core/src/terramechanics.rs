@@ -114,7 +114,8 @@ pub struct WongReece {
     fractions: Vec<f64>,
     /// The rule's weights, padded with zeros like `fractions`.
     weights: Vec<f64>,
-    /// The vector instructions the quadrature pass uses.
+    /// The vector instructions the quadrature pass uses (only x86-64 has a choice).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     isa: Isa,
     /// ∂W/∂z at zero slip on a grid in √(z/r), built on first use
     /// ([`WongReece::zero_slip_stiffness`]).
