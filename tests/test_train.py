@@ -31,8 +31,9 @@ SMALL = {
 def test_a_short_ars_run_improves_its_validation_return() -> None:
     # The CI smoke test of learning (≈ 15 s): twelve ARS iterations from the zero policy, which
     # stands still and is immobilised (return ≈ −3700 on every validation episode). Seeds 0–3
-    # all gain more than 3000 here; six iterations or the residual recipe's step of 0.005 do not
-    # reliably leave the immobilised plateau.
+    # gain 943, 3308, 3087 and 11424 here; when the plateau is left is chance, and a change of
+    # the physics at the 1e-6 level has kept seed 0 on it for all twelve. Six iterations or the
+    # residual recipe's step of 0.005 do not reliably leave the immobilised plateau.
     result = train.train(iterations=12, eval_every=4, seed=0, progress=False, **SMALL)
     assert result.initial_validation_return < -3000
     assert result.best_validation_return > result.initial_validation_return + 500
