@@ -514,6 +514,8 @@ struct ContactWrench {
     entry_angle_rad: f64,
     /// The damping is unloading the contact (0 < N < W): DP and T scale with N.
     unloading: bool,
+    /// The normal damping coefficient c = 2ζ√(k m_eff) of this contact, N·s/m.
+    damping_ns_m: f64,
 }
 
 /// Partial derivatives of a [`ContactWrench`]'s normal force, tangential force and torque with
@@ -1012,6 +1014,7 @@ impl Rover {
             slip: slip_fwd,
             entry_angle_rad: fwd_entry,
             unloading,
+            damping_ns_m: damping,
         };
         (wrench, partials, stiffness)
     }
@@ -1118,9 +1121,9 @@ impl Rover {
                 out.drawbar_pull_n += w.tangential_n;
                 out.soil_torque_nm += w.torque_nm;
                 if let Some((d, kq)) = jac.as_mut() {
-                    let m_eff = c.side_mass_kg() / NUM_WHEELS as f64;
+                    // The damping acts on the normal force only while the contact carries load.
                     let damping = if w.normal_n > 0.0 {
-                        2.0 * c.contact_damping_ratio * (stiffness.max(0.0) * m_eff).sqrt()
+                        w.damping_ns_m
                     } else {
                         0.0
                     };

@@ -96,8 +96,14 @@ struct ContactGeometry {
     theta_m: f64,
     cos_theta1: f64,
     sin_theta1: f64,
+    /// sin|θ2|.
+    sin_theta2: f64,
+    /// θm/θ1 = a0 + a1 λ.
+    peak_share: f64,
     /// ρ = v/(rω), see the module docs.
     velocity_ratio: f64,
+    /// ∂ρ/∂λ (0 where ρ is capped).
+    velocity_ratio_dslip: f64,
 }
 
 /// The Wong–Reece model of one wheel on one soil, with its quadrature rule built once.
@@ -359,32 +365,22 @@ impl WongReece {
         let g = self.geometry(z, slip);
         let soil = &self.soil;
         // ∂/∂z and ∂/∂λ of the geometry ([0] = z, [1] = λ).
-        let share = soil.a0 + soil.a1 * slip;
         let d_theta1_dz = if g.sin_theta1 > 0.0 {
             1.0 / (r * g.sin_theta1)
         } else {
             0.0
         };
-        let cos_theta2 = 1.0 - soil.rebound_ratio * z / r;
-        let sin_theta2 = (1.0 - cos_theta2 * cos_theta2).max(0.0).sqrt();
-        let d_theta2_dz = if sin_theta2 > 0.0 {
-            -soil.rebound_ratio / (r * sin_theta2)
-        } else {
-            0.0
-        };
-        let d_rho_dslip = if slip >= 0.0 {
-            -1.0
-        } else if 1.0 + slip > 1e-12 {
-            -1.0 / ((1.0 + slip) * (1.0 + slip))
+        let d_theta2_dz = if g.sin_theta2 > 0.0 {
+            -soil.rebound_ratio / (r * g.sin_theta2)
         } else {
             0.0
         };
         let d_theta1 = [d_theta1_dz, 0.0];
         let d_theta2 = [d_theta2_dz, 0.0];
-        let d_theta_m = [share * d_theta1_dz, soil.a1 * g.theta1];
+        let d_theta_m = [g.peak_share * d_theta1_dz, soil.a1 * g.theta1];
         let d_cos1 = [-1.0 / r, 0.0];
         let d_sin1 = [g.cos_theta1 * d_theta1_dz, 0.0];
-        let d_rho = [0.0, d_rho_dslip];
+        let d_rho = [0.0, g.velocity_ratio_dslip];
 
         let (theta1, theta2, theta_m) = (g.theta1, g.theta2, g.theta_m);
         let (cos1, sin1, rho) = (g.cos_theta1, g.sin_theta1, g.velocity_ratio);
@@ -594,21 +590,28 @@ impl WongReece {
         let r = self.wheel.radius_m;
         let cos_theta1 = 1.0 - z / r;
         let theta1 = cos_theta1.acos();
-        let theta2 = -(1.0 - self.soil.rebound_ratio * z / r).acos();
+        let cos_theta2 = 1.0 - self.soil.rebound_ratio * z / r;
+        let theta2 = -cos_theta2.acos();
         // ρ = v/(rω); the braking branch is capped where 1 + λ → 0 (locked wheel): ρ = 1e12 already
         // saturates the shear mobilisation 1 − e^(−|j|/K) to 1 at every node.
-        let velocity_ratio = if slip >= 0.0 {
-            1.0 - slip
+        let (velocity_ratio, velocity_ratio_dslip) = if slip >= 0.0 {
+            (1.0 - slip, -1.0)
+        } else if 1.0 + slip > 1e-12 {
+            (1.0 / (1.0 + slip), -1.0 / ((1.0 + slip) * (1.0 + slip)))
         } else {
-            1.0 / (1.0 + slip).max(1e-12)
+            (1.0 / 1e-12, 0.0)
         };
+        let peak_share = self.soil.a0 + self.soil.a1 * slip;
         ContactGeometry {
             theta1,
             theta2,
-            theta_m: (self.soil.a0 + self.soil.a1 * slip) * theta1,
+            theta_m: peak_share * theta1,
             cos_theta1,
             sin_theta1: (1.0 - cos_theta1 * cos_theta1).max(0.0).sqrt(),
+            sin_theta2: (1.0 - cos_theta2 * cos_theta2).max(0.0).sqrt(),
+            peak_share,
             velocity_ratio,
+            velocity_ratio_dslip,
         }
     }
 
