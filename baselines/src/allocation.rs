@@ -54,11 +54,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use bekker_env_core::control::{ControlInput, Controller};
+use bekker_env_core::control::{ControlInput, Controller, load_saved_state, saved_state};
 use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
-use crate::pid::{PidGains, VelocityPid, VelocityPidKn, engaged};
+use crate::pid::{PidGains, PidSnapshot, VelocityPid, VelocityPidKn, engaged};
 
 /// Number of slips of a [`WheelCurve`] grid.
 pub const CURVE_SLIPS: usize = 48;
@@ -472,5 +472,25 @@ impl Controller for Allocator {
 
     fn boxed_clone(&self) -> Box<dyn Controller> {
         Box::new(self.clone())
+    }
+
+    fn state_json(&self) -> serde_json::Value {
+        let s = (
+            self.engaged,
+            self.previous_engaged,
+            self.pid.snapshot(),
+            self.previous_pid.snapshot(),
+        );
+        saved_state(self.rule.name(), &self.config, &s)
+    }
+
+    fn set_state_json(&mut self, state: &serde_json::Value) -> Result<()> {
+        let (engaged, previous_engaged, pid, previous_pid): (bool, bool, PidSnapshot, PidSnapshot) =
+            load_saved_state(state, self.rule.name(), &self.config)?;
+        self.engaged = engaged;
+        self.previous_engaged = previous_engaged;
+        self.pid.restore(&pid);
+        self.previous_pid.restore(&previous_pid);
+        Ok(())
     }
 }

@@ -11,7 +11,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use bekker_env_core::control::{ControlInput, Controller};
+use bekker_env_core::control::{ControlInput, Controller, load_saved_state, saved_state};
 use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
@@ -104,7 +104,7 @@ impl PidGains {
 }
 
 /// The PID's internal state.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 struct PidState {
     integral: f64,
     last_speed: Option<f64>,
@@ -189,6 +189,36 @@ impl VelocityPid {
     }
 }
 
+/// Everything a [`VelocityPid`] changes as it runs (the torque limit follows the episode's
+/// rover), for the saved states of the controllers built on it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub(crate) struct PidSnapshot {
+    limit_nm: f64,
+    state: PidState,
+    previous: PidState,
+}
+
+impl VelocityPid {
+    pub(crate) fn snapshot(&self) -> PidSnapshot {
+        PidSnapshot {
+            limit_nm: self.limit_nm,
+            state: self.state,
+            previous: self.previous,
+        }
+    }
+
+    pub(crate) fn restore(&mut self, s: &PidSnapshot) {
+        self.limit_nm = s.limit_nm;
+        self.state = s.state;
+        self.previous = s.previous;
+    }
+
+    /// The gains.
+    pub fn gains(&self) -> &PidGains {
+        &self.gains
+    }
+}
+
 impl Controller for VelocityPid {
     fn reset(&mut self) {
         self.clear();
@@ -204,6 +234,16 @@ impl Controller for VelocityPid {
 
     fn boxed_clone(&self) -> Box<dyn Controller> {
         Box::new(self.clone())
+    }
+
+    fn state_json(&self) -> serde_json::Value {
+        saved_state("velocity_pid", &self.gains, &self.snapshot())
+    }
+
+    fn set_state_json(&mut self, state: &serde_json::Value) -> Result<()> {
+        let s: PidSnapshot = load_saved_state(state, "velocity_pid", &self.gains)?;
+        self.restore(&s);
+        Ok(())
     }
 }
 
@@ -251,5 +291,15 @@ impl Controller for VelocityPidKn {
 
     fn boxed_clone(&self) -> Box<dyn Controller> {
         Box::new(self.clone())
+    }
+
+    fn state_json(&self) -> serde_json::Value {
+        saved_state("velocity_pid_kn", &self.pid.gains, &self.pid.snapshot())
+    }
+
+    fn set_state_json(&mut self, state: &serde_json::Value) -> Result<()> {
+        let s: PidSnapshot = load_saved_state(state, "velocity_pid_kn", &self.pid.gains)?;
+        self.pid.restore(&s);
+        Ok(())
     }
 }

@@ -1,6 +1,8 @@
 //! Closed-loop episodes of a controller on a scenario: time series (one [`Record`] per step) and the
 //! metrics of SPEC.md §6 ([`EpisodeMetrics`]), single or many seeds in parallel.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -114,8 +116,19 @@ pub fn rollout(
     controller: &ControllerConfig,
     seed: u64,
 ) -> Result<(Vec<Record>, EpisodeMetrics)> {
+    rollout_cancellable(scenario, controller, seed, &AtomicBool::new(false))
+}
+
+/// As [`rollout`], checking `cancel` at every control step: once it is set, the episode stops
+/// with [`CoreError::Interrupted`].
+pub fn rollout_cancellable(
+    scenario: &ScenarioConfig,
+    controller: &ControllerConfig,
+    seed: u64,
+    cancel: &AtomicBool,
+) -> Result<(Vec<Record>, EpisodeMetrics)> {
     let mut trace = Vec::new();
-    let metrics = run_episode(scenario, controller, seed, Some(&mut trace))?;
+    let metrics = run_episode(scenario, controller, seed, Some(&mut trace), cancel)?;
     Ok((trace, metrics))
 }
 
@@ -126,6 +139,7 @@ fn run_episode(
     controller: &ControllerConfig,
     seed: u64,
     mut trace: Option<&mut Vec<Record>>,
+    cancel: &AtomicBool,
 ) -> Result<EpisodeMetrics> {
     check_torque_mode(scenario)?;
     let mut env = Env::new(scenario.clone())?;
@@ -141,6 +155,9 @@ fn run_episode(
     }
     let mut window = FinalWindow::new(dt);
     loop {
+        if cancel.load(Ordering::Relaxed) {
+            return Err(CoreError::Interrupted);
+        }
         let action = policy.act(&env, &obs)?;
         let (_, terminated, truncated) = env.step(&action, &mut obs)?;
         let r = record(&env);
@@ -237,6 +254,24 @@ pub fn evaluate(
     seeds: &[u64],
     num_threads: usize,
 ) -> Result<Vec<EpisodeMetrics>> {
+    evaluate_cancellable(
+        scenario,
+        controller,
+        seeds,
+        num_threads,
+        &AtomicBool::new(false),
+    )
+}
+
+/// As [`evaluate`], checking `cancel` at every control step of every episode: once it is set,
+/// the call stops with [`CoreError::Interrupted`].
+pub fn evaluate_cancellable(
+    scenario: &ScenarioConfig,
+    controller: &ControllerConfig,
+    seeds: &[u64],
+    num_threads: usize,
+    cancel: &AtomicBool,
+) -> Result<Vec<EpisodeMetrics>> {
     check_torque_mode(scenario)?;
     scenario.validate()?;
     controller.build()?;
@@ -247,7 +282,7 @@ pub fn evaluate(
     pool.install(|| {
         seeds
             .par_iter()
-            .map(|&seed| run_episode(scenario, controller, seed, None))
+            .map(|&seed| run_episode(scenario, controller, seed, None, cancel))
             .collect()
     })
 }

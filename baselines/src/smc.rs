@@ -74,11 +74,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use bekker_env_core::control::{ControlInput, Controller};
+use bekker_env_core::control::{ControlInput, Controller, load_saved_state, saved_state};
 use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
-use crate::pid::{PidGains, VelocityPid, VelocityPidKn, engaged, slip_command};
+use crate::pid::{PidGains, PidSnapshot, VelocityPid, VelocityPidKn, engaged, slip_command};
 
 /// The sliding surface (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -316,7 +316,7 @@ pub fn slip_dynamics(
 pub const MAX_MODEL_SLIP: f64 = 0.95;
 
 /// The SMC's internal state (all fixed-size: a step allocates nothing).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 struct SmcState {
     /// ∫e dt per wheel (integral surface).
     error_integral: [f64; NUM_WHEELS],
@@ -661,5 +661,25 @@ impl Controller for Smc {
 
     fn boxed_clone(&self) -> Box<dyn Controller> {
         Box::new(self.clone())
+    }
+
+    fn state_json(&self) -> serde_json::Value {
+        let s = (
+            self.state,
+            self.previous,
+            self.pid.snapshot(),
+            self.previous_pid.snapshot(),
+        );
+        saved_state("smc", &self.config, &s)
+    }
+
+    fn set_state_json(&mut self, state: &serde_json::Value) -> Result<()> {
+        let (s, previous, pid, previous_pid): (SmcState, SmcState, PidSnapshot, PidSnapshot) =
+            load_saved_state(state, "smc", &self.config)?;
+        self.state = s;
+        self.previous = previous;
+        self.pid.restore(&pid);
+        self.previous_pid.restore(&previous_pid);
+        Ok(())
     }
 }

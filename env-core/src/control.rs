@@ -8,6 +8,9 @@
 //! in the `bekker-baselines` crate; the env uses the trait for its `residual` action mode, and the
 //! baselines' policy helpers use it to act on single and vector envs.
 
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
 use crate::error::{CoreError, Result};
 use crate::observation::VectorSpec;
 use crate::rover::{NUM_WHEELS, RoverConfig, RoverOutputs};
@@ -18,7 +21,7 @@ pub const MEASURED_OBS: usize = 14;
 
 /// The measured part of the env's observation (its first [`MEASURED_OBS`] components), in SI
 /// units, as the observation carries them (sensor noise included, clipped to the spec's bounds).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Measurements {
     /// Wheel spin rates relative to their links, rad/s.
     pub spin_rate_rad_s: [f64; NUM_WHEELS],
@@ -119,6 +122,49 @@ pub trait Controller: Send + Sync + std::fmt::Debug {
     fn undo(&mut self);
     /// A fresh copy with the same state (for vector envs).
     fn boxed_clone(&self) -> Box<dyn Controller>;
+    /// The internal state (everything [`Controller::torques`] and [`Controller::undo`] read and
+    /// write), for the env's saved state: a JSON value naming the controller and its config (see
+    /// [`saved_state`]), so that [`Controller::set_state_json`] can refuse another one's state.
+    fn state_json(&self) -> serde_json::Value;
+    /// Restores a [`Controller::state_json`] of a controller of the same kind and config; refuses
+    /// anything else with an error, leaving the controller unchanged.
+    fn set_state_json(&mut self, state: &serde_json::Value) -> Result<()>;
+}
+
+/// A controller's saved state: `{"kind": …, "config": …, "state": …}`.
+pub fn saved_state<C: Serialize, S: Serialize>(
+    kind: &str,
+    config: &C,
+    state: &S,
+) -> serde_json::Value {
+    serde_json::json!({
+        "kind": kind,
+        "config": serde_json::to_value(config).unwrap_or_default(),
+        "state": serde_json::to_value(state).unwrap_or_default(),
+    })
+}
+
+/// The internal state of a [`saved_state`] value, checked to be of `kind` with `config`.
+pub fn load_saved_state<C: Serialize, S: DeserializeOwned>(
+    value: &serde_json::Value,
+    kind: &str,
+    config: &C,
+) -> Result<S> {
+    let bad = |why: String| CoreError::input("state", format!("base controller: {why}"));
+    let saved_kind = value.get("kind").and_then(|k| k.as_str()).unwrap_or("?");
+    if saved_kind != kind {
+        return Err(bad(format!(
+            "the state is of a {saved_kind:?} controller, this env's is {kind:?}"
+        )));
+    }
+    let own = serde_json::to_value(config).unwrap_or_default();
+    if value.get("config") != Some(&own) {
+        return Err(bad(format!(
+            "the state's {kind} has another config than this env's"
+        )));
+    }
+    let state = value.get("state").cloned().unwrap_or_default();
+    serde_json::from_value(state).map_err(|e| bad(format!("malformed state: {e}")))
 }
 
 impl Clone for Box<dyn Controller> {

@@ -41,6 +41,10 @@ pub use crate::reward::RewardTerms;
 use crate::reward::{Slides, StepOutcome, reward_terms};
 use crate::rover::{NUM_WHEELS, Rover};
 use crate::scenario::{ActionMode, ScenarioConfig};
+use crate::state::{
+    EnvState, EpisodeDraw, ProgressWindow, RngState, STATE_FORMAT, STATE_VERSION, from_hex,
+    scenario_fingerprint, to_hex,
+};
 use crate::terrain::Terrain;
 use crate::traction::{TractionTable, needed_slip};
 
@@ -59,6 +63,8 @@ pub enum EndReason {
     Immobilised,
     /// Time limit (truncated).
     TimeLimit,
+    /// The simulation failed (a vector env ends a sub-env whose step diverged; truncated).
+    Error,
 }
 
 impl EndReason {
@@ -70,6 +76,7 @@ impl EndReason {
             EndReason::TipOver => "tip-over",
             EndReason::Immobilised => "immobilised",
             EndReason::TimeLimit => "time-limit",
+            EndReason::Error => "error",
         }
     }
 
@@ -116,6 +123,35 @@ pub struct StepInfo {
 /// Draws a randomised reset may make before it reports the last draw's error.
 pub const MAX_DRAWS: usize = 32;
 
+/// The longest immobilised window, in env steps (`episode.immobile_time_s` over the control
+/// step): 2²⁴ entries of 4 bytes, 64 MiB per env. (The defaults need 201.)
+pub const MAX_PROGRESS_WINDOW: usize = 1 << 24;
+
+/// The immobilised window's length in env steps (at least 2), or a config error naming the
+/// fields when it would exceed [`MAX_PROGRESS_WINDOW`].
+fn progress_window_len(scenario: &ScenarioConfig) -> Result<usize> {
+    let steps = (scenario.episode.immobile_time_s / scenario.control_dt_s()).ceil() + 1.0;
+    if steps.is_nan() || steps > MAX_PROGRESS_WINDOW as f64 {
+        return Err(CoreError::config(
+            "episode.immobile_time_s",
+            format!(
+                "{} s over the control step of {} s (control.physics_dt_s × control.substeps) is \
+                 a window of {steps} steps; at most {MAX_PROGRESS_WINDOW} are allowed",
+                scenario.episode.immobile_time_s,
+                scenario.control_dt_s()
+            ),
+        ));
+    }
+    Ok((steps as usize).max(2))
+}
+
+/// The memory an env of `scenario` holds beyond its terrain, bytes (for the vector env's bound on
+/// N × this). An estimate from the struct's size and its window, within a few hundred bytes.
+pub fn estimated_env_bytes(scenario: &ScenarioConfig) -> Result<usize> {
+    let window = progress_window_len(scenario)?;
+    Ok(std::mem::size_of::<Env>() + window * std::mem::size_of::<f32>())
+}
+
 /// Number of always-present observation components.
 const BASE_OBS: usize = MEASURED_OBS;
 
@@ -161,6 +197,10 @@ pub struct Env {
     has_reset: bool,
     /// Per-episode scenario (differs from `scenario` when randomised).
     episode_scenario: Arc<ScenarioConfig>,
+    /// The seed the episode's terrain was built with (0 unless randomised).
+    terrain_seed: u64,
+    /// The last observation written (its first `obs_spec.len()` entries), for saved states.
+    last_obs: [f32; MAX_OBS],
 }
 
 impl Env {
@@ -225,9 +265,17 @@ impl Env {
             }
             _ => {}
         }
+        let ring = progress_window_len(&scenario)?;
         let rover = Rover::new(scenario.rover, base_terrain.clone(), scenario.start_x_m)?;
         let traction = traction_tables(&rover)?;
-        let ring = (scenario.episode.immobile_time_s / scenario.control_dt_s()).ceil() as usize + 1;
+        let mut progress_ring = Vec::new();
+        progress_ring.try_reserve_exact(ring).map_err(|e| {
+            CoreError::config(
+                "episode.immobile_time_s",
+                format!("cannot allocate the immobilised window of {ring} steps: {e}"),
+            )
+        })?;
+        progress_ring.resize(ring, 0.0);
         Ok(Self {
             obs_spec,
             action_spec,
@@ -241,13 +289,15 @@ impl Env {
             measured: Measurements::default(),
             episode_index: 0,
             start_x_m: 0.0,
-            progress_ring: vec![0.0; ring.max(2)],
+            progress_ring,
             ring_head: 0,
             ring_len: 0,
             last_torques: [0.0; NUM_WHEELS],
             last_info: StepInfo::default(),
             ended: EndReason::Running,
             has_reset: false,
+            terrain_seed: 0,
+            last_obs: [0.0; MAX_OBS],
         })
     }
 
@@ -323,6 +373,213 @@ impl Env {
         self.ended
     }
 
+    /// Whether the env has been reset (stepping needs it).
+    pub fn has_reset(&self) -> bool {
+        self.has_reset
+    }
+
+    /// The last observation written by [`Env::reset`] or [`Env::step`] (zeros before the first
+    /// reset).
+    pub fn last_observation(&self) -> &[f32] {
+        &self.last_obs[..self.obs_spec.len()]
+    }
+
+    /// Ends the episode as failed ([`EndReason::Error`], truncated): what a vector env does to a
+    /// sub-env whose step diverged (the state is the one before that step). The next step is
+    /// refused until a reset.
+    pub fn end_with_error(&mut self) {
+        if self.has_reset {
+            self.ended = EndReason::Error;
+            self.last_info.end_reason = EndReason::Error;
+        }
+    }
+
+    /// The env's saved state ([`crate::state`]): restoring it with [`Env::set_state`], on this env
+    /// or on another of the same scenario, continues bit for bit as this env would.
+    pub fn state(&self) -> EnvState {
+        let n = self.obs_spec.len();
+        let randomised = self.scenario.randomization.is_active() && self.has_reset;
+        EnvState {
+            format: STATE_FORMAT.to_string(),
+            version: STATE_VERSION,
+            bekker_version: env!("CARGO_PKG_VERSION").to_string(),
+            scenario_fingerprint: scenario_fingerprint(&self.scenario),
+            episode_index: self.episode_index,
+            has_reset: self.has_reset,
+            end_reason: self.ended,
+            rng: RngState {
+                seed_hex: to_hex(&self.rng.get_seed()),
+                stream: self.rng.get_stream(),
+                word_pos: self.rng.get_word_pos(),
+            },
+            episode: randomised.then(|| EpisodeDraw {
+                scenario: (*self.episode_scenario).clone(),
+                terrain_seed: self.terrain_seed,
+            }),
+            rover: self.rover.snapshot(),
+            start_x_m: self.start_x_m,
+            progress: ProgressWindow {
+                offsets_m: self.progress_ring.iter().map(|&x| f64::from(x)).collect(),
+                head: self.ring_head,
+                len: self.ring_len,
+            },
+            last_torques_nm: self.last_torques,
+            measurements: self.measured,
+            info: self.last_info,
+            observation: self.last_obs[..n].iter().map(|&x| f64::from(x)).collect(),
+            base_controller: self.base.as_ref().map(|b| b.state_json()),
+        }
+    }
+
+    /// Restores a saved state ([`Env::state`] of this env or of another env of the same
+    /// scenario). Refuses, leaving the env unchanged, a state of another scenario, one whose
+    /// base controller differs, or one that is malformed (wrong sizes, non-finite numbers).
+    pub fn set_state(&mut self, state: &EnvState) -> Result<()> {
+        let bad = |why: String| Err(CoreError::input("state", why));
+        if state.format != STATE_FORMAT || state.version != STATE_VERSION {
+            return bad(format!(
+                "format {:?} version {} is not {STATE_FORMAT:?} version {STATE_VERSION}",
+                state.format, state.version
+            ));
+        }
+        let own = scenario_fingerprint(&self.scenario);
+        if state.scenario_fingerprint != own {
+            return bad(format!(
+                "the state is of another scenario (fingerprint {}; this env's scenario is {own}): \
+                 restore it on an env built from the same scenario",
+                state.scenario_fingerprint
+            ));
+        }
+        let n = self.obs_spec.len();
+        let cap = self.progress_ring.len();
+        let p = &state.progress;
+        if state.observation.len() != n {
+            return bad(format!(
+                "the observation has {} elements, this env's has {n}",
+                state.observation.len()
+            ));
+        }
+        if p.offsets_m.len() != cap || p.head >= cap || p.len > cap {
+            return bad(format!(
+                "the progress window has {} entries (head {}, len {}), this env's has {cap}",
+                p.offsets_m.len(),
+                p.head,
+                p.len
+            ));
+        }
+        let m = &state.measurements;
+        let finite = state
+            .observation
+            .iter()
+            .chain(&p.offsets_m)
+            .chain(&state.last_torques_nm)
+            .chain(&[state.start_x_m])
+            .chain(&m.spin_rate_rad_s)
+            .chain(&m.torque_nm)
+            .chain(&m.slip_estimate)
+            .chain(&[
+                m.pitch_rad,
+                m.pitch_rate_rad_s,
+                m.bogie_rad,
+                m.speed_estimate_m_s,
+                m.commanded_speed_m_s,
+            ])
+            .all(|x| x.is_finite());
+        if !finite {
+            return bad("the state holds a non-finite number".to_string());
+        }
+        if state.base_controller.is_some() != self.base.is_some() {
+            return bad(format!(
+                "the state {} a base controller, this env {}",
+                if state.base_controller.is_some() {
+                    "has"
+                } else {
+                    "has no"
+                },
+                if self.base.is_some() {
+                    "has one"
+                } else {
+                    "has none"
+                },
+            ));
+        }
+        let mut rng = ChaCha8Rng::from_seed(from_hex(&state.rng.seed_hex)?);
+        rng.set_stream(state.rng.stream);
+        rng.set_word_pos(state.rng.word_pos);
+        // The episode's rover: this one, or one rebuilt on the saved draw's terrain.
+        let randomised = self.scenario.randomization.is_active();
+        let rebuilt = match (&state.episode, randomised && state.has_reset) {
+            (None, false) if randomised && self.has_reset => {
+                // A never-reset env's state on an env that has drawn an episode: the base rover.
+                let sc = &self.scenario;
+                let rover = Rover::new(sc.rover, self.base_terrain.clone(), sc.start_x_m)?;
+                let traction = self.traction_for(&rover)?;
+                Some((sc.clone(), rover, traction, 0))
+            }
+            (None, false) => None,
+            (Some(draw), true) => {
+                let same = *self.episode_scenario == draw.scenario
+                    && self.terrain_seed == draw.terrain_seed
+                    && self.has_reset;
+                if same {
+                    None
+                } else {
+                    draw.scenario.validate()?;
+                    let terrain = self.episode_terrain(&draw.scenario, draw.terrain_seed)?;
+                    let rover = Rover::new(draw.scenario.rover, terrain, draw.scenario.start_x_m)?;
+                    let traction = self.traction_for(&rover)?;
+                    Some((Arc::new(draw.scenario.clone()), rover, traction, draw.terrain_seed))
+                }
+            }
+            (Some(_), false) => return bad("the state has an episode draw, this env's scenario is not randomised (or the state was never reset)".to_string()),
+            (None, true) => return bad("the state has no episode draw, this env's scenario is randomised".to_string()),
+        };
+        let rover = match &rebuilt {
+            Some((_, rover, _, _)) => rover,
+            None => &self.rover,
+        };
+        rover.check_snapshot(&state.rover)?;
+        let base = match (&self.base, &state.base_controller) {
+            (Some(base), Some(saved)) => {
+                let mut base = base.clone();
+                base.set_state_json(saved)?;
+                Some(base)
+            }
+            _ => None,
+        };
+        // Everything checked: commit.
+        if let Some((episode, rover, traction, terrain_seed)) = rebuilt {
+            self.episode_scenario = episode;
+            self.rover = rover;
+            self.traction = traction;
+            self.terrain_seed = terrain_seed;
+        } else if !(randomised && state.has_reset) {
+            self.episode_scenario = self.scenario.clone();
+            self.terrain_seed = 0;
+        }
+        self.rover.restore(state.rover);
+        if base.is_some() {
+            self.base = base;
+        }
+        self.rng = rng;
+        self.episode_index = state.episode_index;
+        self.has_reset = state.has_reset;
+        self.ended = state.end_reason;
+        self.start_x_m = state.start_x_m;
+        for (o, &x) in self.progress_ring.iter_mut().zip(&p.offsets_m) {
+            *o = x as f32;
+        }
+        self.ring_head = p.head;
+        self.ring_len = p.len;
+        self.last_torques = state.last_torques_nm;
+        self.measured = state.measurements;
+        self.last_info = state.info;
+        for (o, &x) in self.last_obs.iter_mut().zip(&state.observation) {
+            *o = x as f32;
+        }
+        Ok(())
+    }
+
     /// Starts an episode. With `Some(seed)` the env's generator is re-seeded (Gymnasium
     /// semantics); with `None` it continues its stream. Draws the randomised scenario fields and
     /// the terrain seed, places the rover at rest and writes the first observation into `obs`
@@ -336,10 +593,11 @@ impl Env {
         if self.scenario.randomization.is_active() {
             // A new terrain or rover: rebuild (allocates; fixed scenarios never come here). A draw
             // whose fields clash (e.g. a ditch too deep for its drawn width) is redrawn.
-            let (episode, rover, traction) = self.draw_episode(&mut rng)?;
+            let (episode, rover, traction, terrain_seed) = self.draw_episode(&mut rng)?;
             self.rover = rover;
             self.traction = traction;
             self.episode_scenario = episode;
+            self.terrain_seed = terrain_seed;
         } else {
             let snapshot = self.rover.snapshot();
             if let Err(e) = self.rover.reset(self.scenario.start_x_m) {
@@ -377,7 +635,7 @@ impl Env {
     fn draw_episode(
         &self,
         rng: &mut ChaCha8Rng,
-    ) -> Result<(Arc<ScenarioConfig>, Rover, Arc<[TractionTable]>)> {
+    ) -> Result<(Arc<ScenarioConfig>, Rover, Arc<[TractionTable]>, u64)> {
         let randomization = &self.scenario.randomization;
         let mut last_error = None;
         for _ in 0..MAX_DRAWS {
@@ -390,28 +648,10 @@ impl Env {
                     } else {
                         0
                     };
-                    let new_terrain = randomization.terrain_seed
-                        || randomization
-                            .ranges
-                            .keys()
-                            .any(|k| k.starts_with("terrain"));
-                    let terrain = if new_terrain {
-                        Arc::new(episode.terrain.build(terrain_seed)?)
-                    } else {
-                        self.base_terrain.clone()
-                    };
+                    let terrain = self.episode_terrain(&episode, terrain_seed)?;
                     let rover = Rover::new(episode.rover, terrain, episode.start_x_m)?;
-                    let same_models = rover.config().wheel == self.rover.config().wheel
-                        && rover.config().side_mass_kg() * rover.config().gravity_m_s2
-                            == self.rover.config().side_mass_kg()
-                                * self.rover.config().gravity_m_s2
-                        && rover.terrain().soils() == self.rover.terrain().soils();
-                    let traction = if same_models {
-                        self.traction.clone()
-                    } else {
-                        traction_tables(&rover)?
-                    };
-                    Ok((Arc::new(episode), rover, traction))
+                    let traction = self.traction_for(&rover)?;
+                    Ok((Arc::new(episode), rover, traction, terrain_seed))
                 });
             match attempt {
                 Ok(done) => return Ok(done),
@@ -419,6 +659,36 @@ impl Env {
             }
         }
         Err(last_error.unwrap_or_else(|| CoreError::config("randomization", "no draw")))
+    }
+
+    /// The traction tables of `rover`: the current ones when its soils, wheel and load are
+    /// those of the current rover (building them is the dear part of a randomised reset).
+    fn traction_for(&self, rover: &Rover) -> Result<Arc<[TractionTable]>> {
+        let (a, b) = (rover.config(), self.rover.config());
+        let same_models = a.wheel == b.wheel
+            && a.side_mass_kg() * a.gravity_m_s2 == b.side_mass_kg() * b.gravity_m_s2
+            && rover.terrain().soils() == self.rover.terrain().soils();
+        if same_models {
+            Ok(self.traction.clone())
+        } else {
+            traction_tables(rover)
+        }
+    }
+
+    /// The episode's terrain for a randomised draw: rebuilt when the draw touches the terrain,
+    /// else the one built at construction.
+    fn episode_terrain(&self, episode: &ScenarioConfig, terrain_seed: u64) -> Result<Arc<Terrain>> {
+        let randomization = &self.scenario.randomization;
+        let new_terrain = randomization.terrain_seed
+            || randomization
+                .ranges
+                .keys()
+                .any(|k| k.starts_with("terrain"));
+        if new_terrain {
+            Ok(Arc::new(episode.terrain.build(terrain_seed)?))
+        } else {
+            Ok(self.base_terrain.clone())
+        }
     }
 
     fn check_obs_len(&self, obs: &[f32]) -> Result<()> {
@@ -669,6 +939,7 @@ impl Env {
         }
         let n = self.obs_spec.len();
         let clipped = self.obs_spec.emit(&mut v[..n], obs);
+        self.last_obs[..n].copy_from_slice(obs);
         self.measured = Measurements::from_vector(&std::array::from_fn(|i| v[i]));
         clipped
     }

@@ -64,6 +64,10 @@ pub enum CoreError {
         /// What was detected.
         reason: String,
     },
+    /// A long call was cancelled (the Python bindings cancel one when a signal handler raises,
+    /// e.g. Ctrl-C's `KeyboardInterrupt`). Nothing it would have returned is kept.
+    #[error("interrupted")]
+    Interrupted,
     /// An error at one element of a batch call; `index` is the flat (C-order) element index.
     #[error("at element {index}: {source}")]
     AtIndex {

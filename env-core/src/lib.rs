@@ -18,6 +18,7 @@
 //!   slip beyond the terrain's need);
 //! - [`traction`]: the slip the terrain needs (the reference of the reward's slip term);
 //! - [`metrics`]: episode statistics accumulated as the env steps;
+//! - [`state`]: saved env states (save, restore, clone) for planning and checkpoints;
 //! - [`vec_env`]: N sub-envs stepped in parallel with Gymnasium's autoreset modes;
 //! - [`drive`]: scripted drivers (speed hold) for examples and tests;
 //! - [`error`]: the crate's one error type.
@@ -36,6 +37,7 @@ pub mod reward;
 pub mod rover;
 pub mod scenario;
 pub mod soil;
+pub mod state;
 pub mod terrain;
 pub mod terramechanics;
 pub mod traction;

@@ -50,8 +50,10 @@ pub struct EpisodeStats {
     /// Σ over steps of max(|Tᵢ|/Nᵢ) over the wheels in contact, m.
     pub torque_per_load_sum: f64,
     /// Highest slip of each wheel over the whole episode.
+    #[serde(with = "unset_as_null")]
     pub peak_slip_all: [f64; NUM_WHEELS],
     /// Highest slip of each wheel from [`STARTUP_S`] on (−∞ before).
+    #[serde(with = "unset_as_null")]
     pub peak_slip_after_startup: [f64; NUM_WHEELS],
     /// Time the goal was reached, s (None until then).
     pub time_to_goal_s: Option<f64>,
@@ -187,5 +189,23 @@ impl EpisodeStats {
         } else {
             self.peak_slip_all
         }
+    }
+}
+
+/// JSON has no infinities: a peak not yet set (−∞) is written as `null` and read back as −∞.
+mod unset_as_null {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    use crate::rover::NUM_WHEELS;
+
+    pub(super) fn serialize<S: Serializer>(v: &[f64; NUM_WHEELS], s: S) -> Result<S::Ok, S::Error> {
+        v.map(|x| x.is_finite().then_some(x)).serialize(s)
+    }
+
+    pub(super) fn deserialize<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<[f64; NUM_WHEELS], D::Error> {
+        let v = <[Option<f64>; NUM_WHEELS]>::deserialize(d)?;
+        Ok(v.map(|x| x.unwrap_or(f64::NEG_INFINITY)))
     }
 }

@@ -545,7 +545,7 @@ pub struct Rover {
 }
 
 /// The stiff partials D, K and the contact stiffnesses of one evaluation, and their age.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 struct JacobianCache {
     damping: Mat7,
     stiffness: Mat7,
@@ -561,7 +561,7 @@ type Stiffnesses = [[f64; MAX_CONTACTS]; NUM_WHEELS];
 
 /// Which contact regions each wheel has: their count, soil and normal direction. Reused partials
 /// stay valid while it matches (see [`ContactKey::matches`]).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 struct ContactKey {
     counts: [usize; NUM_WHEELS],
     soils: [[usize; MAX_CONTACTS]; NUM_WHEELS],
@@ -585,13 +585,17 @@ impl ContactKey {
     }
 }
 
-/// What [`Rover::snapshot`] saves: the state, the outputs and the reused partials.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What [`Rover::snapshot`] saves: everything a step or a reset changes — the state, the
+/// outputs, the brakes and the reused partials. Serialisable (the env's saved state carries it),
+/// so a rover restored from it continues bit for bit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct RoverSnapshot {
     /// The dynamic state.
     pub state: RoverState,
     /// The outputs.
     pub outputs: RoverOutputs,
+    /// Locked wheels.
+    brakes: [bool; NUM_WHEELS],
     jacobian: Option<JacobianCache>,
 }
 
@@ -684,16 +688,82 @@ impl Rover {
         RoverSnapshot {
             state: self.state,
             outputs: self.outputs,
+            brakes: self.brakes,
             jacobian: self.jacobian,
         }
     }
 
-    /// Puts back a [`Self::snapshot`] taken from this rover: later steps are those that would have
-    /// followed it.
+    /// Puts back a [`Self::snapshot`] taken from this rover (or from one of the same config on the
+    /// same terrain): later steps are those that would have followed it.
     pub fn restore(&mut self, snapshot: RoverSnapshot) {
         self.state = snapshot.state;
         self.outputs = snapshot.outputs;
+        self.brakes = snapshot.brakes;
         self.jacobian = snapshot.jacobian;
+    }
+
+    /// Checks a snapshot from outside (a saved state) before [`Self::restore`]: every number
+    /// finite, contact counts and soil indices within range.
+    pub fn check_snapshot(&self, snapshot: &RoverSnapshot) -> Result<()> {
+        let s = &snapshot.state;
+        let p = s.pose;
+        let e = s.energy;
+        let o = &snapshot.outputs;
+        let mut numbers: Vec<f64> = vec![p.x_m, p.z_m, p.pitch_rad, p.bogie_rad, s.time_s];
+        numbers.extend([e.positive_j, e.absolute_j, e.net_j]);
+        numbers.extend(s.velocity);
+        numbers.extend([
+            o.pitch_rad,
+            o.pitch_rate_rad_s,
+            o.bogie_rad,
+            o.body_speed_m_s,
+        ]);
+        numbers.extend(o.body_velocity_w);
+        for w in &o.wheels {
+            numbers.extend([
+                w.slip,
+                w.normal_load_n,
+                w.drawbar_pull_n,
+                w.soil_torque_nm,
+                w.sinkage_m,
+                w.entry_angle_rad,
+                w.contact_angle_rad,
+                w.motor_torque_nm,
+                w.spin_rate_rad_s,
+                w.absolute_spin_rate_rad_s,
+                w.tangential_speed_m_s,
+            ]);
+        }
+        if let Some(j) = &snapshot.jacobian {
+            numbers.extend(j.damping.iter().chain(j.stiffness.iter()));
+            numbers.extend(j.normal_stiffness.iter().flatten());
+            numbers.extend(j.contacts.normal_x.iter().flatten());
+        }
+        if let Some(bad) = numbers.iter().find(|v| !v.is_finite()) {
+            return Err(CoreError::input(
+                "state",
+                format!("the rover state holds a non-finite number ({bad})"),
+            ));
+        }
+        let soils = self.models.len();
+        let bad_wheel = o
+            .wheels
+            .iter()
+            .any(|w| w.contacts > MAX_CONTACTS || w.soil_index >= soils);
+        let bad_key = snapshot.jacobian.is_some_and(|j| {
+            j.contacts.counts.iter().any(|&c| c > MAX_CONTACTS)
+                || j.contacts.soils.iter().flatten().any(|&k| k >= soils)
+        });
+        if bad_wheel || bad_key {
+            return Err(CoreError::input(
+                "state",
+                format!(
+                    "the rover state names a contact count above {MAX_CONTACTS} or a soil \
+                     beyond this terrain's {soils}"
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// Locks (true) or releases the wheels; a locked wheel's spin is held at zero.

@@ -14,6 +14,10 @@
 //!   0 and its terminated/truncated flags stay as they were at the end, until it is reset through
 //!   [`VecEnv::reset`] with a mask. (An evaluation steps every sub-env until all have ended.)
 //!
+//! Errors are per sub-env: a sub-env whose step diverges (a [`CoreError::Diverged`]) is ended
+//! at that step as truncated, with [`EndReason::Error`] and its error kept
+//! ([`VecEnv::error`]); the batch carries on.
+//!
 //! Sub-env i is seeded with `seed + i`, so its trajectory does not depend on N or on the number of
 //! threads: results are bit-identical for any thread count. A step allocates nothing (for
 //! scenarios without per-reset randomisation; a randomised autoreset rebuilds its terrain).
@@ -25,10 +29,44 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::control::Controller;
-use crate::env::{EndReason, Env, StepInfo, VectorSpec, action_spec, observation_spec};
+use crate::env::{
+    EndReason, Env, StepInfo, VectorSpec, action_spec, estimated_env_bytes, observation_spec,
+};
 use crate::error::{CoreError, Result};
 use crate::rover::NUM_WHEELS;
 use crate::scenario::ScenarioConfig;
+use crate::state::EnvState;
+
+/// The `format` field of a saved vector env state.
+pub const VEC_STATE_FORMAT: &str = "bekker-vec-env-state";
+
+/// The largest memory a vector env's sub-envs may hold together, bytes (2 GiB): `num_envs`
+/// times [`estimated_env_bytes`](crate::env::estimated_env_bytes) is checked against it before
+/// anything is allocated.
+pub const MAX_VEC_ENV_BYTES: usize = 2 << 30;
+
+/// A saved vector env state ([`VecEnv::full_state`]): each sub-env's [`EnvState`] and the last
+/// step's rewards and flags.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VecEnvState {
+    /// Always [`VEC_STATE_FORMAT`].
+    pub format: String,
+    /// [`crate::state::STATE_VERSION`] of the build that saved it.
+    pub version: u32,
+    /// The vector env's autoreset mode.
+    pub autoreset_mode: AutoresetMode,
+    /// Whether it has been reset.
+    pub has_reset: bool,
+    /// Each sub-env's state.
+    pub envs: Vec<EnvState>,
+    /// The last step's rewards.
+    pub rewards: Vec<f64>,
+    /// The last step's terminated flags.
+    pub terminated: Vec<bool>,
+    /// The last step's truncated flags.
+    pub truncated: Vec<bool>,
+}
 
 /// Gymnasium's autoreset modes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -46,8 +84,6 @@ pub enum AutoresetMode {
 /// What each sub-env did in the last call, besides the flat buffers.
 #[derive(Debug, Clone, Copy, Default)]
 struct Slot {
-    /// NEXT_STEP: the episode ended at the previous step; reset at this one.
-    needs_reset: bool,
     /// SAME_STEP: this step ended an episode; the final observation/info are kept.
     has_final: bool,
 }
@@ -128,6 +164,19 @@ impl VecEnv {
             ));
         }
         scenario.validate()?;
+        let per_env = estimated_env_bytes(&scenario)?;
+        let total = per_env as f64 * num_envs as f64;
+        if total > MAX_VEC_ENV_BYTES as f64 {
+            return Err(CoreError::config(
+                "num_envs",
+                format!(
+                    "{num_envs} sub-envs of ≈ {per_env} bytes each (episode.immobile_time_s sets \
+                     the immobilised window's size) need ≈ {:.2} GiB; at most {} GiB are allowed",
+                    total / f64::from(1u32 << 30),
+                    MAX_VEC_ENV_BYTES >> 30
+                ),
+            ));
+        }
         let scenario = Arc::new(scenario);
         // One terrain for all: immutable and shared.
         let terrain = Arc::new(scenario.terrain.build(0)?);
@@ -144,7 +193,14 @@ impl VecEnv {
             base.map(|b| b.boxed_clone()),
             specs,
         )?;
-        let envs = vec![first; num_envs];
+        let mut envs = Vec::new();
+        envs.try_reserve_exact(num_envs).map_err(|e| {
+            CoreError::config(
+                "num_envs",
+                format!("cannot allocate {num_envs} sub-envs: {e}"),
+            )
+        })?;
+        envs.extend(std::iter::repeat_n(first, num_envs));
         let obs_dim = envs[0].observation_spec().len();
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(num_threads)
@@ -362,8 +418,10 @@ impl VecEnv {
     ///
     /// Every action is checked before anything is stepped: a wrong length, a NaN or inf or a step
     /// before the first reset is an error that changes nothing. (DISABLED: ended sub-envs are
-    /// frozen, see the module docs.) A simulation error in sub-env i leaves that sub-env unchanged and is returned
-    /// after the others have stepped.
+    /// frozen, see the module docs.) A sub-env's own failure is not an error of the call: a
+    /// sub-env whose step diverges is ended there ([`EndReason::Error`], truncated, reward 0, its
+    /// observation and state those before the step) and autoreset like any ended episode; the
+    /// others' results are returned as usual. [`VecEnv::error`] gives each sub-env's error.
     pub fn step(&mut self, actions: &[f64]) -> Result<()> {
         let n = self.envs.len();
         if actions.len() != n * NUM_WHEELS {
@@ -423,52 +481,185 @@ impl VecEnv {
                     )| {
                         *err = None;
                         slot.has_final = false;
-                        if mode == AutoresetMode::Disabled && env.end_reason() != EndReason::Running
-                        {
+                        let running = env.end_reason() == EndReason::Running;
+                        if mode == AutoresetMode::Disabled && !running {
                             // Frozen until reset: no physics, reward 0, the end's flags kept.
                             *reward = 0.0;
                             return;
                         }
-                        if mode == AutoresetMode::NextStep && slot.needs_reset {
-                            if let Err(e) = env.reset(None, obs) {
-                                *err = Some(e);
-                                return;
-                            }
-                            slot.needs_reset = false;
+                        if !running {
+                            // NEXT_STEP: the episode ended at the previous step (SAME_STEP: an
+                            // autoreset that failed, or a restored state that had ended).
                             *reward = 0.0;
                             *term = false;
                             *trunc = false;
+                            if let Err(e) = env.reset(None, obs) {
+                                *trunc = true;
+                                *err = Some(e);
+                            }
                             return;
                         }
-                        match env.step(action, obs) {
+                        let ended = match env.step(action, obs) {
                             Ok((r, te, tr)) => {
                                 *reward = r;
                                 *term = te;
                                 *trunc = tr;
-                                if te || tr {
-                                    match mode {
-                                        AutoresetMode::NextStep => slot.needs_reset = true,
-                                        AutoresetMode::SameStep => {
-                                            if let Some((final_obs, final_info)) = finals.as_mut() {
-                                                final_obs.copy_from_slice(obs);
-                                                **final_info = *env.info();
-                                            }
-                                            slot.has_final = true;
-                                            if let Err(e) = env.reset(None, obs) {
-                                                *err = Some(e);
-                                            }
-                                        }
-                                        AutoresetMode::Disabled => {}
-                                    }
-                                }
+                                te || tr
                             }
-                            Err(e) => *err = Some(e),
+                            Err(e) => {
+                                // The sub-env is unchanged by the failed step: end it there.
+                                env.end_with_error();
+                                obs.copy_from_slice(env.last_observation());
+                                *reward = 0.0;
+                                *term = false;
+                                *trunc = true;
+                                *err = Some(e);
+                                true
+                            }
+                        };
+                        if ended && mode == AutoresetMode::SameStep {
+                            if let Some((final_obs, final_info)) = finals.as_mut() {
+                                final_obs.copy_from_slice(obs);
+                                **final_info = *env.info();
+                            }
+                            slot.has_final = true;
+                            if let Err(e) = env.reset(None, obs) {
+                                err.get_or_insert(e);
+                            }
                         }
                     },
                 );
         });
         self.step_time += started.elapsed();
-        self.first_error()
+        Ok(())
+    }
+
+    /// The error of sub-env `i` in the last [`VecEnv::step`], if it had one: its step diverged
+    /// (it was ended there, [`EndReason::Error`], truncated, reward 0, its observation the one
+    /// before the step) or its autoreset failed (it stays ended and is reset again at the next
+    /// step).
+    pub fn error(&self, i: usize) -> Option<&CoreError> {
+        self.errors.get(i).and_then(Option::as_ref)
+    }
+
+    /// The saved state of sub-env `i` ([`Env::state`]).
+    pub fn state(&self, i: usize) -> Result<EnvState> {
+        self.check_index(i)?;
+        Ok(self.envs[i].state())
+    }
+
+    /// Restores sub-env `i` from a saved state ([`Env::set_state`]: one of this scenario, from a
+    /// sub-env of a vector env or a single env). Its observation row becomes the state's, its
+    /// reward 0 and its flags those of the state's end; a state whose episode has ended is reset
+    /// at the next step (except with DISABLED, where it stays frozen). On error nothing changes.
+    pub fn set_state(&mut self, i: usize, state: &EnvState) -> Result<()> {
+        self.check_index(i)?;
+        let env = &mut self.envs[i];
+        env.set_state(state)?;
+        let d = self.obs_dim;
+        self.obs[i * d..(i + 1) * d].copy_from_slice(env.last_observation());
+        let end = env.end_reason();
+        self.rewards[i] = 0.0;
+        self.terminated[i] = end.is_terminal();
+        self.truncated[i] = matches!(end, EndReason::TimeLimit | EndReason::Error);
+        self.slots[i] = Slot::default();
+        self.errors[i] = None;
+        if state.has_reset {
+            self.has_reset = true;
+        }
+        Ok(())
+    }
+
+    /// The saved state of the whole vector env: every sub-env's state and the last step's
+    /// rewards and flags (what DISABLED's frozen sub-envs keep returning).
+    pub fn full_state(&self) -> VecEnvState {
+        VecEnvState {
+            format: VEC_STATE_FORMAT.to_string(),
+            version: crate::state::STATE_VERSION,
+            autoreset_mode: self.mode,
+            has_reset: self.has_reset,
+            envs: self.envs.iter().map(Env::state).collect(),
+            rewards: self.rewards.clone(),
+            terminated: self.terminated.clone(),
+            truncated: self.truncated.clone(),
+        }
+    }
+
+    /// Restores a [`VecEnv::full_state`] of a vector env of the same scenario, number of sub-envs
+    /// and autoreset mode. Checked in full first: on error nothing changes.
+    pub fn set_full_state(&mut self, state: &VecEnvState) -> Result<()> {
+        let n = self.envs.len();
+        if state.format != VEC_STATE_FORMAT || state.version != crate::state::STATE_VERSION {
+            return Err(CoreError::input(
+                "state",
+                format!(
+                    "format {:?} version {} is not a vector env state {VEC_STATE_FORMAT:?} \
+                     version {}",
+                    state.format,
+                    state.version,
+                    crate::state::STATE_VERSION
+                ),
+            ));
+        }
+        if state.envs.len() != n
+            || state.rewards.len() != n
+            || state.terminated.len() != n
+            || state.truncated.len() != n
+        {
+            return Err(CoreError::input(
+                "state",
+                format!(
+                    "the state has {} sub-envs, this vector env {n}",
+                    state.envs.len()
+                ),
+            ));
+        }
+        if state.autoreset_mode != self.mode {
+            return Err(CoreError::input(
+                "state",
+                format!(
+                    "the state's autoreset mode is {:?}, this vector env's {:?}",
+                    state.autoreset_mode, self.mode
+                ),
+            ));
+        }
+        if let Some(r) = state.rewards.iter().find(|r| !r.is_finite()) {
+            return Err(CoreError::input(
+                "state",
+                format!("a reward is {r} (must be finite)"),
+            ));
+        }
+        // Restore into copies, so that a bad sub-env state leaves every sub-env unchanged.
+        let mut envs = self.envs.clone();
+        for (i, (env, saved)) in envs.iter_mut().zip(&state.envs).enumerate() {
+            env.set_state(saved).map_err(|e| e.at_index(i))?;
+        }
+        self.envs = envs;
+        let d = self.obs_dim;
+        for (row, env) in self.obs.chunks_mut(d).zip(&self.envs) {
+            row.copy_from_slice(env.last_observation());
+        }
+        self.rewards.clone_from(&state.rewards);
+        self.terminated.clone_from(&state.terminated);
+        self.truncated.clone_from(&state.truncated);
+        self.slots.iter_mut().for_each(|s| *s = Slot::default());
+        self.errors.iter_mut().for_each(|e| *e = None);
+        self.has_reset = state.has_reset;
+        Ok(())
+    }
+
+    fn check_index(&self, i: usize) -> Result<()> {
+        if i < self.envs.len() {
+            Ok(())
+        } else {
+            Err(CoreError::input(
+                "index",
+                format!(
+                    "{i} is out of range: the vector env has {} sub-envs",
+                    self.envs.len()
+                ),
+            ))
+        }
     }
 
     /// The lowest-indexed sub-env error of the last parallel call, wrapped with its index.
