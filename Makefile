@@ -11,7 +11,7 @@ CARGO_TEST := cargo test --workspace --exclude bekker-bindings --release
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: help setup build test test-rust test-python lint demo leaderboard train bench clean
+.PHONY: help setup build test test-rust test-python lint demo leaderboard train bench soak clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -59,6 +59,9 @@ bench: build ## the peers (gymnasium[mujoco], envpool), criterion benchmarks of 
 	cargo bench -p bekker-env-core
 	$(PY) scripts/bench_python.py
 	$(PY) -m bekker bench
+
+soak: build ## 3 minutes of a 256-sub-env vector env with saved states and rollouts beside, printing resident memory; fails if it grows
+	$(PY) scripts/soak.py --minutes 3
 
 clean: ## remove build products and the venv
 	cargo clean

@@ -5,7 +5,7 @@
 use bekker_baselines::ControllerConfig;
 use bekker_baselines::policy::Policy;
 use bekker_baselines::rollout::{
-    EpisodeMetrics, Record, evaluate as evaluate_core, rollout as rollout_core,
+    EpisodeMetrics, Record, evaluate_cancellable, rollout_cancellable,
 };
 use std::borrow::Cow;
 
@@ -152,8 +152,9 @@ fn rollout<'py>(
 ) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyDict>)> {
     let scenario = parse_scenario(scenario_json)?;
     let config = resolve(controller_json)?;
-    let (trace, metrics) =
-        crate::detach(py, || rollout_core(&scenario, &config, seed)).map_err(to_py)?;
+    let (trace, metrics) = crate::detach_interruptible(py, |cancel| {
+        rollout_cancellable(&scenario, &config, seed, cancel)
+    })?;
     let d = PyDict::new(py);
     let n = trace.len();
     let col = |f: fn(&Record) -> f64| PyArray1::from_iter(py, trace.iter().map(f));
@@ -190,10 +191,9 @@ fn evaluate<'py>(
             "invalid argument `num_threads`: {num_threads} is out of range [0, 1024]"
         )));
     }
-    let all = crate::detach(py, || {
-        evaluate_core(&scenario, &config, &seeds, num_threads)
-    })
-    .map_err(to_py)?;
+    let all = crate::detach_interruptible(py, |cancel| {
+        evaluate_cancellable(&scenario, &config, &seeds, num_threads, cancel)
+    })?;
     let list = PyList::empty(py);
     for m in &all {
         list.append(metrics_dict(py, m)?)?;

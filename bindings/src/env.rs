@@ -2,10 +2,12 @@
 //! `VecEnv` (the Gymnasium classes in `bekker/envs.py` wrap these).
 
 use bekker_baselines::ControllerConfig;
+use bekker_env_core::CoreError;
 use bekker_env_core::control::Controller;
 use bekker_env_core::env::{Env, StepInfo, VectorSpec};
 use bekker_env_core::scenario::{ActionMode, BUILTIN_SCENARIOS, ScenarioConfig};
-use bekker_env_core::vec_env::{AutoresetMode, VecEnv};
+use bekker_env_core::state::EnvState;
+use bekker_env_core::vec_env::{AutoresetMode, VecEnv, VecEnvState};
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
@@ -280,6 +282,47 @@ impl PyEnv {
         self.inner.scenario().control_dt_s()
     }
 
+    /// The saved state (JSON text of the core's `EnvState`).
+    fn get_state(&self, py: Python<'_>) -> PyResult<String> {
+        let env = &self.inner;
+        crate::detach(py, || env.state().to_json()).map_err(to_py)
+    }
+
+    /// Restores a saved state (JSON text); on error the env is unchanged.
+    fn set_state(&mut self, py: Python<'_>, state_json: &str) -> PyResult<()> {
+        let env = &mut self.inner;
+        crate::detach(py, || {
+            EnvState::from_json(state_json).and_then(|state| env.set_state(&state))
+        })
+        .map_err(to_py)
+    }
+
+    /// Whether the env has been reset.
+    #[getter]
+    fn has_reset(&self) -> bool {
+        self.inner.has_reset()
+    }
+
+    /// An independent copy with the same state (a native clone: no serialisation).
+    fn clone(&self) -> Self {
+        Self {
+            inner: self.inner.clone(),
+            obs: self.obs.clone(),
+        }
+    }
+
+    /// The last observation (float32; zeros before the first reset).
+    fn last_observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
+        PyArray1::from_slice(py, self.inner.last_observation())
+    }
+
+    /// The most env steps an episode can last (the time limit over the control step; with a
+    /// randomised time limit, its range's upper end).
+    #[getter]
+    fn max_episode_steps(&self) -> u64 {
+        max_episode_steps(self.inner.scenario())
+    }
+
     /// Terrain heights h(x), m, at the given x (for rendering).
     fn terrain_heights(&self, xs: Vec<f64>) -> Vec<f64> {
         let terrain = self.inner.rover().terrain();
@@ -290,6 +333,37 @@ impl PyEnv {
     fn axle_positions(&self) -> Vec<[f64; 2]> {
         self.inner.rover().axle_positions().to_vec()
     }
+}
+
+/// The env steps until the time limit truncates an episode: the env ends it at the first step
+/// whose time reaches `time_limit_s − 1e-9` (the time advancing by the control step).
+fn max_episode_steps(scenario: &ScenarioConfig) -> u64 {
+    let limit = scenario
+        .randomization
+        .ranges
+        .get("episode.time_limit_s")
+        .map_or(scenario.episode.time_limit_s, |r| {
+            r[1].max(scenario.episode.time_limit_s)
+        });
+    let dt = scenario.control_dt_s();
+    let mut steps = ((limit - 1e-9) / dt).ceil().max(1.0) as u64;
+    // The env's time is accumulated one physics step at a time: count as it does near the end.
+    let at = |k: u64| {
+        let mut t = 0.0;
+        for _ in 0..k as usize * scenario.control.substeps {
+            t += scenario.control.physics_dt_s;
+        }
+        t
+    };
+    if steps < 1 << 16 {
+        while steps > 1 && at(steps - 1) >= limit - 1e-9 {
+            steps -= 1;
+        }
+        while at(steps) < limit - 1e-9 {
+            steps += 1;
+        }
+    }
+    steps
 }
 
 fn parse_mode(mode: &str) -> PyResult<AutoresetMode> {
@@ -457,6 +531,16 @@ impl PyVecEnv {
         let n = self.inner.num_envs();
         let rows: Vec<StepInfo> = (0..n).filter_map(|i| self.inner.info(i).copied()).collect();
         let d = infos_of(py, &rows)?;
+        let failed: Vec<bool> = (0..n).map(|i| self.inner.error(i).is_some()).collect();
+        if failed.iter().any(|&f| f) {
+            let messages = PyList::new(
+                py,
+                (0..n).map(|i| self.inner.error(i).map_or(String::new(), |e| e.to_string())),
+            )?;
+            let np = py.import("numpy")?;
+            d.set_item("error", np.call_method1("array", (messages,))?)?;
+            d.set_item("_error", PyArray1::from_slice(py, &failed))?;
+        }
         let finals: Vec<usize> = (0..n).filter(|&i| self.inner.has_final(i)).collect();
         if !finals.is_empty() {
             let obs_dim = self.inner.observation_spec().len();
@@ -503,6 +587,47 @@ impl PyVecEnv {
     #[getter]
     fn control_dt(&self) -> f64 {
         self.inner.scenario().control_dt_s()
+    }
+
+    /// The saved state of sub-env `index` (JSON text of the core's `EnvState`).
+    fn get_state(&self, py: Python<'_>, index: usize) -> PyResult<String> {
+        let env = &self.inner;
+        crate::detach(py, || env.state(index).and_then(|s| s.to_json())).map_err(to_py)
+    }
+
+    /// Restores sub-env `index` from a saved state (of a sub-env or a single env of this
+    /// scenario); on error nothing changes.
+    fn set_state(&mut self, py: Python<'_>, index: usize, state_json: &str) -> PyResult<()> {
+        let env = &mut self.inner;
+        crate::detach(py, || {
+            EnvState::from_json(state_json).and_then(|state| env.set_state(index, &state))
+        })
+        .map_err(to_py)
+    }
+
+    /// The saved state of the whole vector env (JSON text of the core's `VecEnvState`).
+    fn get_full_state(&self, py: Python<'_>) -> PyResult<String> {
+        let env = &self.inner;
+        crate::detach(py, || serde_json::to_string(&env.full_state()))
+            .map_err(|e| InputError::new_err(format!("cannot serialise the state: {e}")))
+    }
+
+    /// Restores a whole vector env's saved state; on error nothing changes.
+    fn set_full_state(&mut self, py: Python<'_>, state_json: &str) -> PyResult<()> {
+        let env = &mut self.inner;
+        crate::detach(py, || {
+            let state: VecEnvState = serde_json::from_str(state_json).map_err(|e| {
+                CoreError::input("state", format!("not a saved vector env state: {e}"))
+            })?;
+            env.set_full_state(&state)
+        })
+        .map_err(to_py)
+    }
+
+    /// The most env steps an episode can last.
+    #[getter]
+    fn max_episode_steps(&self) -> u64 {
+        max_episode_steps(self.inner.scenario())
     }
 
     /// Wall time spent inside the Rust batch step (the parallel section) since construction, s.

@@ -1,7 +1,9 @@
 //! `bekker._native` functions of the wheel–soil model (`bekker.terramechanics` wraps them).
 
 use bekker_env_core::terramechanics::ContactForces;
-use bekker_env_core::{SoilPreset, SoilSpec, Wheel, WongReece};
+use std::sync::atomic::Ordering;
+
+use bekker_env_core::{CoreError, SoilPreset, SoilSpec, Wheel, WongReece};
 use numpy::{PyArray1, PyArrayMethods, PyReadonlyArray1};
 use pyo3::prelude::*;
 
@@ -20,6 +22,20 @@ fn model(
         .and_then(|spec| spec.resolve("soil"))
         .map_err(to_py)?;
     WongReece::new(Wheel { radius_m, width_m }, soil, quadrature_points).map_err(to_py)
+}
+
+/// Elements per cancellation check of the batch calls (≈ 10 ms of force evaluations).
+const CHUNK: usize = 1 << 16;
+
+/// An element error of a chunk that starts at `offset`, re-indexed into the whole batch.
+fn shifted(e: CoreError, offset: usize) -> CoreError {
+    match e {
+        CoreError::AtIndex { index, source } => CoreError::AtIndex {
+            index: index + offset,
+            source,
+        },
+        other => other,
+    }
 }
 
 fn copy_in(argument: &str, array: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
@@ -56,7 +72,29 @@ fn wheel_forces<'py>(
     let model = model(radius_m, width_m, soil_json, quadrature_points)?;
     let (z, s) = (copy_in("sinkage", &sinkage_m)?, copy_in("slip", &slip)?);
     drop((sinkage_m, slip));
-    let rows = crate::detach(py, || model.forces_many(&z, &s)).map_err(to_py)?;
+    if z.len() != s.len() {
+        // The core's message names the lengths.
+        return Err(to_py(
+            model
+                .forces_many(&z, &s)
+                .err()
+                .unwrap_or(CoreError::Interrupted),
+        ));
+    }
+    let rows = crate::detach_interruptible(py, |cancel| {
+        let mut rows = Vec::with_capacity(z.len());
+        for (k, (zc, sc)) in z.chunks(CHUNK).zip(s.chunks(CHUNK)).enumerate() {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(CoreError::Interrupted);
+            }
+            rows.extend(
+                model
+                    .forces_many(zc, sc)
+                    .map_err(|e| shifted(e, k * CHUNK))?,
+            );
+        }
+        Ok(rows)
+    })?;
     Ok(columns(py, &rows))
 }
 
@@ -79,7 +117,24 @@ fn solve_sinkage<'py>(
     let model = model(radius_m, width_m, soil_json, quadrature_points)?;
     let (w, s) = (copy_in("load", &load_n)?, copy_in("slip", &slip)?);
     drop((load_n, slip));
-    let results = crate::detach(py, || model.solve_sinkage_many(&w, &s)).map_err(to_py)?;
+    if w.len() != s.len() {
+        return Err(to_py(
+            model
+                .solve_sinkage_many(&w, &s)
+                .err()
+                .unwrap_or(CoreError::Interrupted),
+        ));
+    }
+    let results = crate::detach_interruptible(py, |cancel| {
+        let mut out = Vec::with_capacity(w.len());
+        for (wc, sc) in w.chunks(CHUNK / 16).zip(s.chunks(CHUNK / 16)) {
+            if cancel.load(Ordering::Relaxed) {
+                return Err(CoreError::Interrupted);
+            }
+            out.extend(model.solve_sinkage_many(wc, sc)?);
+        }
+        Ok(out)
+    })?;
     let nan = ContactForces {
         normal_force_n: f64::NAN,
         drawbar_pull_n: f64::NAN,
@@ -96,7 +151,7 @@ fn solve_sinkage<'py>(
                 sinkage.push(sol.sinkage_m);
                 rows.push(sol.forces);
             }
-            Err(bekker_env_core::CoreError::LoadExceedsCapacity { .. }) if nan_on_failure => {
+            Err(CoreError::LoadExceedsCapacity { .. }) if nan_on_failure => {
                 sinkage.push(f64::NAN);
                 rows.push(nan);
             }

@@ -14,6 +14,8 @@ The physics lives in a Rust core (``bekker._native``); this package is its Pytho
 - :mod:`bekker.policies`: numpy policies (linear, MLP) and their files (:func:`load_policy`).
 - :mod:`bekker.terramechanics`: the Wong–Reece wheel–soil model, vectorised over numpy arrays.
 - :mod:`bekker.sb3`: an adapter to Stable-Baselines3's ``VecEnv`` (needs the ``sb3`` extra).
+- :class:`EnvState` (:mod:`bekker.state`): saved env states (``get_state`` / ``set_state``,
+  ``clone``, pickle) for planning, tree search and checkpoints.
 - :mod:`bekker.errors`: the exception classes.
 """
 
@@ -33,6 +35,7 @@ from bekker.errors import (
     SimulationError,
 )
 from bekker.policies import NumpyPolicy, load_policy
+from bekker.state import EnvState
 
 #: Gymnasium id of each built-in scenario.
 ENV_IDS: dict[str, str] = {
@@ -56,6 +59,7 @@ __all__ = [
     "BekkerError",
     "ConfigError",
     "ConvergenceError",
+    "EnvState",
     "InputError",
     "NoSolutionError",
     "NumpyPolicy",

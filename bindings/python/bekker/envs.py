@@ -16,6 +16,8 @@ tables built from the core's own specs when the module is imported (so they cann
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import json
 import math
 import os
@@ -29,7 +31,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from bekker import _native
-from bekker.errors import ConfigError, InputError
+from bekker.errors import ConfigError, InputError, ResetNeeded
+from bekker.state import EnvState, StateLike, state_text
 
 __all__ = ["RoverEnv", "RoverVectorEnv", "resolve_scenario", "scenario_names"]
 
@@ -71,9 +74,11 @@ def resolve_scenario(scenario: ScenarioLike = "flat", **overrides: Any) -> dict[
         base = patch.pop("base", None)
     else:
         patch, base = {}, str(scenario)
-    _merge(patch, overrides)
     try:
+        _merge(patch, overrides)
         text = json.dumps(patch, allow_nan=False, default=_json_scalar)
+    except RecursionError:
+        raise ConfigError("the scenario is nested too deeply to be a scenario") from None
     except (TypeError, ValueError) as exc:
         raise ConfigError(
             f"scenario overrides must be JSON numbers, strings, lists, dicts: {exc}"
@@ -162,9 +167,25 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         self.action_names: tuple[str, ...] = tuple(c["name"] for c in self._native.action_spec())
         self.render_mode = render_mode
         self.control_dt: float = self._native.control_dt
-        self.metadata = {**self.metadata, "render_fps": round(1.0 / self.control_dt)}
+        #: The most env steps an episode lasts (the time limit over ``control_dt``); also
+        #: ``spec.max_episode_steps`` of a ``gym.make`` env (which adds no TimeLimit wrapper: the
+        #: env truncates itself at its time limit).
+        self.max_episode_steps: int = self._native.max_episode_steps
+        self.metadata = {**self.metadata, "render_fps": _fps(self.control_dt)}
         self._needs_reset = True
         self._seeded = False
+
+    @property
+    def spec(self) -> gym.envs.registration.EnvSpec | None:
+        """The registry spec ``gym.make`` made this env from (None otherwise), with
+        ``max_episode_steps`` filled in from the scenario."""
+        return self.__dict__.get("_spec")
+
+    @spec.setter
+    def spec(self, value: gym.envs.registration.EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.max_episode_steps)
+        self.__dict__["_spec"] = value
 
     def _env(self) -> _native.Env:
         if self._native is None:
@@ -179,7 +200,10 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         ``None`` continues the stream. ``options`` is not used."""
         env = self._env()
         native_seed: int | None = None if seed is None else _check_seed(seed)
-        super().reset(seed=seed)
+        unknown = set(options or {})
+        if unknown:
+            raise InputError(f"unknown reset options {sorted(unknown)}; RoverEnv takes none")
+        super().reset(seed=native_seed)
         if native_seed is None and not self._seeded:
             # A first reset without a seed draws one from np_random (fresh entropy).
             native_seed = int(self.np_random.integers(0, 2**63))
@@ -194,7 +218,7 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         """Advances one control step (``control_dt`` seconds)."""
         env = self._env()
         if self._needs_reset:
-            raise gym.error.ResetNeeded("call reset() before step()")
+            raise ResetNeeded("call reset() before step()")
         a = _as_actions(action, (3,), "action")
         obs, reward, terminated, truncated, info = env.step(a)
         return obs, float(reward), bool(terminated), bool(truncated), info
@@ -215,6 +239,58 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         """The scenario of the current episode, with its randomised fields drawn."""
         result: dict[str, Any] = json.loads(self._env().episode_scenario_json())
         return result
+
+    def get_state(self) -> EnvState:
+        """The env's saved state (:class:`bekker.EnvState`): :meth:`set_state` on this env, or
+        on any env of the same scenario, continues bit for bit from here."""
+        return EnvState(self._env().get_state())
+
+    def set_state(self, state: StateLike) -> None:
+        """Restores a saved state (an :class:`~bekker.EnvState`, its bytes or its dict view).
+
+        Raises:
+            InputError: a state of another scenario or base controller, of another state
+                version, or malformed; the env is then unchanged.
+        """
+        env = self._env()
+        env.set_state(state_text(state))
+        self._needs_reset = not env.has_reset
+        self._seeded = self._seeded or env.has_reset
+
+    @property
+    def last_observation(self) -> npt.NDArray[np.float32]:
+        """The observation of the last reset or step (after :meth:`set_state`: the state's)."""
+        return self._env().last_observation()
+
+    def clone(self) -> RoverEnv:
+        """An independent copy in the same state (``copy.deepcopy(env)``)."""
+        return copy.deepcopy(self)
+
+    def __deepcopy__(self, memo: dict[int, Any]) -> RoverEnv:
+        new = self.__class__.__new__(self.__class__)
+        memo[id(self)] = new
+        for key, value in self.__dict__.items():
+            if key == "_native":
+                new.__dict__[key] = None if value is None else value.clone()
+            else:
+                new.__dict__[key] = copy.deepcopy(value, memo)
+        return new
+
+    def __getstate__(self) -> dict[str, Any]:
+        d = dict(self.__dict__)
+        native = d.pop("_native")
+        d["_native_state"] = None if native is None else native.get_state()
+        return d
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        d = dict(d)
+        text = d.pop("_native_state")
+        self.__dict__.update(d)
+        self._native = None
+        if text is not None:
+            native = _native.Env(json.dumps(self.scenario), _dumps_or_none(self.base_controller))
+            native.set_state(text)
+            self._native = native
 
 
 class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[Any]]):
@@ -257,9 +333,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
                 raise InputError(f"{name} must be an integer, got {value!r}")
             if not low <= value <= 1_000_000:
                 raise InputError(f"{name} = {value} is out of range: allowed [{low}, 1000000]")
-        mode = AutoresetMode(autoreset_mode) if isinstance(autoreset_mode, str) else autoreset_mode
-        if not isinstance(mode, AutoresetMode):
-            raise InputError(f"autoreset_mode must be an AutoresetMode, got {autoreset_mode!r}")
+        mode = _autoreset_mode(autoreset_mode)
         self.scenario: dict[str, Any] = resolve_scenario(scenario, **overrides)
         self.base_controller: dict[str, Any] | None = _base_controller(
             self.scenario, base_controller
@@ -285,8 +359,62 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         self.metadata = {**self.metadata, "autoreset_mode": mode}
         self.render_mode = None
         self.control_dt: float = self._native.control_dt
+        #: As :attr:`RoverEnv.max_episode_steps`.
+        self.max_episode_steps: int = self._native.max_episode_steps
+        self._num_threads = int(num_threads)
         self._needs_reset = True
         self._seeded = False
+
+    def get_state(self, index: int) -> EnvState:
+        """The saved state of sub-env ``index`` (:class:`bekker.EnvState`): it restores on this
+        sub-env, another sub-env or a single :class:`RoverEnv` of the same scenario."""
+        return EnvState(self._env().get_state(_check_index(index, self.num_envs)))
+
+    def set_state(self, index: int, state: StateLike) -> None:
+        """Restores sub-env ``index`` from a saved state. Its row of the observations becomes the
+        state's observation; a state whose episode has ended is reset at the next step (NEXT_STEP,
+        SAME_STEP) or stays frozen (DISABLED).
+
+        Raises:
+            InputError: a bad index, or a state of another scenario, base controller or state
+                version, or malformed; nothing is then changed.
+        """
+        self._env().set_state(_check_index(index, self.num_envs), state_text(state))
+        if json.loads(state_text(state)).get("has_reset"):
+            self._needs_reset = False
+            self._seeded = True
+
+    @property
+    def observations(self) -> npt.NDArray[np.float32]:
+        """The current observations (num_envs × obs_dim)."""
+        return self._env().observations()
+
+    def clone(self) -> RoverVectorEnv:
+        """An independent copy in the same state (``copy.deepcopy(env)``)."""
+        return copy.deepcopy(self)
+
+    def __getstate__(self) -> dict[str, Any]:
+        d = dict(self.__dict__)
+        native = d.pop("_native")
+        d["_native_state"] = None if native is None else native.get_full_state()
+        return d
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        d = dict(d)
+        text = d.pop("_native_state")
+        self.__dict__.update(d)
+        self._native = None
+        if text is not None:
+            mode = self.metadata["autoreset_mode"]
+            native = _native.VecEnv(
+                json.dumps(self.scenario),
+                self.num_envs,
+                self._num_threads,
+                mode.value,
+                _dumps_or_none(self.base_controller),
+            )
+            native.set_full_state(text)
+            self._native = native
 
     def _env(self) -> _native.VecEnv:
         if self._native is None:
@@ -306,13 +434,19 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         env = self._env()
         base_seed: int | None
         each: list[int] | None = None
-        if isinstance(seed, Sequence) and all(s is None for s in seed):
+        if isinstance(seed, np.ndarray) and seed.ndim == 1:
+            seed = seed.tolist()
+        if (
+            isinstance(seed, Sequence)
+            and not isinstance(seed, str)
+            and all(s is None for s in seed)
+        ):
             seed = None  # Gymnasium allows a list of Nones
         if seed is None:
             base_seed = None
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
             base_seed = _check_seed(int(seed))
-        elif isinstance(seed, Sequence):
+        elif isinstance(seed, Sequence) and not isinstance(seed, str):
             if len(seed) != self.num_envs or any(s is None for s in seed):
                 raise InputError(
                     f"a list of seeds must hold num_envs = {self.num_envs} ints (one per sub-env), "
@@ -360,7 +494,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         """Steps every sub-env with its row of ``actions`` (shape ``(num_envs, 3)``)."""
         env = self._env()
         if self._needs_reset:
-            raise gym.error.ResetNeeded("call reset() before step()")
+            raise ResetNeeded("call reset() before step()")
         a = _as_actions(actions, (self.num_envs, 3), "actions")
         obs, rewards, terminated, truncated = env.step(a)
         return obs, rewards, terminated, truncated, self._infos()
@@ -416,13 +550,44 @@ def _resolve_controller(controller: str | Mapping[str, Any], what: str) -> dict[
     return result
 
 
+_AUTORESET_MODES = {m.name.replace("_", "").lower(): m for m in AutoresetMode}
+
+
+def _autoreset_mode(value: AutoresetMode | str) -> AutoresetMode:
+    """An autoreset mode from the enum or any spelling of its name or value ("SAME_STEP",
+    "same_step", "same-step", "SameStep")."""
+    if isinstance(value, AutoresetMode):
+        return value
+    if isinstance(value, str):
+        key = value.replace("_", "").replace("-", "").lower()
+        if key in _AUTORESET_MODES:
+            return _AUTORESET_MODES[key]
+    names = ", ".join(m.name for m in AutoresetMode)
+    raise InputError(f"autoreset_mode must be an AutoresetMode or one of {names}, got {value!r}")
+
+
+def _check_index(index: int, num_envs: int) -> int:
+    if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+        raise InputError(f"a sub-env index must be an integer, got {index!r}")
+    if not 0 <= index < num_envs:
+        raise InputError(f"sub-env index {index} is out of range [0, {num_envs})")
+    return int(index)
+
+
+def _fps(control_dt: float) -> int | float:
+    """Frames per second of one frame per control step: an int when it is one (20 for 0.05 s),
+    else the exact float (0.25 for 4 s)."""
+    fps = 1.0 / control_dt
+    return round(fps) if abs(fps - round(fps)) < 1e-9 and fps >= 1 else fps
+
+
 def _dumps_or_none(value: dict[str, Any] | None) -> str | None:
     return None if value is None else json.dumps(value)
 
 
 def _check_seed(seed: int) -> int:
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
-        raise InputError(f"seed must be an integer in [0, 2**64), got {seed!r}")
+        raise InputError(f"seed must be an integer in [0, 2**64) or None, got {seed!r}")
     return int(seed)
 
 

@@ -6,12 +6,15 @@ the builtin a caller would catch anyway: bad configuration and bad arguments are
 
 from __future__ import annotations
 
+import gymnasium as gym
+
 __all__ = [
     "BekkerError",
     "ConfigError",
     "ConvergenceError",
     "InputError",
     "NoSolutionError",
+    "ResetNeeded",
     "SimulationError",
 ]
 
@@ -41,3 +44,7 @@ class ConvergenceError(BekkerError, RuntimeError):
 class SimulationError(BekkerError, RuntimeError):
     """The simulation left its valid domain (a runaway or non-finite state); the state is left as
     it was before the failing step."""
+
+
+class ResetNeeded(BekkerError, gym.error.ResetNeeded):
+    """A step before the first reset (Gymnasium's ``ResetNeeded``, which it subclasses)."""
