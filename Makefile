@@ -44,8 +44,9 @@ lint: build ## cargo fmt/clippy/doc, ruff check/format, mypy, stubtest
 	$(VENV)/bin/mypy
 	$(PY) -m mypy.stubtest bekker._native
 
-demo: build ## the main job: the paper's slope and ditch experiments with the baselines → ./results (plots, CSV, table)
+demo: build ## the main job: the paper's slope and ditch experiments with the baselines → ./results (plots, CSV, table, a video of the ditch)
 	$(PY) -m bekker reproduce --out results
+	$(PY) -m bekker video --scenario paper-ditch --controller smc --seconds 45 --every 2 --speed 4 --out results/ditch_smc.mp4
 
 leaderboard: build ## every baseline and reference policy on traction-v1's test split → results/benchmark (≈ 1 min)
 	$(PY) -m bekker evaluate --baselines all --out results/benchmark

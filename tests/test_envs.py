@@ -232,7 +232,7 @@ def test_lifecycle_errors() -> None:
         (lambda: gym.make("bekker/Flat-v1", colour="red"), bekker.ConfigError, "colour"),
         (lambda: bekker.RoverEnv("moon"), bekker.ConfigError, "unknown scenario"),
         (lambda: gym.make("bekker/Moon-v0"), gym.error.NameNotFound, "Moon"),
-        (lambda: bekker.RoverEnv("flat", render_mode="human"), bekker.InputError, "render_mode"),
+        (lambda: bekker.RoverEnv("flat", render_mode="ansi"), bekker.InputError, "render_mode"),
         (lambda: bekker.RoverVectorEnv("flat", 0), bekker.InputError, "num_envs"),
         (lambda: bekker.RoverVectorEnv("flat", -5), bekker.InputError, "num_envs"),
         (
@@ -279,10 +279,13 @@ def test_render_rgb_array() -> None:
     env.reset(seed=0)
     frame = env.render()
     assert frame is not None
-    assert frame.shape == (200, 400, 3)
+    assert frame.shape == (320, 640, 3)
     assert frame.dtype == np.uint8
-    assert (frame == 255).any()  # sky
-    assert (frame != 255).any()  # soil, wheels, links
+    from bekker.render import SKY
+
+    sky = np.all(frame == SKY, axis=-1)
+    assert sky.any()
+    assert not sky.all()
 
 
 @pytest.mark.parametrize("context", ["fork", "spawn"])

@@ -2,6 +2,8 @@
 //! draws), states of other scenarios or versions are refused and change nothing, and a vector env's
 //! sub-env whose step diverges is ended on its own while the others go on.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test panics
+
 use bekker_env_core::CoreError;
 use bekker_env_core::env::{EndReason, Env};
 use bekker_env_core::scenario::ScenarioConfig;

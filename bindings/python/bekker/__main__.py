@@ -96,10 +96,10 @@ def reference_comparison() -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] in (["evaluate"], ["train"]):
-        from bekker import benchmark, train
+    if argv[:1] in (["evaluate"], ["train"], ["video"]):
+        from bekker import benchmark, train, video
 
-        command = benchmark.main if argv[0] == "evaluate" else train.main
+        command = {"evaluate": benchmark.main, "train": train.main, "video": video.main}[argv[0]]
         try:
             return command(argv[1:])
         except BekkerError as exc:
@@ -138,6 +138,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     compare.add_argument("--threads", type=int, default=0, help="threads (default: one per core)")
     sub.add_parser("evaluate", help="policies on a benchmark suite (see evaluate --help)")
     sub.add_parser("train", help="ARS, CMA-ES or PPO on a suite's train split (see train --help)")
+    sub.add_parser("video", help="a baseline or a saved policy to MP4 or GIF (see video --help)")
     bench = sub.add_parser(
         "bench", help="throughput beside MuJoCo and EnvPool envs, kernels, memory"
     )

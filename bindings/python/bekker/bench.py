@@ -80,6 +80,8 @@ class Results:
     kernels: dict[str, float] = field(default_factory=dict)
     outside_rust_fraction: float = float("nan")
     memory_per_env_bytes: float = float("nan")
+    #: Median time of one rendered 640 × 320 frame of the ditch crossing, ms.
+    render_frame_ms: float = float("nan")
     missing: list[str] = field(default_factory=list)
     #: How it was measured: trials per row, the N of the overhead row, the memory range.
     trials: int = 5
@@ -328,7 +330,28 @@ def run(*, quick: bool = False, progress: Callable[[str], None] | None = print) 
     say(f"outside the Rust batch: {res.outside_rust_fraction:.1%} of a vector step")
     res.memory_per_env_bytes = memory_per_env(*res.memory_range)
     say(f"memory: {res.memory_per_env_bytes / 1024:.2f} KiB per sub-env")
+    res.render_frame_ms = render_frame_ms(20 if quick else 200)
+    say(f"render: {res.render_frame_ms:.2f} ms per 640 × 320 frame")
     return res
+
+
+def render_frame_ms(frames: int) -> float:
+    """Median time of ``render()`` at 640 × 320 over ``frames`` steps of the SMC crossing the
+    paper's ditch (the frames with the most in view: ruts, three contacts, the walls), ms."""
+    from bekker import baselines
+    from bekker.envs import RoverEnv
+
+    env = RoverEnv("paper-ditch", render_mode="rgb_array", width=640, height=320)
+    act = baselines.smc(env)
+    obs, _ = env.reset(seed=0)
+    times = []
+    for k in range(280 + frames):  # the front wheel reaches the ditch at ≈ 14 s
+        obs, *_ = env.step(act(obs))
+        if k >= 280:
+            start = time.perf_counter()
+            env.render()
+            times.append(time.perf_counter() - start)
+    return 1e3 * statistics.median(times)
 
 
 def _threads(count: int) -> str:
@@ -434,6 +457,8 @@ def markdown(res: Results) -> str:
         f"{res.outside_rust_fraction:.1%} |",
         f"| memory per sub-env (RSS, {res.memory_range[0]:,} → {res.memory_range[1]:,}) | "
         f"{res.memory_per_env_bytes / 1024:.2f} KiB |",
+        f"| one rendered 640 × 320 frame (`render()`, the ditch crossing) | "
+        f"{res.render_frame_ms:.2f} ms |",
     ]
     n = 256
     measured = {

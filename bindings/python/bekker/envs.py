@@ -37,7 +37,7 @@ from bekker.state import EnvState, StateLike, state_text
 __all__ = ["RoverEnv", "RoverVectorEnv", "resolve_scenario", "scenario_names"]
 
 ScenarioLike = Union[str, "os.PathLike[str]", Mapping[str, Any]]
-_RENDER_MODES = ["rgb_array"]
+_RENDER_MODES = ["human", "rgb_array"]
 
 
 def scenario_names() -> tuple[str, ...]:
@@ -130,9 +130,14 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
 
     Args:
         scenario: a built-in name, a JSON file path or a mapping (default ``"flat"``).
-        render_mode: ``None`` or ``"rgb_array"`` (a side view as an H × W × 3 uint8 array).
+        render_mode: ``None``, ``"rgb_array"`` (:meth:`render` returns the side view as a
+            ``height`` × ``width`` × 3 uint8 array; see :mod:`bekker.render` for what it shows) or
+            ``"human"`` (a pygame window at ``metadata["render_fps"]``, updated at every step).
         base_controller: ``residual`` mode only: the controller the actions add to, a name or a
             config mapping (see :func:`bekker.baselines.controller_config`); default the SMC.
+        width, height: the rendered frame's size, px (default 640 × 320).
+        render_options: :class:`bekker.render.SideView` options: ``view_width_m`` (2.4),
+            ``camera`` (``"follow"`` or ``"fixed"``), ``sinkage_exaggeration`` (4).
         **overrides: scenario sections to merge in (``episode={"time_limit_s": 30}``).
     """
 
@@ -145,6 +150,9 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         *,
         render_mode: str | None = None,
         base_controller: str | Mapping[str, Any] | None = None,
+        width: int = 640,
+        height: int = 320,
+        render_options: Mapping[str, Any] | None = None,
         **overrides: Any,
     ) -> None:
         _check_render_mode(render_mode)
@@ -174,6 +182,42 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         self.metadata = {**self.metadata, "render_fps": _fps(self.control_dt)}
         self._needs_reset = True
         self._seeded = False
+        #: The name the rendered heads-up display gives the driver (the video command sets it to
+        #: the controller's or policy's name; residual mode starts with its base controller's).
+        self.render_label: str = (
+            "" if self.base_controller is None else f"{self.base_controller['kind']} + residual"
+        )
+        self._render_args = (
+            width,
+            height,
+            None if render_options is None else dict(render_options),
+        )
+        self._viewer: Any = None
+        self._make_viewer()
+
+    def _make_viewer(self) -> None:
+        from bekker.render import Viewer
+
+        width, height, options = self._render_args
+        self._viewer = (
+            None
+            if self.render_mode is None
+            else Viewer(
+                self.scenario["rover"],
+                self.render_mode,
+                width,
+                height,
+                options,
+                float(self.metadata["render_fps"]),
+            )
+        )
+
+    def _render_hook(self, dt_s: float) -> None:
+        """Keeps the view's history (wheel angles, ruts) and refreshes the human window."""
+        if self._viewer is not None:
+            self._viewer.observe(self._env().render_data(), dt_s)
+            if self.render_mode == "human":
+                self.render()
 
     @property
     def spec(self) -> gym.envs.registration.EnvSpec | None:
@@ -210,6 +254,7 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         obs, info = env.reset(native_seed)
         self._seeded = True
         self._needs_reset = False
+        self._render_hook(0.0)
         return obs, info
 
     def step(
@@ -221,17 +266,25 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
             raise ResetNeeded("call reset() before step()")
         a = _as_actions(action, (3,), "action")
         obs, reward, terminated, truncated, info = env.step(a)
+        self._render_hook(self.control_dt)
         return obs, float(reward), bool(terminated), bool(truncated), info
 
     def render(self) -> npt.NDArray[np.uint8] | None:
-        """A side view (``rgb_array``): terrain, wheels and links, 200 × 400 pixels."""
-        if self.render_mode is None:
+        """The side view (:mod:`bekker.render`): with ``rgb_array`` the frame, ``height`` ×
+        ``width`` × 3 uint8; with ``human`` it is shown in the window (and None returned)."""
+        if self._viewer is None:
             gym.logger.warn("render() called with render_mode=None")
             return None
-        return _render_side_view(self._env())
+        frame: npt.NDArray[np.uint8] = self._viewer.frame([self._env()], self.render_label)
+        if self.render_mode == "human":
+            self._viewer.show(frame, f"bekker: {self.scenario.get('name', 'rover')}")
+            return None
+        return frame
 
     def close(self) -> None:
-        """Releases the native env; calling it again does nothing."""
+        """Releases the native env (and closes the human window); calling it again does nothing."""
+        if self._viewer is not None:
+            self._viewer.close()
         self._native = None
 
     @property
@@ -272,13 +325,15 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         for key, value in self.__dict__.items():
             if key == "_native":
                 new.__dict__[key] = None if value is None else value.clone()
-            else:
+            elif key != "_viewer":
                 new.__dict__[key] = copy.deepcopy(value, memo)
+        new._make_viewer()  # a fresh view (and window) of its own
         return new
 
     def __getstate__(self) -> dict[str, Any]:
         d = dict(self.__dict__)
         native = d.pop("_native")
+        d.pop("_viewer", None)
         d["_native_state"] = None if native is None else native.get_state()
         return d
 
@@ -286,6 +341,7 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         d = dict(d)
         text = d.pop("_native_state")
         self.__dict__.update(d)
+        self._make_viewer()
         self._native = None
         if text is not None:
             native = _native.Env(json.dumps(self.scenario), _dumps_or_none(self.base_controller))
@@ -301,7 +357,9 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         num_envs: number of sub-envs.
         num_threads: threads of the Rust pool (0, the default: one per core).
         autoreset_mode: a :class:`gymnasium.vector.AutoresetMode` or its name; default NEXT_STEP.
-        render_mode: ``None`` (vector rendering is not provided).
+        render_mode: ``None``, ``"rgb_array"`` (:meth:`render` returns a grid of the first
+            sub-envs' side views, tiled into ``width`` × ``height``) or ``"human"`` (that grid in
+            a pygame window).
         base_controller: as for :class:`RoverEnv` (``residual`` mode; default the SMC).
         **overrides: scenario sections to merge in.
 
@@ -311,7 +369,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012 (as in Gymnasium)
-        "render_modes": [],
+        "render_modes": _RENDER_MODES,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
 
@@ -324,10 +382,12 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
         base_controller: str | Mapping[str, Any] | None = None,
+        width: int = 1280,
+        height: int = 640,
+        render_options: Mapping[str, Any] | None = None,
         **overrides: Any,
     ) -> None:
-        if render_mode is not None:
-            raise InputError("RoverVectorEnv does not render; use render_mode=None")
+        _check_render_mode(render_mode)
         for name, value, low in (("num_envs", num_envs, 1), ("num_threads", num_threads, 0)):
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
                 raise InputError(f"{name} must be an integer, got {value!r}")
@@ -357,13 +417,64 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.metadata = {**self.metadata, "autoreset_mode": mode}
-        self.render_mode = None
+        self.render_mode = render_mode
         self.control_dt: float = self._native.control_dt
+        self.metadata["render_fps"] = _fps(self.control_dt)
+        self._render_args = (
+            width,
+            height,
+            None if render_options is None else dict(render_options),
+        )
+        self._viewer: Any = None
+        self._make_viewer()
         #: As :attr:`RoverEnv.max_episode_steps`.
         self.max_episode_steps: int = self._native.max_episode_steps
         self._num_threads = int(num_threads)
         self._needs_reset = True
         self._seeded = False
+
+    def _make_viewer(self) -> None:
+        from bekker.render import Viewer
+
+        width, height, options = self._render_args
+        options = dict(options or {})
+        options.setdefault("tiles", min(self.num_envs, 16))
+        self._viewer = (
+            None
+            if self.render_mode is None
+            else Viewer(
+                self.scenario["rover"],
+                self.render_mode,
+                width,
+                height,
+                options,
+                float(self.metadata["render_fps"]),
+                tiles=self.num_envs,
+            )
+        )
+
+    def _render_hook(self, dt_s: float) -> None:
+        if self._viewer is not None:
+            env = self._env()
+            for k in range(len(self._viewer.views)):
+                self._viewer.observe(env.render_data(k), dt_s, k)
+            if self.render_mode == "human":
+                self.render()
+
+    def render(self) -> npt.NDArray[np.uint8] | None:  # type: ignore[override]
+        """The first sub-envs' side views in a grid (``render_options["tiles"]``, default up
+        to 16): the frame with ``rgb_array``; shown in the window with ``human``."""
+        if self._viewer is None:
+            gym.logger.warn("render() called with render_mode=None")
+            return None
+        env = self._env()
+        sources = [_SubEnv(env, k) for k in range(len(self._viewer.views))]
+        frame = self._viewer.frame(sources)
+        if self.render_mode == "human":
+            self._viewer.show(frame, f"bekker: {self.num_envs} sub-envs")
+            return None
+        frame_: npt.NDArray[np.uint8] = frame
+        return frame_
 
     def get_state(self, index: int) -> EnvState:
         """The saved state of sub-env ``index`` (:class:`bekker.EnvState`): it restores on this
@@ -396,6 +507,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
     def __getstate__(self) -> dict[str, Any]:
         d = dict(self.__dict__)
         native = d.pop("_native")
+        d.pop("_viewer", None)
         d["_native_state"] = None if native is None else native.get_full_state()
         return d
 
@@ -403,6 +515,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         d = dict(d)
         text = d.pop("_native_state")
         self.__dict__.update(d)
+        self._make_viewer()
         self._native = None
         if text is not None:
             mode = self.metadata["autoreset_mode"]
@@ -480,6 +593,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         obs = env.reset(base_seed, mask) if each is None else env.reset_seeds(each, mask)
         self._seeded = True
         self._needs_reset = False
+        self._render_hook(0.0)
         return obs, self._infos()
 
     def step(
@@ -497,6 +611,7 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
             raise ResetNeeded("call reset() before step()")
         a = _as_actions(actions, (self.num_envs, 3), "actions")
         obs, rewards, terminated, truncated = env.step(a)
+        self._render_hook(self.control_dt)
         return obs, rewards, terminated, truncated, self._infos()
 
     def _infos(self) -> dict[str, Any]:
@@ -515,8 +630,25 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         return infos
 
     def close_extras(self, **kwargs: Any) -> None:
-        """Releases the native vector env."""
+        """Releases the native vector env (and closes the human window)."""
+        if self._viewer is not None:
+            self._viewer.close()
         self._native = None
+
+
+class _SubEnv:
+    """Sub-env ``k`` of a native vector env, seen as the renderer's source."""
+
+    def __init__(self, env: _native.VecEnv, k: int) -> None:
+        self.env, self.k = env, k
+
+    def render_data(self) -> dict[str, Any]:
+        return self.env.render_data(self.k)
+
+    def terrain_profile(
+        self, x0: float, x1: float, n: int
+    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.uint32]]:
+        return self.env.terrain_profile(self.k, x0, x1, n)
 
 
 def _base_controller(
@@ -622,36 +754,6 @@ def _as_actions(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> npt.
         bad = np.argwhere(~np.isfinite(array))[0].tolist()
         raise InputError(f"`{name}` must be finite: element {bad} is {array[tuple(bad)]}")
     return np.ascontiguousarray(array)
-
-
-def _render_side_view(env: _native.Env) -> npt.NDArray[np.uint8]:
-    """A 200 × 400 side view centred on the rover: the soil, the wheels and the links."""
-    height, width, scale = 200, 400, 160.0  # pixels per metre
-    image = np.full((height, width, 3), 255, dtype=np.uint8)
-    axles = np.asarray(env.axle_positions())
-    centre = axles.mean(axis=0)
-    radius = json.loads(env.scenario_json())["rover"]["wheel"]["radius_m"]
-
-    def to_px(x: npt.NDArray[np.float64], z: npt.NDArray[np.float64]) -> tuple[Any, Any]:
-        col = ((x - centre[0]) * scale + width / 2).astype(int)
-        row = (height / 2 - (z - centre[1]) * scale).astype(int)
-        return row, col
-
-    yy, xx = np.mgrid[0:height, 0:width]
-    xs = centre[0] + (np.arange(width) - width / 2) / scale
-    ground_rows, _ = to_px(xs, np.asarray(env.terrain_heights(xs.tolist())))
-    image[yy >= ground_rows[None, :]] = (194, 178, 128)
-    for ax, az in axles:
-        r_px, c_px = to_px(np.array([ax]), np.array([az]))
-        inside = (yy - r_px[0]) ** 2 + (xx - c_px[0]) ** 2 <= (radius * scale) ** 2
-        image[inside] = (90, 90, 90)
-    for a, b in ((0, 1), (1, 2)):
-        t = np.linspace(0.0, 1.0, 200)
-        pts = axles[a][None, :] * (1 - t[:, None]) + axles[b][None, :] * t[:, None]
-        r_px, c_px = to_px(pts[:, 0], pts[:, 1] + 0.15)
-        ok = (r_px >= 0) & (r_px < height) & (c_px >= 0) & (c_px < width)
-        image[r_px[ok], c_px[ok]] = (200, 40, 40)
-    return image
 
 
 #: What each info key holds (the single env's info; the vector env's has one array per key, with
