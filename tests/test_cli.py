@@ -73,3 +73,23 @@ def test_compare_prints_a_row_per_controller(capsys) -> None:  # type: ignore[no
     assert "| proposed (smc) |" in printed
     assert "| smc cascade |" in printed
     assert "(2/2)" in printed or "(1/2)" in printed or "(0/2)" in printed
+
+
+def test_version_and_a_closed_pipe() -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "bekker", "--version"], capture_output=True, text=True, check=True
+    )
+    assert done.stdout.startswith("bekker ")
+    # A reader that stops early (`| head -1`) ends the command without a traceback.
+    with subprocess.Popen(
+        [sys.executable, "-m", "bekker", "wheel-table", "--slips", *["0.1"] * 4000],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    ) as proc:
+        assert proc.stdout is not None
+        assert proc.stderr is not None
+        proc.stdout.readline()
+        proc.stdout.close()
+        err = proc.stderr.read().decode()
+        proc.wait(timeout=60)
+    assert "Traceback" not in err, err

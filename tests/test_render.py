@@ -170,3 +170,16 @@ def test_bad_render_arguments_are_input_errors() -> None:
         bekker.RoverEnv("flat", render_mode="rgb_array", render_options={"zoom": 2})
     with pytest.raises(bekker.InputError, match="render_mode"):
         bekker.RoverEnv("flat", render_mode="ansi")
+
+
+def test_the_video_command_records_a_saved_policy(tmp_path: pathlib.Path) -> None:
+    pytest.importorskip("imageio.v2")
+    from bekker.__main__ import main
+
+    # A linear policy giving 0.5 on every wheel whatever it sees (W = 0, b = 0.5).
+    path = tmp_path / "constant.npz"
+    bekker.NumpyPolicy([(np.zeros((3, 14)), np.full(3, 0.5))], np.zeros(14), np.ones(14)).save(path)
+    out = tmp_path / "run.gif"
+    assert main(["video", "--scenario", "flat", "--policy", str(path), "--out", str(out),
+                 "--seconds", "0.5", "--width", "320", "--height", "160"]) == 0  # fmt: skip
+    assert out.stat().st_size > 0

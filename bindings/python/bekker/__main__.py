@@ -15,6 +15,8 @@ Commands:
     train         a policy by ARS, CMA-ES or PPO (SB3) on a suite's train split, validated, the
                   best iterate written as a numpy policy with its learning curve and leaderboard
                   (``python -m bekker train --help``).
+    video         a baseline or a saved policy driving a scenario, recorded to MP4 or GIF
+                  (``python -m bekker video --help``).
     wheel-table   the Wong–Reece wheel–soil table: sinkage, drawbar pull and torque against slip
                   for a wheel carrying a load, solved from the static single-wheel problem.
 """
@@ -22,6 +24,7 @@ Commands:
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -95,6 +98,18 @@ def reference_comparison() -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The command line; returns the exit status."""
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        # The reader went away (`python -m bekker wheel-table | head`): stop quietly, as
+        # command-line tools do (Python's recipe: send what is left to /dev/null).
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+
+
+def _main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] in (["evaluate"], ["train"], ["video"]):
         from bekker import benchmark, train, video
@@ -105,7 +120,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         except BekkerError as exc:
             print(f"bekker: error: {exc}", file=sys.stderr)
             return 2
+    from bekker._native import __version__
+
     parser = argparse.ArgumentParser(prog="bekker", description=__doc__.splitlines()[0])
+    parser.add_argument("--version", action="version", version=f"bekker {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     wheel = sub.add_parser("wheel-table", help="print the wheel–soil table")
     wheel.add_argument("--radius", type=float, default=0.15, help="wheel radius, m (0.15)")
