@@ -103,20 +103,36 @@ def test_a_soil_patch_changes_the_ground_colour() -> None:
     assert tuple(inside) == SOIL_COLOURS[1]
 
 
-def test_consecutive_frames_differ_on_flat_ground_while_the_rover_moves() -> None:
-    env = bekker.RoverEnv("flat", render_mode="rgb_array")
+def _ground_change(camera: str) -> float:
+    """The share of the ground band's pixels (the ticks and the texture, in the columns no wheel
+    covers in either frame) that change between two consecutive frames of a rover driving on
+    flat ground."""
+    env = bekker.RoverEnv("flat", render_mode="rgb_array", render_options={"camera": camera})
     env.reset(seed=0)
     _drive(env, 0.6, 40)
-    h = env.render()
-    _drive(env, 0.6, 1)
-    k = env.render()
+    frames, wheel_cols = [], []
+    for _ in range(2):
+        _drive(env, 0.6, 1)
+        frames.append(env.render())
+        wheel_cols += [_view(env).to_pixels(*a)[0] for a in env._env().axle_positions()]
+    h, k = frames
     assert h is not None
     assert k is not None
-    ground = slice(
-        int(0.55 * h.shape[0]), int(0.9 * h.shape[0])
-    )  # below the rover, above the legend
-    changed = np.any(h[ground] != k[ground], axis=-1).mean()
-    assert changed > 0.01, f"only {changed:.2%} of the ground pixels changed"
+    view = _view(env)
+    cols = np.arange(h.shape[1])
+    clear = np.all(
+        np.abs(cols[:, None] - np.array(wheel_cols)) > 1.3 * view.radius_m * view.scale, axis=1
+    )
+    surface = int(view.to_pixels(0.0, 0.0)[1])
+    band = slice(surface + 2, surface + 26)
+    return float(np.any(h[band][:, clear] != k[band][:, clear], axis=-1).mean())
+
+
+def test_consecutive_frames_differ_on_flat_ground_while_the_rover_moves() -> None:
+    # The camera follows the rover, so the ground's ticks and texture move under it ...
+    assert _ground_change("follow") > 0.02
+    # ... and with the camera fixed the same pixels stay: what changed above was the ground.
+    assert _ground_change("fixed") == 0.0
 
 
 def test_the_vector_env_renders_a_grid_of_its_sub_envs() -> None:

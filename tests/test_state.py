@@ -25,14 +25,21 @@ def _actions(n: int, seed: int = 0, width: int = 0) -> np.ndarray:
     return np.random.default_rng(seed).uniform(-1.0, 1.0, shape)
 
 
+def _info_bits(info: dict[str, Any]) -> str:
+    """An info dict as text that differs whenever a value's bits do."""
+    return repr(sorted((k, np.asarray(v).tobytes()) for k, v in info.items()))
+
+
 def _run(env: Any, actions: np.ndarray) -> list[Any]:
-    """Every observation and reward, resetting (no seed: the env's own stream) at episode ends."""
+    """Every observation, reward and info, resetting (no seed: the env's own stream) at episode
+    ends."""
     out: list[Any] = []
     for a in actions:
-        obs, reward, terminated, truncated, _ = env.step(a)
-        out += [obs.tobytes(), reward]
+        obs, reward, terminated, truncated, info = env.step(a)
+        out += [obs.tobytes(), reward, _info_bits(info)]
         if terminated or truncated:
-            out.append(env.reset()[0].tobytes())
+            obs, info = env.reset()
+            out += [obs.tobytes(), _info_bits(info)]
     return out
 
 
@@ -100,6 +107,10 @@ def test_a_state_of_another_scenario_version_or_shape_is_refused_and_changes_not
         env.set_state(torn)
     with pytest.raises(InputError, match="not a saved env state"):
         env.set_state(b"\xff\xfe")
+    huge = before.to_dict()
+    huge["progress"]["offsets_m"][0] = 1e300  # a finite f64, but no f32
+    with pytest.raises(InputError, match="f32"):
+        env.set_state(huge)
     with pytest.raises(InputError, match="EnvState"):
         env.set_state(42)  # type: ignore[arg-type]
     residual = RoverEnv("paper-slope", control={"action_mode": "residual"})
@@ -174,6 +185,29 @@ def test_vector_env_pickle_deepcopy_and_per_sub_env_states(mode: str) -> None:
         env.get_state(3)
     with pytest.raises(InputError, match="another scenario"):
         env.set_state(1, RoverEnv("flat").get_state())
+
+
+def test_a_sub_env_restored_to_a_fresh_state_must_be_reset_before_stepping() -> None:
+    env = RoverVectorEnv("flat", 2)
+    env.reset(seed=0)
+    env.set_state(0, RoverEnv("flat").get_state())
+    before = env.observations.copy()
+    with pytest.raises(InputError, match="sub-env 0 has never been reset"):
+        env.step(np.zeros((2, 3)))
+    assert np.array_equal(env.observations, before)
+    env.reset(options={"reset_mask": np.array([True, False])})
+    env.step(np.zeros((2, 3)))
+
+
+def test_states_equal_exactly_when_their_bits_do() -> None:
+    env = RoverEnv("flat")
+    env.reset(seed=0)
+    a = env.get_state()
+    d = a.to_dict()
+    d["start_x_m"] = -0.0 if d["start_x_m"] == 0.0 and str(d["start_x_m"]) != "-0.0" else 0.0
+    b = EnvState.from_dict(d)
+    assert (a == b) == (hash(a) == hash(b))
+    assert a != b
 
 
 def test_bekker_exports_the_state_class() -> None:

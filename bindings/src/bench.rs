@@ -81,7 +81,7 @@ fn kernel_timings<'py>(py: Python<'py>, trials: usize) -> PyResult<Bound<'py, Py
             }
         }
         Ok([wheel_ns, partials_ns, substeps[0], substeps[1]])
-    })
+    })?
     .map_err(to_py)?;
     let d = PyDict::new(py);
     d.set_item("wheel_forces_ns", result[0])?;

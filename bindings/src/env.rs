@@ -227,6 +227,11 @@ fn terrain_profile<'py>(
     }
     let terrain = env.rover().terrain();
     let step = (x1 - x0) / (n - 1) as f64;
+    if !step.is_finite() {
+        return Err(InputError::new_err(format!(
+            "invalid argument `terrain_profile`: the span {x0} … {x1} m is too wide"
+        )));
+    }
     let xs = (0..n).map(|k| x0 + step * k as f64);
     let heights = PyArray1::from_iter(py, xs.clone().map(|x| terrain.height(x)));
     let soils = PyArray1::from_iter(py, xs.map(|x| terrain.soil_index(x) as u32));
@@ -282,7 +287,7 @@ impl PyEnv {
         seed: Option<u64>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
         let (env, obs) = (&mut self.inner, &mut self.obs);
-        crate::detach(py, || env.reset(seed, obs)).map_err(to_py)?;
+        crate::detach(py, || env.reset(seed, obs))?.map_err(to_py)?;
         Ok((
             PyArray1::from_slice(py, &self.obs),
             info_dict(py, self.inner.info())?,
@@ -308,7 +313,7 @@ impl PyEnv {
         drop(action);
         let (env, obs) = (&mut self.inner, &mut self.obs);
         let (reward, terminated, truncated) =
-            crate::detach(py, || env.step(&a, obs)).map_err(to_py)?;
+            crate::detach(py, || env.step(&a, obs))?.map_err(to_py)?;
         Ok((
             PyArray1::from_slice(py, &self.obs),
             reward,
@@ -348,7 +353,7 @@ impl PyEnv {
     /// The saved state (JSON text of the core's `EnvState`).
     fn get_state(&self, py: Python<'_>) -> PyResult<String> {
         let env = &self.inner;
-        crate::detach(py, || env.state().to_json()).map_err(to_py)
+        crate::detach(py, || env.state().to_json())?.map_err(to_py)
     }
 
     /// Restores a saved state (JSON text); on error the env is unchanged.
@@ -356,7 +361,7 @@ impl PyEnv {
         let env = &mut self.inner;
         crate::detach(py, || {
             EnvState::from_json(state_json).and_then(|state| env.set_state(&state))
-        })
+        })?
         .map_err(to_py)
     }
 
@@ -416,7 +421,9 @@ impl PyEnv {
 }
 
 /// The env steps until the time limit truncates an episode: the env ends it at the first step
-/// whose time reaches `time_limit_s − 1e-9` (the time advancing by the control step).
+/// whose time reaches `time_limit_s − 1e-9`, its time accumulated one physics step at a time,
+/// which this replays (up to 2²² physics steps; beyond, the quotient of the limit and the control
+/// step, which the accumulated rounding can only move by a step in episodes that long).
 fn max_episode_steps(scenario: &ScenarioConfig) -> u64 {
     let limit = scenario
         .randomization
@@ -425,25 +432,23 @@ fn max_episode_steps(scenario: &ScenarioConfig) -> u64 {
         .map_or(scenario.episode.time_limit_s, |r| {
             r[1].max(scenario.episode.time_limit_s)
         });
-    let dt = scenario.control_dt_s();
-    let mut steps = ((limit - 1e-9) / dt).ceil().max(1.0) as u64;
-    // The env's time is accumulated one physics step at a time: count as it does near the end.
-    let at = |k: u64| {
-        let mut t = 0.0;
-        for _ in 0..k as usize * scenario.control.substeps {
-            t += scenario.control.physics_dt_s;
+    let end = limit - 1e-9;
+    let substeps = scenario.control.substeps.max(1);
+    let h = scenario.control.physics_dt_s;
+    let quotient = (end / scenario.control_dt_s()).ceil().max(1.0);
+    if quotient * substeps as f64 > f64::from(1u32 << 22) {
+        return quotient as u64;
+    }
+    let (mut t, mut steps) = (0.0, 0u64);
+    loop {
+        for _ in 0..substeps {
+            t += h;
         }
-        t
-    };
-    if steps < 1 << 16 {
-        while steps > 1 && at(steps - 1) >= limit - 1e-9 {
-            steps -= 1;
-        }
-        while at(steps) < limit - 1e-9 {
-            steps += 1;
+        steps += 1;
+        if t >= end {
+            return steps;
         }
     }
-    steps
 }
 
 fn parse_mode(mode: &str) -> PyResult<AutoresetMode> {
@@ -466,6 +471,34 @@ pub struct PyVecEnv {
 }
 
 impl PyVecEnv {
+    /// Resets (see `reset` and `reset_seeds`). A reset expected to last beyond ≈ 0.25 s (a
+    /// randomised scenario rebuilds a terrain per sub-env, ≈ 4 ms each) runs interruptibly: Ctrl-C
+    /// cancels it, putting every sub-env back, and raises `KeyboardInterrupt`.
+    fn reset_any(
+        &mut self,
+        py: Python<'_>,
+        seed: Option<u64>,
+        seeds: Option<&[u64]>,
+        use_mask: bool,
+    ) -> PyResult<()> {
+        let n = self.inner.num_envs();
+        let randomised = self.inner.scenario().randomization.is_active();
+        let long = if randomised { n >= 64 } else { n >= 8192 };
+        let (env, mask) = (&mut self.inner, &self.mask);
+        let mask = use_mask.then_some(mask.as_slice());
+        if long {
+            crate::detach_interruptible(py, |cancel| {
+                env.reset_cancellable(seed, seeds, mask, cancel)
+            })
+        } else {
+            crate::detach(py, || match seeds {
+                Some(all) => env.reset_seeds(all, mask),
+                None => env.reset(seed, mask),
+            })?
+            .map_err(to_py)
+        }
+    }
+
     /// Copies a reset mask into the kept buffer; whether one was given.
     fn copy_mask(&mut self, mask: Option<PyReadonlyArray1<'_, bool>>) -> PyResult<bool> {
         Ok(match mask {
@@ -509,7 +542,7 @@ impl PyVecEnv {
         let inner = crate::detach(py, || match base {
             Some(b) => VecEnv::with_base_controller(scenario, num_envs, num_threads, mode, &*b),
             None => VecEnv::new(scenario, num_envs, num_threads, mode),
-        })
+        })?
         .map_err(to_py)?;
         Ok(Self {
             actions: vec![0.0; num_envs * 3],
@@ -540,9 +573,7 @@ impl PyVecEnv {
         mask: Option<PyReadonlyArray1<'py, bool>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let use_mask = self.copy_mask(mask)?;
-        let (env, mask) = (&mut self.inner, &self.mask);
-        crate::detach(py, || env.reset(seed, use_mask.then_some(mask.as_slice())))
-            .map_err(to_py)?;
+        self.reset_any(py, seed, None, use_mask)?;
         self.observations(py)
     }
 
@@ -555,11 +586,7 @@ impl PyVecEnv {
         mask: Option<PyReadonlyArray1<'py, bool>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let use_mask = self.copy_mask(mask)?;
-        let (env, mask) = (&mut self.inner, &self.mask);
-        crate::detach(py, || {
-            env.reset_seeds(&seeds, use_mask.then_some(mask.as_slice()))
-        })
-        .map_err(to_py)?;
+        self.reset_any(py, None, Some(&seeds), use_mask)?;
         self.observations(py)
     }
 
@@ -588,7 +615,7 @@ impl PyVecEnv {
         }
         drop(actions);
         let (env, a) = (&mut self.inner, &self.actions);
-        crate::detach(py, || env.step(a)).map_err(to_py)?;
+        crate::detach(py, || env.step(a))?.map_err(to_py)?;
         Ok((
             self.observations(py)?,
             PyArray1::from_slice(py, self.inner.rewards()),
@@ -672,7 +699,7 @@ impl PyVecEnv {
     /// The saved state of sub-env `index` (JSON text of the core's `EnvState`).
     fn get_state(&self, py: Python<'_>, index: usize) -> PyResult<String> {
         let env = &self.inner;
-        crate::detach(py, || env.state(index).and_then(|s| s.to_json())).map_err(to_py)
+        crate::detach(py, || env.state(index).and_then(|s| s.to_json()))?.map_err(to_py)
     }
 
     /// Restores sub-env `index` from a saved state (of a sub-env or a single env of this
@@ -681,14 +708,14 @@ impl PyVecEnv {
         let env = &mut self.inner;
         crate::detach(py, || {
             EnvState::from_json(state_json).and_then(|state| env.set_state(index, &state))
-        })
+        })?
         .map_err(to_py)
     }
 
     /// The saved state of the whole vector env (JSON text of the core's `VecEnvState`).
     fn get_full_state(&self, py: Python<'_>) -> PyResult<String> {
         let env = &self.inner;
-        crate::detach(py, || serde_json::to_string(&env.full_state()))
+        crate::detach(py, || serde_json::to_string(&env.full_state()))?
             .map_err(|e| InputError::new_err(format!("cannot serialise the state: {e}")))
     }
 
@@ -700,7 +727,7 @@ impl PyVecEnv {
                 CoreError::input("state", format!("not a saved vector env state: {e}"))
             })?;
             env.set_full_state(&state)
-        })
+        })?
         .map_err(to_py)
     }
 

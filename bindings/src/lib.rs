@@ -19,9 +19,13 @@ mod terramechanics;
 /// Runs `f` with the GIL released: the one helper every long native call goes through.
 ///
 /// Inputs must already be copied into Rust-owned memory; no numpy borrow may be held across it.
-pub(crate) fn detach<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> T {
-    py.detach(f)
+/// A panic in `f` becomes a `BekkerError` (no panic crosses into Python).
+pub(crate) fn detach<T: Send>(py: Python<'_>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
+    py.detach(|| std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)))
+        .map_err(|_| errors::BekkerError::new_err(PANIC_MESSAGE))
 }
+
+const PANIC_MESSAGE: &str = "internal error: a native call panicked (please report it)";
 
 /// How often a long call's caller checks for signals, ms (Ctrl-C then raises within this plus
 /// one control step of the work).
@@ -69,9 +73,7 @@ pub(crate) fn detach_interruptible<T: Send>(
     }
     match result {
         Ok(Ok(out)) => out.map_err(errors::to_py),
-        _ => Err(errors::BekkerError::new_err(
-            "internal error: a native call panicked (please report it)",
-        )),
+        _ => Err(errors::BekkerError::new_err(PANIC_MESSAGE)),
     }
 }
 

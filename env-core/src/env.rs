@@ -468,6 +468,15 @@ impl Env {
             ));
         }
         let m = &state.measurements;
+        // The f32 buffers must hold their values: finite as f32, not only as f64.
+        let f32_finite = state
+            .observation
+            .iter()
+            .chain(&p.offsets_m)
+            .all(|&x| (x as f32).is_finite());
+        if !f32_finite {
+            return bad("the observation or progress window holds a value beyond f32".to_string());
+        }
         let finite = state
             .observation
             .iter()

@@ -23,6 +23,7 @@
 //! scenarios without per-reset randomisation; a randomised autoreset rebuilds its terrain).
 
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::iter::Either;
 use rayon::prelude::*;
@@ -329,12 +330,37 @@ impl VecEnv {
     /// does); later ones continue each sub-env's stream. Rewards and flags of reset sub-envs are
     /// cleared, and so is every sub-env's final observation/info.
     pub fn reset(&mut self, seed: Option<u64>, mask: Option<&[bool]>) -> Result<()> {
-        self.reset_with(Seeds::Consecutive(seed), mask)
+        self.reset_with(Seeds::Consecutive(seed), mask, None)
     }
 
     /// As [`Self::reset`], with sub-env i seeded `seeds[i]` (any values, repeats allowed: two
     /// sub-envs given one seed run the same episode, as antithetic rollouts want).
     pub fn reset_seeds(&mut self, seeds: &[u64], mask: Option<&[bool]>) -> Result<()> {
+        self.check_seeds(seeds)?;
+        self.reset_with(Seeds::Each(seeds), mask, None)
+    }
+
+    /// As [`Self::reset`] (with `seeds`: [`Self::reset_seeds`]), checking `cancel` before each
+    /// sub-env's reset: once it is set, every sub-env reset so far is put back as it was and the
+    /// call fails with [`CoreError::Interrupted`], changing nothing. (A backup of each sub-env is
+    /// kept while it resets: for the long resets of randomised scenarios and large batches.)
+    pub fn reset_cancellable(
+        &mut self,
+        seed: Option<u64>,
+        seeds: Option<&[u64]>,
+        mask: Option<&[bool]>,
+        cancel: &AtomicBool,
+    ) -> Result<()> {
+        match seeds {
+            Some(all) => {
+                self.check_seeds(all)?;
+                self.reset_with(Seeds::Each(all), mask, Some(cancel))
+            }
+            None => self.reset_with(Seeds::Consecutive(seed), mask, Some(cancel)),
+        }
+    }
+
+    fn check_seeds(&self, seeds: &[u64]) -> Result<()> {
         if seeds.len() != self.envs.len() {
             return Err(CoreError::input(
                 "seeds",
@@ -345,10 +371,15 @@ impl VecEnv {
                 ),
             ));
         }
-        self.reset_with(Seeds::Each(seeds), mask)
+        Ok(())
     }
 
-    fn reset_with(&mut self, seeds: Seeds<'_>, mask: Option<&[bool]>) -> Result<()> {
+    fn reset_with(
+        &mut self,
+        seeds: Seeds<'_>,
+        mask: Option<&[bool]>,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<()> {
         let n = self.envs.len();
         if let Some(m) = mask
             && m.len() != n
@@ -376,11 +407,29 @@ impl VecEnv {
                 format!("{s} + {} (the last sub-env's seed) overflows u64", n - 1),
             ));
         }
+        // What a cancelled reset puts back: the flat buffers now, each sub-env as it resets.
+        let saved = cancel.map(|_| {
+            (
+                self.slots.clone(),
+                self.rewards.clone(),
+                self.terminated.clone(),
+                self.truncated.clone(),
+            )
+        });
+        let mut backups: Vec<Option<Env>> = Vec::new();
+        if cancel.is_some() {
+            backups.resize_with(n, || None);
+        }
         for slot in &mut self.slots {
             slot.has_final = false;
         }
         let d = self.obs_dim;
         let errors = &mut self.errors;
+        let backup_slots = if cancel.is_some() {
+            Either::Left(backups.par_iter_mut().map(Some))
+        } else {
+            Either::Right((0..n).into_par_iter().map(|_| None))
+        };
         self.pool.install(|| {
             self.envs
                 .par_iter_mut()
@@ -390,12 +439,20 @@ impl VecEnv {
                 .zip(self.terminated.par_iter_mut())
                 .zip(self.truncated.par_iter_mut())
                 .zip(errors.par_iter_mut())
+                .zip(backup_slots)
                 .enumerate()
                 .for_each(
-                    |(i, ((((((env, obs), slot), reward), term), trunc), err))| {
+                    |(i, (((((((env, obs), slot), reward), term), trunc), err), backup))| {
                         if mask.is_some_and(|m| !m[i]) {
                             *err = None;
                             return;
+                        }
+                        if let Some(backup) = backup {
+                            if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                                *err = None;
+                                return;
+                            }
+                            *backup = Some(env.clone());
                         }
                         let sub_seed = match seeds {
                             Seeds::Consecutive(seed) => seed.map(|s| s + i as u64),
@@ -409,6 +466,22 @@ impl VecEnv {
                     },
                 );
         });
+        if let (Some(cancel), Some((slots, rewards, terminated, truncated))) = (cancel, saved)
+            && cancel.load(Ordering::Relaxed)
+        {
+            for (i, backup) in backups.into_iter().enumerate() {
+                if let Some(env) = backup {
+                    self.obs[i * d..(i + 1) * d].copy_from_slice(env.last_observation());
+                    self.envs[i] = env;
+                }
+            }
+            self.slots = slots;
+            self.rewards = rewards;
+            self.terminated = terminated;
+            self.truncated = truncated;
+            self.errors.iter_mut().for_each(|e| *e = None);
+            return Err(CoreError::Interrupted);
+        }
         self.first_error()?;
         self.has_reset = true;
         Ok(())
@@ -447,6 +520,15 @@ impl VecEnv {
         }
         if !self.has_reset {
             return Err(CoreError::input("step", "call reset before the first step"));
+        }
+        if let Some(i) = self.envs.iter().position(|e| !e.has_reset()) {
+            return Err(CoreError::input(
+                "step",
+                format!(
+                    "sub-env {i} has never been reset (a restored state of a fresh env): reset it \
+                     (with a mask) before stepping"
+                ),
+            ));
         }
         let d = self.obs_dim;
         let mode = self.mode;

@@ -67,6 +67,8 @@ def resolve_scenario(scenario: ScenarioLike = "flat", **overrides: Any) -> dict[
         try:
             with open(path, encoding="utf-8") as f:
                 patch = json.load(f)
+        except RecursionError:
+            raise ConfigError(f"scenario file {path!r} is nested too deeply") from None
         except (OSError, json.JSONDecodeError) as exc:
             raise ConfigError(f"cannot read scenario file {path!r}: {exc}") from None
         if not isinstance(patch, dict):
@@ -241,7 +243,7 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     ) -> tuple[npt.NDArray[np.float32], dict[str, Any]]:
         """Starts an episode. ``seed`` re-seeds the env (its native generator gets ``seed``
         itself, so sub-env i of a vector env seeded ``s`` matches this env seeded ``s + i``);
-        ``None`` continues the stream. ``options`` is not used."""
+        ``None`` continues the stream. No ``options`` are taken (an unknown one raises)."""
         env = self._env()
         native_seed: int | None = None if seed is None else _check_seed(seed)
         unknown = set(options or {})
@@ -309,6 +311,10 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         env.set_state(state_text(state))
         self._needs_reset = not env.has_reset
         self._seeded = self._seeded or env.has_reset
+        if self._viewer is not None:
+            self._viewer.restart()  # the wheels' angles and the ruts start again from here
+            if env.has_reset:
+                self._render_hook(0.0)
 
     @property
     def last_observation(self) -> npt.NDArray[np.float32]:
@@ -476,6 +482,18 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         frame_: npt.NDArray[np.uint8] = frame
         return frame_
 
+    @property
+    def spec(self) -> gym.envs.registration.EnvSpec | None:
+        """The registry spec ``gym.make_vec`` made this env from (None otherwise), with
+        ``max_episode_steps`` filled in from the scenario."""
+        return self.__dict__.get("_spec")
+
+    @spec.setter
+    def spec(self, value: gym.envs.registration.EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.max_episode_steps)
+        self.__dict__["_spec"] = value
+
     def get_state(self, index: int) -> EnvState:
         """The saved state of sub-env ``index`` (:class:`bekker.EnvState`): it restores on this
         sub-env, another sub-env or a single :class:`RoverEnv` of the same scenario."""
@@ -494,6 +512,8 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         if json.loads(state_text(state)).get("has_reset"):
             self._needs_reset = False
             self._seeded = True
+        if self._viewer is not None and index < len(self._viewer.views):
+            self._viewer.restart(index)
 
     @property
     def observations(self) -> npt.NDArray[np.float32]:
@@ -674,6 +694,8 @@ def _resolve_controller(controller: str | Mapping[str, Any], what: str) -> dict[
     elif isinstance(controller, Mapping):
         try:
             text = json.dumps(dict(controller), allow_nan=False, default=_json_scalar)
+        except RecursionError:
+            raise ConfigError(f"{what} is nested too deeply") from None
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"{what} must hold finite JSON values: {exc}") from None
     else:

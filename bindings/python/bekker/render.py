@@ -19,7 +19,8 @@ Sinkage is a few millimetres, so it is drawn exaggerated (``sinkage_exaggeration
 stated on screen): each wheel is drawn that much deeper into its rut. Everything else is to scale.
 
 Drawing uses Pillow (a matplotlib dependency); the human window uses pygame (``pip install
-'bekker[human]'``). A 640 × 320 frame takes ≈ 2–3 ms (``python -m bekker bench`` measures it).
+'bekker[human]'``). A 640 × 320 frame takes ≈ 4.5 ms on a 2-core Xeon VM (``python -m bekker
+bench`` measures it).
 """
 
 from __future__ import annotations
@@ -492,6 +493,19 @@ class Viewer:
         self.fps = fps
         self._episodes = [-1] * count
         self._window: Any = None
+        if mode == "human":
+            try:
+                import pygame  # noqa: F401
+            except ImportError:
+                raise InputError(
+                    "render_mode='human' needs pygame: pip install 'bekker[human]'"
+                ) from None
+
+    def restart(self, k: int | None = None) -> None:
+        """View ``k`` (every view if None) starts afresh at the next observation (after a
+        restored state: its history no longer applies)."""
+        for i in range(len(self.views)) if k is None else [k]:
+            self._episodes[i] = -1
 
     def observe(self, data: Mapping[str, Any], dt_s: float, k: int = 0) -> None:
         """View ``k`` sees the env's data after a reset or a step of ``dt_s``."""

@@ -67,13 +67,18 @@ class EnvState:
         """The state format's version."""
         return int(self.to_dict()["version"])
 
+    def _canonical(self) -> str:
+        """The state's JSON with sorted keys: equal exactly when every value is the same bits
+        (``0.0`` and ``-0.0``, ``1`` and ``1.0`` differ), whoever wrote it."""
+        return json.dumps(self.to_dict(), sort_keys=True)
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, EnvState):
             return NotImplemented
-        return self._text == other._text or self.to_dict() == other.to_dict()
+        return self._text == other._text or self._canonical() == other._canonical()
 
     def __hash__(self) -> int:
-        return hash(json.dumps(self.to_dict(), sort_keys=True))
+        return hash(self._canonical())
 
     def __repr__(self) -> str:
         d = self.to_dict()
