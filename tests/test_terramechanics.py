@@ -119,7 +119,7 @@ def test_zero_load_gives_zero_sinkage() -> None:
         (
             lambda: tm.wheel_forces(0.01, 0.1, width_m=-0.1),
             bekker.ConfigError,
-            ["`wheel.width_m`", "(0, 5]"],
+            ["`wheel.width_m`", "[0.02, 2]"],
         ),
         (
             lambda: tm.wheel_forces(0.01, 0.1, radius_m=math.nan),
@@ -129,7 +129,7 @@ def test_zero_load_gives_zero_sinkage() -> None:
         (
             lambda: tm.wheel_forces(0.01, 0.1, soil={"friction_angle_deg": 90}),
             bekker.ConfigError,
-            ["`soil.friction_angle_deg`", "[0, 90)"],
+            ["`soil.friction_angle_deg`", "[0, 55]"],
         ),
         (
             lambda: tm.wheel_forces(0.01, 0.1, soil="mars"),

@@ -10,6 +10,20 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result, check_range};
 
+/// Largest accepted cohesion c, Pa. Lunar regolith has 0.1–3 kPa (Lunar Sourcebook, table 9.11),
+/// its simulants 0.2–2.4 kPa, dry sand about 1 kPa and sandy loams 1.7–3.3 kPa (Wong, table 2.3),
+/// so 5 kPa covers every soil a lunar rover meets. It is also a stability bound: under torques
+/// reversed at every 50 ms step the linearly implicit scheme chatters (wheel spins beyond the
+/// motor's no-load speed) from about 12 kPa at a 5 ms step and 30 kPa at 10 ms (measured on flat
+/// ground; the stiff clays above 10 kPa are out of the model's reach at these steps).
+pub const MAX_COHESION_PA: f64 = 5000.0;
+
+/// Largest accepted internal friction angle φ, degrees. Lunar regolith runs to about 50° when
+/// dense (Lunar Sourcebook, table 9.11), simulants to 47°, terrestrial soils lower. It is also a
+/// stability bound: under torques reversed at every step the scheme chatters from about 68° at
+/// a 5 ms step and 72° at 10 ms (measured on flat ground).
+pub const MAX_FRICTION_ANGLE_DEG: f64 = 55.0;
+
 /// Parameters of one soil.
 ///
 /// Pressure–sinkage (Bekker): p = (k_c/b + k_φ) zⁿ. Shear (Mohr–Coulomb with Janosi–Hanamoto
@@ -18,18 +32,25 @@ use crate::error::{CoreError, Result, check_range};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SoilParams {
-    /// Sinkage exponent n (dimensionless). Default 1.0. Allowed (0, 3].
+    /// Sinkage exponent n (dimensionless). Default 1.0. Allowed [0.1, 2]: Wong's table of Bekker
+    /// parameters (*Theory of Ground Vehicles*, table 2.3) spans n = 0.11 (heavy clay) to 1.6
+    /// (snow), lunar soil and its simulants fit n ≈ 0.8–1.2.
     pub sinkage_exponent: f64,
-    /// Cohesive modulus of deformation k_c, N/m^(n+1). Default 1400. Allowed: finite, with
-    /// k_c/b + k_φ > 0 for the wheel it is used with.
+    /// Cohesive modulus of deformation k_c, N/m^(n+1). Default 1400. Allowed [−1e6, 1e6], with
+    /// k_c/b + k_φ > 0 for the wheel it is used with: Wong's table spans 0.06 to 102 kN/m^(n+1)
+    /// (some fits are negative), so ±1e6 leaves a margin of ten.
     pub k_c: f64,
-    /// Frictional modulus of deformation k_φ, N/m^(n+2). Default 820 000. Allowed [0, ∞).
+    /// Frictional modulus of deformation k_φ, N/m^(n+2). Default 820 000. Allowed [0, 1e8]: Wong's
+    /// table spans 66 kN/m^(n+2) (snow) to 5.9 MN/m^(n+2) (loam), lunar soil 0.82 MN/m^(n+2).
     pub k_phi: f64,
-    /// Cohesion c, Pa. Default 170. Allowed [0, ∞).
+    /// Cohesion c, Pa. Default 170. Allowed [0, 5000] ([`MAX_COHESION_PA`]).
     pub cohesion_pa: f64,
-    /// Internal friction angle φ, degrees. Default 35. Allowed [0, 90).
+    /// Internal friction angle φ, degrees. Default 35. Allowed [0, 55]
+    /// ([`MAX_FRICTION_ANGLE_DEG`]).
     pub friction_angle_deg: f64,
-    /// Shear deformation modulus K (Janosi–Hanamoto), m. Default 0.018. Allowed (0, ∞).
+    /// Shear deformation modulus K (Janosi–Hanamoto), m. Default 0.018. Allowed [1e-4, 0.5]:
+    /// measured values run from about 1 mm (firm clay) to 50 mm (loose sand, snow); lunar soil
+    /// 18 mm, Ishigami's simulant 36 mm.
     pub shear_modulus_m: f64,
     /// Wong–Reece coefficient a0 of the peak-stress angle θm = (a0 + a1 λ) θ1 (dimensionless).
     /// Default 0.40. With a1, a0 ± |a1| must lie in (0, 1) so θm stays inside the contact.
@@ -66,19 +87,19 @@ impl SoilParams {
         check_range(
             &f("sinkage_exponent"),
             self.sinkage_exponent,
-            0.0,
-            false,
-            3.0,
+            0.1,
+            true,
+            2.0,
             true,
         )?;
-        check_range(&f("k_c"), self.k_c, f64::MIN, true, f64::MAX, true)?;
-        check_range(&f("k_phi"), self.k_phi, 0.0, true, f64::MAX, true)?;
+        check_range(&f("k_c"), self.k_c, -1e6, true, 1e6, true)?;
+        check_range(&f("k_phi"), self.k_phi, 0.0, true, 1e8, true)?;
         check_range(
             &f("cohesion_pa"),
             self.cohesion_pa,
             0.0,
             true,
-            f64::MAX,
+            MAX_COHESION_PA,
             true,
         )?;
         check_range(
@@ -86,15 +107,15 @@ impl SoilParams {
             self.friction_angle_deg,
             0.0,
             true,
-            90.0,
-            false,
+            MAX_FRICTION_ANGLE_DEG,
+            true,
         )?;
         check_range(
             &f("shear_modulus_m"),
             self.shear_modulus_m,
-            0.0,
-            false,
-            f64::MAX,
+            1e-4,
+            true,
+            0.5,
             true,
         )?;
         check_range(&f("a0"), self.a0, 0.0, false, 1.0, false)?;
@@ -286,7 +307,7 @@ mod tests {
         };
         let err = spec.resolve("soil").unwrap_err().to_string();
         assert!(err.contains("soil.friction_angle_deg"), "{err}");
-        assert!(err.contains("[0, 90)"), "{err}");
+        assert!(err.contains("[0, 55]"), "{err}");
     }
 
     #[test]

@@ -4,13 +4,20 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, check_range};
 
+/// Smallest accepted wheel radius and width, m.
+pub const MIN_WHEEL_SIZE_M: f64 = 0.02;
+/// Largest accepted wheel radius and width, m.
+pub const MAX_WHEEL_SIZE_M: f64 = 2.0;
+
 /// A rigid cylindrical wheel (no grousers).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Wheel {
-    /// Wheel radius r, m. Default 0.15 (Yutu-class rover, SPEC.md §2). Allowed (0, 5].
+    /// Wheel radius r, m. Default 0.15 (Yutu-class rover, SPEC.md §2). Allowed [0.02, 2]:
+    /// planetary rover wheels run from Sojourner's 0.065 m to the Apollo LRV's 0.41 m; a smaller
+    /// wheel is a degenerate contact (the sinkage is then a large fraction of the radius).
     pub radius_m: f64,
-    /// Wheel width b, m. Default 0.15. Allowed (0, 5].
+    /// Wheel width b, m. Default 0.15. Allowed [0.02, 2] (k_c/b grows without bound as b → 0).
     pub width_m: f64,
 }
 
@@ -30,17 +37,17 @@ impl Wheel {
         check_range(
             &format!("{path}{sep}radius_m"),
             self.radius_m,
-            0.0,
-            false,
-            5.0,
+            MIN_WHEEL_SIZE_M,
+            true,
+            MAX_WHEEL_SIZE_M,
             true,
         )?;
         check_range(
             &format!("{path}{sep}width_m"),
             self.width_m,
-            0.0,
-            false,
-            5.0,
+            MIN_WHEEL_SIZE_M,
+            true,
+            MAX_WHEEL_SIZE_M,
             true,
         )
     }
