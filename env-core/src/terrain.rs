@@ -78,8 +78,16 @@ pub const SECOND_CONTACT_MIN_SEPARATION: f64 = 0.25;
 pub const SECOND_CONTACT_MIN_ANGLE_DEG: f64 = 20.0;
 /// Number of sinusoids summed by the `rough` family.
 pub const ROUGH_COMPONENTS: usize = 24;
-/// Largest number of samples a `rough` terrain may have ((length − flat start) / resolution).
-pub const MAX_ROUGH_SAMPLES: f64 = 4.0e6;
+/// Largest number of samples a `rough` terrain may have ((length − flat start) / resolution),
+/// and of points a `profile` may have: 2²⁰, e.g. 5.2 km at the default 5 mm resolution or 105 m
+/// at the finest, 0.1 mm. A built terrain holds about [`BYTES_PER_VERTEX`] bytes per vertex, so
+/// one terrain takes at most about 75 MB ([`TerrainConfig::estimated_bytes`]); a vector env whose
+/// sub-envs build their own terrains holds one per sub-env.
+pub const MAX_ROUGH_SAMPLES: f64 = 1_048_576.0;
+/// Memory of one built terrain vertex, bytes: the vertex itself, its segment and its grid cell
+/// (and, while a `rough` terrain is sampled, less than that again in scratch buffers).
+pub const BYTES_PER_VERTEX: usize =
+    std::mem::size_of::<[f64; 2]>() + std::mem::size_of::<Segment>() + std::mem::size_of::<usize>();
 /// Largest expected number of rocks a `rough` terrain may have (rocks_per_m × length).
 pub const MAX_ROUGH_ROCKS: f64 = 1.0e6;
 /// Bound on every coordinate in a terrain config, m: |x|, |h| ≤ this.
@@ -232,8 +240,9 @@ pub enum TerrainFamily {
     },
     /// User points joined by straight lines, flat beyond the first and last point.
     Profile {
-        /// (x, h) points, m; at least 2, x strictly increasing, every coordinate finite with
-        /// magnitude ≤ [`COORDINATE_LIMIT_M`]. No default (an empty list is an error).
+        /// (x, h) points, m; at least 2 and at most [`MAX_ROUGH_SAMPLES`], x strictly increasing,
+        /// every coordinate finite with magnitude ≤ [`COORDINATE_LIMIT_M`]. No default (an
+        /// empty list is an error).
         #[serde(default)]
         points: Vec<[f64; 2]>,
     },
@@ -367,6 +376,15 @@ impl TerrainFamily {
                 check_range(&f("rock_height_m"), rock_height_m, 0.0, true, 10.0, true)
             }
             Self::Profile { ref points } => {
+                if points.len() as f64 > MAX_ROUGH_SAMPLES {
+                    return Err(CoreError::config(
+                        f("points"),
+                        format!(
+                            "{} points given: allowed at most {MAX_ROUGH_SAMPLES:.0}",
+                            points.len()
+                        ),
+                    ));
+                }
                 if points.len() < 2 {
                     return Err(CoreError::config(
                         f("points"),
@@ -407,10 +425,25 @@ impl TerrainFamily {
         }
     }
 
-    /// The polyline and the slopes dh/dx of its left and right extensions. Assumes `validate`
-    /// passed.
-    fn polyline(&self, resolution_m: f64, seed: u64) -> (Vec<[f64; 2]>, f64, f64) {
+    /// Number of polyline vertices the family builds at `resolution_m` (before removing
+    /// duplicates; an upper bound for `rough`). Assumes `validate` passed.
+    pub fn vertex_count(&self, resolution_m: f64) -> usize {
         match *self {
+            Self::Flat {} | Self::Slope { .. } | Self::Step { .. } => 2,
+            Self::Ditch { .. } => 4,
+            Self::Rough {
+                flat_start_m,
+                length_m,
+                ..
+            } => rough_grid(flat_start_m, length_m, resolution_m).2,
+            Self::Profile { ref points } => points.len(),
+        }
+    }
+
+    /// The polyline and the slopes dh/dx of its left and right extensions. Assumes `validate`
+    /// passed. Allocations sized by the config are checked (a config error, not an abort).
+    fn polyline(&self, resolution_m: f64, seed: u64) -> Result<(Vec<[f64; 2]>, f64, f64)> {
+        Ok(match *self {
             Self::Flat {} => (vec![[0.0, 0.0], [1.0, 0.0]], 0.0, 0.0),
             Self::Slope {
                 run_in_m,
@@ -444,7 +477,7 @@ impl TerrainFamily {
                 face_angle_deg,
             } => {
                 if height_m == 0.0 {
-                    return (vec![[start_m, 0.0], [start_m + 1.0, 0.0]], 0.0, 0.0);
+                    return Ok((vec![[start_m, 0.0], [start_m + 1.0, 0.0]], 0.0, 0.0));
                 }
                 let run = ditch_wall_run_m(height_m.abs(), face_angle_deg);
                 (vec![[start_m, 0.0], [start_m + run, height_m]], 0.0, 0.0)
@@ -465,10 +498,14 @@ impl TerrainFamily {
                     flat_start_m,
                     length_m,
                 };
-                (rough.sample(resolution_m, seed), 0.0, 0.0)
+                (rough.sample(resolution_m, seed)?, 0.0, 0.0)
             }
-            Self::Profile { ref points } => (points.clone(), 0.0, 0.0),
-        }
+            Self::Profile { ref points } => {
+                let mut v = try_vec(points.len(), "profile points")?;
+                v.extend_from_slice(points);
+                (v, 0.0, 0.0)
+            }
+        })
     }
 }
 
@@ -480,6 +517,32 @@ fn ditch_wall_run_m(depth_m: f64, wall_angle_deg: f64) -> f64 {
     } else {
         depth_m / wall_angle_deg.to_radians().tan()
     }
+}
+
+/// The first and last grid index strictly inside (flat_start, length) and the number of
+/// vertices sampled (those, plus the exact vertices at both ends, plus one of slack).
+fn rough_grid(flat_start_m: f64, length_m: f64, resolution_m: f64) -> (i64, i64, usize) {
+    let first = (flat_start_m / resolution_m).floor() as i64 + 1;
+    let last = (length_m / resolution_m).ceil() as i64 - 1;
+    (first, last, (last - first).max(0) as usize + 3)
+}
+
+/// An empty vector with room for exactly `len` elements, or a config error naming the terrain
+/// profile when the memory is not there (issue 14: allocations sized from user input are checked,
+/// never an abort).
+fn try_vec<T>(len: usize, what: &str) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| {
+        CoreError::config(
+            "terrain.profile",
+            format!(
+                "cannot allocate {} bytes for the terrain's {what} ({len} elements): shorten the \
+                 profile or coarsen terrain.resolution_m",
+                len.saturating_mul(std::mem::size_of::<T>())
+            ),
+        )
+    })?;
+    Ok(v)
 }
 
 /// The `rough` family's parameters, gathered for the sampler.
@@ -495,7 +558,7 @@ struct RoughSpec {
 impl RoughSpec {
     /// Samples the profile at x = i × resolution over [flat_start, length] (see
     /// [`TerrainFamily::Rough`] for the model).
-    fn sample(&self, resolution_m: f64, seed: u64) -> Vec<[f64; 2]> {
+    fn sample(&self, resolution_m: f64, seed: u64) -> Result<Vec<[f64; 2]>> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
 
         // (wavenumber 2π/λ_i, amplitude A_i, phase φ_i) of each sinusoid.
@@ -518,9 +581,8 @@ impl RoughSpec {
 
         // Grid points i × resolution strictly inside (flat_start, length), plus exact vertices at
         // both ends, so that the profile is exactly flat outside [flat_start, length].
-        let first = (self.flat_start_m / resolution_m).floor() as i64 + 1;
-        let last = (self.length_m / resolution_m).ceil() as i64 - 1;
-        let mut xs = Vec::with_capacity((last - first).max(0) as usize + 3);
+        let (first, last, count) = rough_grid(self.flat_start_m, self.length_m, resolution_m);
+        let mut xs = try_vec(count, "rough samples")?;
         xs.push(self.flat_start_m);
         xs.extend(
             (first..=last)
@@ -538,24 +600,23 @@ impl RoughSpec {
                 0.5 * (1.0 - (PI * from_edge_m / self.wavelength_m).cos())
             }
         };
-        let mut heights: Vec<f64> = xs
-            .iter()
-            .map(|&x| {
-                let weight = ramp(x - self.flat_start_m) * ramp(self.length_m - x);
-                if weight > 0.0 {
-                    let sum: f64 = components
-                        .iter()
-                        .map(|&(k, a, phase)| a * (k * x + phase).sin())
-                        .sum();
-                    weight * scale * sum
-                } else {
-                    0.0
-                }
-            })
-            .collect();
+        let mut heights: Vec<f64> = try_vec(xs.len(), "rough heights")?;
+        heights.extend(xs.iter().map(|&x| {
+            let weight = ramp(x - self.flat_start_m) * ramp(self.length_m - x);
+            if weight > 0.0 {
+                let sum: f64 = components
+                    .iter()
+                    .map(|&(k, a, phase)| a * (k * x + phase).sin())
+                    .sum();
+                weight * scale * sum
+            } else {
+                0.0
+            }
+        }));
 
         if self.rocks_per_m > 0.0 && self.rock_height_m > 0.0 {
-            let mut rocks = vec![0.0_f64; xs.len()];
+            let mut rocks: Vec<f64> = try_vec(xs.len(), "rock heights")?;
+            rocks.resize(xs.len(), 0.0);
             let mut centre_m = self.flat_start_m;
             loop {
                 // Exponential gaps make a Poisson process; 1 − U is in (0, 1], so ln is finite.
@@ -583,7 +644,9 @@ impl RoughSpec {
                 *h += rock;
             }
         }
-        xs.into_iter().zip(heights).map(|(x, h)| [x, h]).collect()
+        let mut vertices = try_vec(xs.len(), "rough vertices")?;
+        vertices.extend(xs.into_iter().zip(heights).map(|(x, h)| [x, h]));
+        Ok(vertices)
     }
 }
 
@@ -685,24 +748,60 @@ impl TerrainConfig {
     pub fn build(&self, seed: u64) -> Result<Terrain> {
         const PATH: &str = "terrain";
         self.validate(PATH)?;
-        let mut soils = Vec::with_capacity(1 + self.patches.len());
-        soils.push(self.soil.resolve(&join(PATH, "soil"))?);
-        for (i, patch) in self.patches.iter().enumerate() {
-            soils.push(patch.soil.resolve(&format!("{PATH}.patches[{i}].soil"))?);
-        }
+        let soils = self.resolved_soils()?;
         let patches = self
             .patches
             .iter()
             .map(|p| (p.x_start_m, p.x_end_m))
             .collect();
-        let (vertices, left_slope, right_slope) = self.profile.polyline(self.resolution_m, seed);
-        Ok(Terrain::from_polyline(
-            vertices,
-            left_slope,
-            right_slope,
-            soils,
-            patches,
-        ))
+        let (vertices, left_slope, right_slope) = self.profile.polyline(self.resolution_m, seed)?;
+        Terrain::from_polyline(vertices, left_slope, right_slope, soils, patches)
+    }
+
+    /// The resolved soils (index 0 the base soil, then one per patch), errors prefixed
+    /// `terrain`.
+    fn resolved_soils(&self) -> Result<Vec<SoilParams>> {
+        let mut soils = Vec::with_capacity(1 + self.patches.len());
+        soils.push(self.soil.resolve("terrain.soil")?);
+        for (i, patch) in self.patches.iter().enumerate() {
+            soils.push(patch.soil.resolve(&format!("terrain.patches[{i}].soil"))?);
+        }
+        Ok(soils)
+    }
+
+    /// `built` (a terrain of a config with the same profile, resolution and patch intervals as
+    /// this one) with this config's soils: the same terrain as [`Self::build`] with `built`'s
+    /// seed, without sampling the profile again.
+    pub(crate) fn rebuild_soils(&self, built: &Terrain) -> Result<Terrain> {
+        self.validate("terrain")?;
+        Ok(Terrain {
+            soils: self.resolved_soils()?,
+            ..built.clone()
+        })
+    }
+
+    /// True when `other` builds the same profile as this config (its soils aside).
+    pub(crate) fn same_shape(&self, other: &TerrainConfig) -> bool {
+        self.profile == other.profile
+            && self.resolution_m == other.resolution_m
+            && self.patches.len() == other.patches.len()
+            && self
+                .patches
+                .iter()
+                .zip(&other.patches)
+                .all(|(a, b)| a.x_start_m == b.x_start_m && a.x_end_m == b.x_end_m)
+    }
+
+    /// Memory the built terrain takes, bytes: [`BYTES_PER_VERTEX`] per polyline vertex (at most
+    /// [`MAX_ROUGH_SAMPLES`] + 3 for a valid config), plus the soils and patches. An estimate
+    /// from the config alone, within a few percent of the allocations, so that a caller can bound
+    /// the memory of many terrains (a vector env's sub-envs) before building any.
+    pub fn estimated_bytes(&self) -> usize {
+        let vertices = self.profile.vertex_count(self.resolution_m);
+        let patches = 1 + self.patches.len();
+        std::mem::size_of::<Terrain>()
+            + vertices.saturating_mul(BYTES_PER_VERTEX)
+            + patches * (std::mem::size_of::<SoilParams>() + std::mem::size_of::<(f64, f64)>())
     }
 
     /// Parses a JSON terrain config (unknown fields are rejected, naming the field).
@@ -860,26 +959,30 @@ fn extend(x0: f64, h0: f64, s: f64, x: f64) -> f64 {
 impl Terrain {
     /// Flat ground (h = 0) of `lunar-nominal` soil.
     pub fn flat() -> Terrain {
-        Self::from_polyline(
+        match Self::from_polyline(
             vec![[0.0, 0.0], [1.0, 0.0]],
             0.0,
             0.0,
             vec![SoilParams::default()],
             Vec::new(),
-        )
+        ) {
+            Ok(terrain) => terrain,
+            // Two vertices: only an exhausted heap fails, and `vec!` would have aborted first.
+            Err(e) => unreachable!("the flat terrain has two vertices: {e}"),
+        }
     }
 
     /// Builds the terrain from a validated polyline (at least 2 vertices after removing
-    /// consecutive duplicates, x non-decreasing, not all at one x).
+    /// consecutive duplicates, x non-decreasing, not all at one x). Its allocations are checked.
     fn from_polyline(
         mut vertices: Vec<[f64; 2]>,
         left_slope: f64,
         right_slope: f64,
         soils: Vec<SoilParams>,
         patches: Vec<(f64, f64)>,
-    ) -> Terrain {
+    ) -> Result<Terrain> {
         vertices.dedup();
-        let mut segments = Vec::with_capacity(vertices.len().saturating_sub(1));
+        let mut segments = try_vec(vertices.len().saturating_sub(1), "segments")?;
         let mut arc_m = 0.0;
         for pair in vertices.windows(2) {
             let segment = Segment::new(pair[0], pair[1], arc_m);
@@ -905,7 +1008,11 @@ impl Terrain {
             left_dir: unit(left_slope),
             right_dir: unit(right_slope),
             cell_m,
-            cell_first_segment: vec![0; cells],
+            cell_first_segment: {
+                let mut grid = try_vec(cells, "grid cells")?;
+                grid.resize(cells, 0);
+                grid
+            },
             soils,
             patches,
         };
@@ -920,7 +1027,7 @@ impl Terrain {
                 filled += 1;
             }
         }
-        terrain
+        Ok(terrain)
     }
 
     /// Number of polyline segments (vertices − 1).
@@ -1287,7 +1394,8 @@ mod tests {
             0.0,
             vec![SoilParams::default()],
             vec![],
-        );
+        )
+        .unwrap();
         let mut x = -2.0;
         while x < 4.0 {
             let want = (0..points.len() - 1)
@@ -1345,7 +1453,8 @@ mod tests {
                 [arc_radius_m * a.sin(), arc_radius_m * (1.0 - a.cos())]
             })
             .collect();
-        let t = Terrain::from_polyline(points, 0.0, 0.0, vec![SoilParams::default()], vec![]);
+        let t =
+            Terrain::from_polyline(points, 0.0, 0.0, vec![SoilParams::default()], vec![]).unwrap();
         let (r, c) = (0.15, [0.001, arc_radius_m - 0.005]);
         let (all, picked) = reference_contacts(&t, c, r);
         assert!(all.len() > KEPT_CANDIDATES, "{} candidates", all.len());
