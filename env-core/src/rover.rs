@@ -89,18 +89,22 @@ const IOMEGA: usize = 4;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RoverConfig {
-    /// Gravitational acceleration, m/s². Default 1.62 (Moon). Allowed (0, 30].
+    /// Gravitational acceleration, m/s². Default 1.62 (Moon). Allowed [0.1, 30] (Ceres' 0.28 to
+    /// beyond Jupiter's 24.8; below 0.1 the static sinkage and the loads vanish).
     pub gravity_m_s2: f64,
     /// Wheel radius and width. Default r = b = 0.15 m.
     pub wheel: Wheel,
-    /// Mass of each wheel, kg (at its axle). Default 4.
+    /// Mass of each wheel, kg (at its axle). Default 4. Allowed [0.01, 1e4] (every mass: a
+    /// massless point would make the mass matrix singular).
     pub wheel_mass_kg: f64,
     /// Spin inertia of each wheel including reflected gear and rotor inertia, kg·m². Default 0.05.
+    /// Allowed [1e-5, 1e4], and large enough for the physics step: see
+    /// [`RoverConfig::check_spin_stability`].
     pub wheel_spin_inertia_kg_m2: f64,
     /// Mass of the main body on this side, kg. Default 40.
     pub body_mass_kg: f64,
     /// Pitch inertia of the main body about its centre of mass, kg·m². Default 3.6 (a uniform
-    /// 1.0 m × 0.3 m box of 40 kg).
+    /// 1.0 m × 0.3 m box of 40 kg). Allowed [1e-4, 1e4] (every pitch inertia).
     pub body_pitch_inertia_kg_m2: f64,
     /// Body centre of mass, x from the rocker pivot, m. Default 0.0 (above the middle wheel).
     pub body_com_x_m: f64,
@@ -126,12 +130,14 @@ pub struct RoverConfig {
     pub rocker_pivot_height_m: f64,
     /// Bogie pivot height above flat ground, m. Default 0.30.
     pub bogie_pivot_height_m: f64,
-    /// Motor torque limit per wheel (the stall torque), N·m. Default 5.
+    /// Motor torque limit per wheel (the stall torque), N·m. Default 5. Allowed [0.01, 1e4]
+    /// (below 0.01 N·m the torque is lost in the soil's rolling resistance of any wheel here; the
+    /// observation scales torques by it).
     pub motor_torque_limit_nm: f64,
     /// Motor no-load speed, rad/s of wheel spin: the torque available in the direction of spin
     /// falls linearly from the stall torque at rest to zero here (a voltage-limited DC motor), so
     /// a wheel that loses traction cannot spin up without bound. Default 5 (a rim speed of
-    /// 0.75 m/s, 13× the paper's 0.056 m/s). Allowed (0, 1000].
+    /// 0.75 m/s, 13× the paper's 0.056 m/s). Allowed [0.1, 1000].
     pub motor_no_load_speed_rad_s: f64,
     /// Bogie joint limit |β| relative to the rocker, degrees. Default 40. Beyond it a stiff,
     /// damped end stop acts.
@@ -185,6 +191,17 @@ impl Default for RoverConfig {
     }
 }
 
+/// The largest physics step per motor time constant, h/τ_m (see
+/// [`RoverConfig::check_spin_stability`]).
+pub const MAX_STEP_PER_MOTOR_TIME_CONSTANT: f64 = 0.5;
+
+/// The largest spin change the soil's grip may make in one step, as a fraction of the motor's
+/// no-load speed (see [`RoverConfig::check_soil_spin_stability`]).
+pub const MAX_SOIL_SPIN_CHANGE: f64 = 0.2;
+/// Entry angle of the contact over which [`RoverConfig::check_soil_spin_stability`] counts the
+/// cohesion, rad.
+const SOIL_REFERENCE_ENTRY_ANGLE_RAD: f64 = 0.5;
+
 /// Default of [`RoverConfig::jacobian_interval`].
 pub const JACOBIAN_INTERVAL_DEFAULT: usize = 1;
 
@@ -192,36 +209,42 @@ impl RoverConfig {
     /// Checks every field, naming it with the prefix `path` (e.g. `"rover"`).
     pub fn validate(&self, path: &str) -> Result<()> {
         let f = |name: &str| format!("{path}.{name}");
-        check_range(
-            &f("gravity_m_s2"),
-            self.gravity_m_s2,
-            0.0,
-            false,
-            30.0,
-            true,
-        )?;
+        check_range(&f("gravity_m_s2"), self.gravity_m_s2, 0.1, true, 30.0, true)?;
         self.wheel.validate(&f("wheel"))?;
-        for (name, v) in [
-            ("wheel_mass_kg", self.wheel_mass_kg),
-            ("wheel_spin_inertia_kg_m2", self.wheel_spin_inertia_kg_m2),
-            ("body_mass_kg", self.body_mass_kg),
-            ("body_pitch_inertia_kg_m2", self.body_pitch_inertia_kg_m2),
-            ("rocker_mass_kg", self.rocker_mass_kg),
+        for (name, v, lo) in [
+            ("wheel_mass_kg", self.wheel_mass_kg, 0.01),
+            (
+                "wheel_spin_inertia_kg_m2",
+                self.wheel_spin_inertia_kg_m2,
+                1e-5,
+            ),
+            ("body_mass_kg", self.body_mass_kg, 0.01),
+            (
+                "body_pitch_inertia_kg_m2",
+                self.body_pitch_inertia_kg_m2,
+                1e-4,
+            ),
+            ("rocker_mass_kg", self.rocker_mass_kg, 0.01),
             (
                 "rocker_pitch_inertia_kg_m2",
                 self.rocker_pitch_inertia_kg_m2,
+                1e-4,
             ),
-            ("bogie_mass_kg", self.bogie_mass_kg),
-            ("bogie_pitch_inertia_kg_m2", self.bogie_pitch_inertia_kg_m2),
-            ("motor_torque_limit_nm", self.motor_torque_limit_nm),
+            ("bogie_mass_kg", self.bogie_mass_kg, 0.01),
+            (
+                "bogie_pitch_inertia_kg_m2",
+                self.bogie_pitch_inertia_kg_m2,
+                1e-4,
+            ),
+            ("motor_torque_limit_nm", self.motor_torque_limit_nm, 0.01),
         ] {
-            check_range(&f(name), v, 0.0, false, 1e4, true)?;
+            check_range(&f(name), v, lo, true, 1e4, true)?;
         }
         check_range(
             &f("motor_no_load_speed_rad_s"),
             self.motor_no_load_speed_rad_s,
-            0.0,
-            false,
+            0.1,
+            true,
             1000.0,
             true,
         )?;
@@ -309,6 +332,96 @@ impl RoverConfig {
             64.0,
             true,
         )
+    }
+
+    /// The motor's mechanical time constant τ_m = Iw ω0 / T_s, s: the time the stall torque T_s
+    /// takes to spin a free wheel of inertia Iw up to the no-load speed ω0.
+    pub fn motor_time_constant_s(&self) -> f64 {
+        self.wheel_spin_inertia_kg_m2 * self.motor_no_load_speed_rad_s / self.motor_torque_limit_nm
+    }
+
+    /// Checks the wheel-spin mode's stability at the physics step `physics_dt_s`: the step must
+    /// not exceed [`MAX_STEP_PER_MOTOR_TIME_CONSTANT`] × τ_m ([`Self::motor_time_constant_s`]).
+    ///
+    /// Why: the motor envelope (the torque falling with spin, T_s (1 − ω/ω0)) is evaluated at the
+    /// start of each step, so it is explicit in the integrator: for a free wheel it is explicit
+    /// Euler on Iw ω̇ = T_s (1 − ω/ω0), ω − ω0 multiplied by (1 − h/τ_m) per step, which
+    /// overshoots ω0 beyond h = τ_m and oscillates with a growing amplitude beyond h = 2 τ_m (the
+    /// torque clamp bounds it at about T_s h / Iw, so the wheels chatter, then trip the spin check
+    /// of [`Rover::step`]; measured on flat ground at full and alternating torque, h/τ_m = 1
+    /// already chatters on a short bogie in a ditch, and beyond h/τ_m ≈ 40 the spin runs away).
+    /// The bound, h ≤ τ_m / 2, keeps the envelope monotone with a margin of two. The defaults sit
+    /// at h/τ_m = 0.1 (5 ms step, τ_m = 50 ms), the largest accepted step at 0.2. The error names
+    /// both fields.
+    pub fn check_spin_stability(&self, path: &str, physics_dt_s: f64) -> Result<()> {
+        let tau = self.motor_time_constant_s();
+        let ratio = physics_dt_s / tau;
+        if ratio <= MAX_STEP_PER_MOTOR_TIME_CONSTANT {
+            return Ok(());
+        }
+        Err(CoreError::config(
+            format!("{path}.wheel_spin_inertia_kg_m2"),
+            format!(
+                "{} kg·m² is too small for control.physics_dt_s = {physics_dt_s} s: the motor's \
+                 time constant τ_m = wheel_spin_inertia_kg_m2 × motor_no_load_speed_rad_s / \
+                 motor_torque_limit_nm = {tau:.3e} s, and the step may be at most \
+                 {MAX_STEP_PER_MOTOR_TIME_CONSTANT} τ_m (here {ratio:.3} τ_m); allowed \
+                 wheel_spin_inertia_kg_m2 ≥ {:.3e} (or shorten control.physics_dt_s)",
+                self.wheel_spin_inertia_kg_m2,
+                physics_dt_s * self.motor_torque_limit_nm
+                    / (MAX_STEP_PER_MOTOR_TIME_CONSTANT * self.motor_no_load_speed_rad_s),
+            ),
+        ))
+    }
+
+    /// Checks the wheel–soil spin mode's stability at the physics step `physics_dt_s` on each of
+    /// `soils`: the spin the soil's grip can take out of a wheel in one step, Δω = h T_grip / Iw,
+    /// must not exceed [`MAX_SOIL_SPIN_CHANGE`] × ω0. T_grip = r (W tan φ + c b r θ_ref) is the
+    /// torque of the soil's shear strength under the static load W of a third of the side's
+    /// weight, over a contact of entry angle θ_ref = 0.5 rad (that of the default rover's static
+    /// sinkage); it is what the stiff, saturating shear law of the linearly implicit step swings
+    /// between when the torque reverses.
+    ///
+    /// Measured on flat ground with torques reversed at every 50 ms (issue 14, finding 6), the
+    /// wheels chatter (spins beyond six times the no-load speed, then a runaway) from
+    /// Δω/ω0 ≈ 0.24 (φ = 68° at a 5 ms step) up to 0.4–0.8 (a cohesion of 12 kPa at 5 ms,
+    /// 4.3 kPa at 20 ms, Earth gravity, a 300 kg body at 9 ms) and 1.9 (30 kPa at 10 ms); the
+    /// bound, 0.2, is below every one of them. The defaults give 0.074, the `rough` scenario's
+    /// stickiest soil (800 Pa, 40°) 0.11.
+    pub fn check_soil_spin_stability(
+        &self,
+        path: &str,
+        soils: &[crate::soil::SoilParams],
+        physics_dt_s: f64,
+    ) -> Result<()> {
+        let r = self.wheel.radius_m;
+        let load_n = self.side_mass_kg() * self.gravity_m_s2 / NUM_WHEELS as f64;
+        for soil in soils {
+            let grip_n = load_n * soil.friction_angle_rad().tan()
+                + soil.cohesion_pa * self.wheel.width_m * r * SOIL_REFERENCE_ENTRY_ANGLE_RAD;
+            let change = physics_dt_s * r * grip_n
+                / (self.wheel_spin_inertia_kg_m2 * self.motor_no_load_speed_rad_s);
+            if change > MAX_SOIL_SPIN_CHANGE {
+                return Err(CoreError::config(
+                    format!("{path}.wheel_spin_inertia_kg_m2"),
+                    format!(
+                        "{} kg·m² is too small for control.physics_dt_s = {physics_dt_s} s on a \
+                         soil of cohesion {} Pa and friction angle {}° under a wheel load of \
+                         {load_n:.4} N: the soil's grip torque r (W tan φ + c b r × 0.5) = \
+                         {:.4} N·m changes the spin by {change:.3} × \
+                         motor_no_load_speed_rad_s per step, at most {MAX_SOIL_SPIN_CHANGE} \
+                         is stable; allowed wheel_spin_inertia_kg_m2 ≥ {:.4e} (or shorten \
+                         control.physics_dt_s, or lighten the load)",
+                        self.wheel_spin_inertia_kg_m2,
+                        soil.cohesion_pa,
+                        soil.friction_angle_deg,
+                        r * grip_n,
+                        self.wheel_spin_inertia_kg_m2 * change / MAX_SOIL_SPIN_CHANGE,
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// Mass of the side (m0 = m/2), kg.
@@ -605,6 +718,14 @@ const BOGIE_LIMIT_STIFFNESS_NM_RAD: f64 = 2000.0;
 const BOGIE_LIMIT_DAMPING_NMS_RAD: f64 = 100.0;
 /// A generalised speed beyond this is a runaway state (m/s or rad/s).
 const RUNAWAY_SPEED: f64 = 1e3;
+/// A wheel spinning this many times faster than its motor's no-load speed plus its rolling rate
+/// over the ground is a runaway state (see [`Rover::step`]). 6 is generous: the motor envelope
+/// stops the motor's torque at ω0, and a rolling wheel turns at the axle's speed over r; the
+/// runaway of issue 14 (finding 3) passed 13 times that bound before it threw the rover over.
+/// (Wheels of heavy rovers reversing their torque at every step chatter at up to about 5 times
+/// it, a bounded oscillation that the step resolves, measured in the scan of
+/// `scripts/scan_physical_validity.py`; the factor lets it be.)
+pub const SPIN_RUNAWAY_FACTOR: f64 = 6.0;
 
 impl Rover {
     /// Builds a rover on `terrain`, placed at rest with its rocker pivot at x = `x0_m`.
@@ -779,6 +900,15 @@ impl Rover {
     /// Places the rover at rest with its rocker pivot at x = `x0_m`, each wheel sunk by the static
     /// sinkage of a third of the side's weight into the terrain under it (Newton on z, θ, β).
     /// Time and energy restart from zero.
+    ///
+    /// The solve starts level at the pivot's height above the ground under it. Where that fails
+    /// (on an incline of more than about 15°, the level rover has a wheel centre inside the
+    /// ground, whose penetration is then flat in the pose), it starts again pitched along the
+    /// terrain between the front and rear axles and lifted until no wheel centre is inside the
+    /// ground, with damped Newton steps and a residual that goes on growing below the surface;
+    /// so the whole rover on a 60° incline is placed too. A non-finite or out-of-range `x0_m` is
+    /// an input error; a terrain on which no rest pose is found is a config error naming
+    /// `start_x_m`, the scenario field the env places the rover with.
     pub fn reset(&mut self, x0_m: f64) -> Result<()> {
         let limit = crate::terrain::COORDINATE_LIMIT_M;
         if !(x0_m.is_finite() && x0_m.abs() <= limit) {
@@ -787,23 +917,71 @@ impl Rover {
                 format!("{x0_m} m must be finite and within ±{limit} m"),
             ));
         }
-        let h0 = self.terrain.height(x0_m);
-        let mut pose = Pose {
+        let level = Pose {
             x_m: x0_m,
-            z_m: h0 + self.config.rocker_pivot_height_m - self.static_sinkage_m,
+            z_m: self.terrain.height(x0_m) + self.config.rocker_pivot_height_m
+                - self.static_sinkage_m,
             pitch_rad: 0.0,
             bogie_rad: 0.0,
         };
-        // Residual: each axle's penetration minus the static sinkage (penetration is measured along
-        // the terrain normal; with no contact the gap is measured vertically).
+        let pose = match self.solve_placement(level, false) {
+            Ok(pose) => pose,
+            Err(first) => {
+                let cfg = &self.config;
+                let (x_front, x_rear) = (x0_m + cfg.front_axle_x_m, x0_m + cfg.rear_axle_x_m);
+                let mut along = Pose {
+                    pitch_rad: ((self.terrain.height(x_front) - self.terrain.height(x_rear))
+                        / (x_front - x_rear))
+                        .atan(),
+                    z_m: 0.0,
+                    ..level
+                };
+                // Lift until every axle is at least r − sinkage above the ground under it.
+                let gap = cfg.wheel.radius_m - self.static_sinkage_m;
+                along.z_m = self
+                    .axle_positions_at(&along)
+                    .iter()
+                    .map(|a| self.terrain.height(a[0]) + gap - a[1])
+                    .fold(f64::NEG_INFINITY, f64::max);
+                self.solve_placement(along, true).map_err(|second| {
+                    CoreError::config(
+                        "start_x_m",
+                        format!(
+                            "cannot place the rover at rest at x = {x0_m} m on this terrain: \
+                             {first} from level, {second} from along the terrain"
+                        ),
+                    )
+                })?
+            }
+        };
+        self.state = RoverState {
+            pose,
+            ..RoverState::default()
+        };
+        self.jacobian = None;
+        self.outputs = self.evaluate_outputs();
+        Ok(())
+    }
+
+    /// Newton on (z, θ, β) from `pose` for the rest pose of [`Self::reset`]. The residual is each
+    /// axle's penetration minus the static sinkage (along the terrain normal; with no contact the
+    /// gap is measured vertically). `robust` continues the residual below the surface (a centre
+    /// inside the ground counts its depth beyond r instead of a flat r) and damps the steps to
+    /// half a radius and 0.2 rad, so that a wheel cannot jump across an edge of the profile;
+    /// without it the iteration is the original one, whose results the paper runs were measured
+    /// with, bit for bit.
+    fn solve_placement(&self, mut pose: Pose, robust: bool) -> std::result::Result<Pose, String> {
+        let r = self.config.wheel.radius_m;
         let residual = |p: &Pose| -> [f64; 3] {
             let axles = self.axle_positions_at(p);
             let mut out = [0.0; 3];
-            let r = self.config.wheel.radius_m;
             for (o, a) in out.iter_mut().zip(axles) {
                 let mut contacts = [WheelContact::default(); MAX_CONTACTS];
                 let n = self.terrain.wheel_contacts(a[0], a[1], r, &mut contacts);
-                let pen = if n > 0 {
+                let below = self.terrain.height(a[0]) - a[1];
+                let pen = if robust && below > 0.0 {
+                    r + below
+                } else if n > 0 {
                     contacts[0].penetration_m
                 } else {
                     r - (a[1] - self.terrain.height(a[0]))
@@ -812,7 +990,7 @@ impl Rover {
             }
             out
         };
-        for _ in 0..50 {
+        for _ in 0..if robust { 100 } else { 50 } {
             let f0 = residual(&pose);
             if f0.iter().all(|v| v.abs() < 1e-10) {
                 break;
@@ -833,29 +1011,25 @@ impl Rover {
             }
             let rhs = SVector::<f64, 3>::from_column_slice(&f0);
             let Some(step) = jac.lu().solve(&rhs) else {
-                return Err(CoreError::input(
-                    "x0",
-                    format!("cannot place the rover at x = {x0_m} m: singular placement"),
-                ));
+                return Err("singular placement".into());
             };
-            pose.z_m -= step[0];
-            pose.pitch_rad -= step[1];
-            pose.bogie_rad -= step[2];
+            let scale = if robust {
+                (0.5 * r / step[0].abs())
+                    .min(0.2 / step[1].abs())
+                    .min(0.2 / step[2].abs())
+                    .min(1.0)
+            } else {
+                1.0
+            };
+            pose.z_m -= scale * step[0];
+            pose.pitch_rad -= scale * step[1];
+            pose.bogie_rad -= scale * step[2];
         }
         let res = residual(&pose);
         if !res.iter().all(|v| v.abs() < 1e-6) || !pose.z_m.is_finite() {
-            return Err(CoreError::input(
-                "x0",
-                format!("cannot place the rover at rest at x = {x0_m} m (residual {res:?} m)"),
-            ));
+            return Err(format!("no rest pose (residual {res:?} m)"));
         }
-        self.state = RoverState {
-            pose,
-            ..RoverState::default()
-        };
-        self.jacobian = None;
-        self.outputs = self.evaluate_outputs();
-        Ok(())
+        Ok(pose)
     }
 
     /// World positions of the front, middle and rear axles, m.
@@ -871,6 +1045,12 @@ impl Rover {
     /// Advances the state by one physics step of `dt_s` seconds with motor torques `torques_nm`
     /// (N·m, forward positive), each clamped to the motor's envelope at the wheel's current spin
     /// ([`Self::torque_bounds`]). On error the state is unchanged.
+    ///
+    /// A state no physical rover reaches is [`CoreError::Diverged`]: a non-finite or runaway
+    /// generalised speed (beyond 1000 m/s or rad/s), or a wheel spinning more than
+    /// [`SPIN_RUNAWAY_FACTOR`] times faster than its motor's no-load speed plus its axle's
+    /// rolling rate over the ground and its link's rate: the motor cannot drive it there and
+    /// the soil only rolls it along, so such a spin is the integrator making energy.
     pub fn step(&mut self, torques_nm: &[f64; NUM_WHEELS], dt_s: f64) -> Result<()> {
         if !(dt_s.is_finite() && dt_s > 0.0 && dt_s <= MAX_PHYSICS_DT_S) {
             return Err(CoreError::input(
@@ -1322,6 +1502,31 @@ impl Rover {
             .position(|x| !x.is_finite() || x.abs() > RUNAWAY_SPEED)
         {
             return Err(diverged(format!("velocity component {i} = {}", v_new[i])));
+        }
+        // No motor spins a wheel beyond its no-load speed ω0, and the soil rolls it at most at the
+        // speed of its axle over the ground (plus the turning of the link that carries it); a
+        // wheel spinning SPIN_RUNAWAY_FACTOR times faster than both is the integrator making
+        // energy (wheels chattering, then flinging the rover), not a motion of the rover.
+        let w0 = self.config.motor_no_load_speed_rad_s;
+        let r = self.config.wheel.radius_m;
+        for (i, axle) in kin.axles.iter().enumerate() {
+            let link_rate = if i == 0 {
+                v_new[ITHETA]
+            } else {
+                v_new[ITHETA] + v_new[IBETA]
+            };
+            let spin = v_new[IOMEGA + i];
+            let bound =
+                SPIN_RUNAWAY_FACTOR * (w0 + axle.velocity(&v_new).norm() / r + link_rate.abs());
+            if spin.abs() > bound {
+                return Err(diverged(format!(
+                    "wheel {i} spins at {spin:.4} rad/s, more than {SPIN_RUNAWAY_FACTOR} × \
+                     (the motor's no-load speed {w0} rad/s + its axle's rolling rate + its \
+                     link's rate) = {bound:.4} rad/s: the step is unstable for this \
+                     configuration (a shorter control.physics_dt_s, a larger \
+                     rover.wheel_spin_inertia_kg_m2 or a less cohesive soil may help)"
+                )));
+            }
         }
         let pose = Pose {
             x_m: s.pose.x_m + h * v_new[IX],
