@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result, check_range};
 use crate::rover::{MAX_PHYSICS_DT_S, RoverConfig};
-use crate::terrain::{TerrainConfig, TerrainFamily};
+use crate::terrain::{Terrain, TerrainConfig, TerrainFamily};
 
 /// The paper's commanded speed, 200 m/h, in m/s.
 pub const PAPER_SPEED_M_S: f64 = 200.0 / 3600.0;
@@ -31,11 +31,13 @@ pub enum ActionMode {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlConfig {
-    /// Commanded body speed, m/s. Default 200 m/h = 0.0556 m/s (the paper's). Allowed (0, 1].
-    /// The one control field that may be drawn per reset (`randomization.ranges`).
+    /// Commanded body speed, m/s. Default 200 m/h = 0.0556 m/s (the paper's). Allowed
+    /// [0.01, 1] ([`MIN_COMMANDED_SPEED_M_S`]), and slow enough against the motors that the
+    /// reward's per-step terms stay bounded ([`MAX_REWARD_SCALE`]). The one control field that
+    /// may be drawn per reset (`randomization.ranges`).
     pub commanded_speed_m_s: f64,
-    /// Physics step, s. Default 0.005. Allowed [1e-5, 0.05] (the integrator is accurate to 0.6% up
-    /// to 50 ms, see README's dt sweep).
+    /// Physics step, s. Default 0.005. Allowed [1e-5, 0.01] ([`MAX_CONFIG_PHYSICS_DT_S`]), and
+    /// short enough for the wheels' spin inertia ([`RoverConfig::check_spin_stability`]).
     pub physics_dt_s: f64,
     /// Physics substeps per env step; control_dt = substeps × physics_dt. Default 10 (0.05 s).
     /// Allowed [1, 10 000].
@@ -233,6 +235,35 @@ impl Default for ScenarioConfig {
     }
 }
 
+/// The smallest commanded speed accepted, m/s (36 m/h, a fifth of the rough scenario's
+/// slowest). The reward divides by the ground one step covers at it (`reward` module): at
+/// 1e-6 m/s an ordinary step costs −1e4, at 5e-324 m/s −∞.
+pub const MIN_COMMANDED_SPEED_M_S: f64 = 0.01;
+
+/// The largest physics step a scenario accepts, s. The README's dt sweep has the paper's slope
+/// and ditch runs within 0.3% of the 0.5 ms run at 10 ms (0.5% at 20 ms), but torques reversed at
+/// every step make the linearly implicit scheme create energy from about 20 ms: at 50 ms the
+/// `rough` scenario's wheels spin at 50 times their no-load speed and throw the rover over within
+/// 1.2 s (issue 14, finding 3), and at 20 ms a soil of 4.3 kPa cohesion (5 kPa is accepted) or a
+/// friction angle of 50° (55° is accepted) chatters. 10 ms leaves a margin of two.
+pub const MAX_CONFIG_PHYSICS_DT_S: f64 = 0.01;
+
+/// The largest reward scale accepted: the most progress one step can earn, the motors' no-load
+/// rim speed over the commanded speed (ω0 r / v*), and the most energy cost it can incur, the
+/// three motors' peak power (¾ T_s ω0 each, at half the no-load speed) over the side's weight
+/// times the commanded speed, must both stay below it, so that every per-step term is at most
+/// O(100) (the defaults give 13.5 and 3.5).
+pub const MAX_REWARD_SCALE: f64 = 1000.0;
+
+/// Draws from inside the randomisation box checked when a scenario is validated (uniform, from a
+/// fixed seed), beside its lower and upper ends.
+pub const FEASIBILITY_DRAWS: usize = 8;
+
+/// How many of the [`FEASIBILITY_DRAWS`] may fail to build (fields that constrain each other
+/// clash inside the box, and a reset redraws them): at most half, so a reset whose box builds
+/// half the time fails all its 32 draws with a probability of 2e-10.
+pub const FEASIBILITY_MAX_FAILURES: usize = 4;
+
 /// Longest immobilised window, in env steps.
 pub const MAX_WINDOW_STEPS: f64 = 1e6;
 
@@ -371,8 +402,8 @@ impl ScenarioConfig {
         check_range(
             "control.commanded_speed_m_s",
             c.commanded_speed_m_s,
-            0.0,
-            false,
+            MIN_COMMANDED_SPEED_M_S,
+            true,
             1.0,
             true,
         )?;
@@ -381,9 +412,17 @@ impl ScenarioConfig {
             c.physics_dt_s,
             1e-5,
             true,
-            MAX_PHYSICS_DT_S.min(0.05),
+            MAX_PHYSICS_DT_S.min(MAX_CONFIG_PHYSICS_DT_S),
             true,
         )?;
+        self.rover.check_spin_stability("rover", c.physics_dt_s)?;
+        let mut soils = vec![self.terrain.soil.resolve("terrain.soil")?];
+        for (i, patch) in self.terrain.patches.iter().enumerate() {
+            soils.push(patch.soil.resolve(&format!("terrain.patches[{i}].soil"))?);
+        }
+        self.rover
+            .check_soil_spin_stability("rover", &soils, c.physics_dt_s)?;
+        self.check_reward_scale()?;
         check_range(
             "control.substeps",
             c.substeps as f64,
@@ -469,6 +508,144 @@ impl ScenarioConfig {
         Ok(())
     }
 
+    /// The reward's per-step scales against [`MAX_REWARD_SCALE`], naming the commanded speed.
+    fn check_reward_scale(&self) -> Result<()> {
+        let rover = &self.rover;
+        let v = self.control.commanded_speed_m_s;
+        let w0 = rover.motor_no_load_speed_rad_s;
+        let progress = w0 * rover.wheel.radius_m / v;
+        let power_w = 3.0 * 0.25 * rover.motor_torque_limit_nm * w0;
+        let energy = power_w / (rover.side_mass_kg() * rover.gravity_m_s2 * v);
+        if progress <= MAX_REWARD_SCALE && energy <= MAX_REWARD_SCALE {
+            return Ok(());
+        }
+        Err(CoreError::config(
+            "control.commanded_speed_m_s",
+            format!(
+                "{v} m/s is too slow for this rover: a step's progress can reach ω0 r / v* = \
+                 {progress:.4} and its energy cost ¾ T_s ω0 × 3 / (m0 g v*) = {energy:.4} \
+                 (rover.motor_no_load_speed_rad_s, rover.wheel.radius_m, \
+                 rover.motor_torque_limit_nm, the masses and gravity); both must stay ≤ \
+                 {MAX_REWARD_SCALE} so that the reward's per-step terms stay bounded: allowed \
+                 ≥ {:.4} m/s",
+                v * progress.max(energy) / MAX_REWARD_SCALE
+            ),
+        ))
+    }
+
+    /// Memory the terrain of one episode takes, bytes (see [`TerrainConfig::estimated_bytes`]):
+    /// the largest over the randomisation box when terrain fields are drawn (the sample count
+    /// grows with the length and falls with the resolution, so the ends of their ranges bound
+    /// it). A vector env whose sub-envs each build their own terrain (`randomization` drawing the
+    /// terrain seed or a `terrain.` field) holds one per sub-env.
+    pub fn terrain_bytes(&self) -> usize {
+        let mut most = self.terrain.estimated_bytes();
+        let ranges = &self.randomization.ranges;
+        if ranges.keys().any(|k| k.starts_with("terrain.")) {
+            for pick_hi in [false, true] {
+                for long_first in [false, true] {
+                    // Longest length with the finest resolution (the other fields at either end).
+                    let drawn = self.sample_with(|key, lo, hi| {
+                        let fine = key.ends_with("resolution_m");
+                        let long = key.ends_with("length_m") && long_first;
+                        if fine {
+                            lo
+                        } else if long || pick_hi {
+                            hi
+                        } else {
+                            lo
+                        }
+                    });
+                    if let Ok(cfg) = drawn {
+                        most = most.max(cfg.terrain.estimated_bytes());
+                    }
+                }
+            }
+        }
+        most
+    }
+
+    /// True when a reset builds a new terrain (the terrain seed or a `terrain.` field is drawn),
+    /// so that every sub-env of a vector env holds its own.
+    pub fn terrain_per_episode(&self) -> bool {
+        self.randomization.terrain_seed
+            || self
+                .randomization
+                .ranges
+                .keys()
+                .any(|k| k.starts_with("terrain"))
+    }
+
+    /// Builds one drawn scenario the way a reset does: its terrain and the rover placed at rest on
+    /// it. (The reset's traction tables only fail on a load the rover build has already refused.)
+    fn build_draw(cfg: &Self, terrain: Terrain) -> Result<()> {
+        crate::rover::Rover::new(cfg.rover, std::sync::Arc::new(terrain), cfg.start_x_m).map(|_| ())
+    }
+
+    /// The randomisation box is feasible: its lower and upper ends (every range at its lower, then
+    /// at its upper end) validate and build (terrain, placement, traction tables) as a reset
+    /// would, and so do at least all but [`FEASIBILITY_MAX_FAILURES`] of [`FEASIBILITY_DRAWS`]
+    /// uniform draws from inside it (a fixed seed). Every draw builds the terrain with seed 0
+    /// (the env's own terrain), so a drawn `terrain_seed` is not sampled: the `rough` family is
+    /// level for `flat_start_m` under the start, and the placement copes with rough ground
+    /// (what a seed changes). So ranges whose ends build but whose inside does not (issue 14,
+    /// finding 8: a reset would fail after its 32 redraws, every time) are refused when the env
+    /// is built, while ranges whose fields clash in part of the box (a ditch's depth and width)
+    /// are kept, their clashing draws redrawn at reset.
+    fn check_feasible_box(&self) -> Result<()> {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0x14_0008);
+        let mut base_shape: Option<Terrain> = None;
+        // A draw that changes only the soils reuses the seed-0 profile (sampling a rough profile
+        // is most of the cost: 2 ms for the `rough` builtin's 5800 samples).
+        let mut build = |cfg: Result<Self>| {
+            cfg.and_then(|cfg| {
+                let terrain = match &base_shape {
+                    Some(shape) if cfg.terrain.same_shape(&self.terrain) => {
+                        cfg.terrain.rebuild_soils(shape)?
+                    }
+                    _ => cfg.terrain.build(0)?,
+                };
+                if base_shape.is_none() && cfg.terrain.same_shape(&self.terrain) {
+                    base_shape = Some(terrain.clone());
+                }
+                Self::build_draw(&cfg, terrain)
+            })
+        };
+        for pick_hi in [false, true] {
+            let end = if pick_hi { "upper" } else { "lower" };
+            // The same draw a reset makes, pinned to one end of every range.
+            let cfg = self.sample(|lo, hi| if pick_hi { hi } else { lo });
+            build(cfg).map_err(|e| {
+                CoreError::config(
+                    "randomization.ranges",
+                    format!("the {end} end of the ranges gives an invalid scenario: {e}"),
+                )
+            })?;
+        }
+        let mut failures = 0;
+        let mut first = None;
+        for _ in 0..FEASIBILITY_DRAWS {
+            let cfg = self.sample(|lo, hi| lo + rng.random::<f64>() * (hi - lo));
+            if let Err(e) = build(cfg) {
+                failures += 1;
+                first.get_or_insert(e);
+            }
+        }
+        match first {
+            Some(e) if failures > FEASIBILITY_MAX_FAILURES => Err(CoreError::config(
+                "randomization.ranges",
+                format!(
+                    "{failures} of {FEASIBILITY_DRAWS} draws from inside the ranges give an \
+                     invalid scenario (at most {FEASIBILITY_MAX_FAILURES} may: a reset redraws \
+                     a clashing draw, but a box that mostly fails to build would fail its \
+                     resets); the first: {e}"
+                ),
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// Each randomisation key must name a real-valued field that does not size the env's spaces or
     /// buffers, with lo ≤ hi and hi − lo finite; the scenario with every field at lo and with every
     /// field at hi must validate and build a rover. (Interior draws whose fields clash are redrawn
@@ -522,22 +699,7 @@ impl ScenarioConfig {
                 }
             }
         }
-        for pick_hi in [false, true] {
-            let end = if pick_hi { "upper" } else { "lower" };
-            let invalid = |e: CoreError| {
-                CoreError::config(
-                    "randomization.ranges",
-                    format!("the {end} end of the ranges gives an invalid scenario: {e}"),
-                )
-            };
-            // The same draw a reset makes, pinned to one end of every range.
-            let cfg = self
-                .sample(|lo, hi| if pick_hi { hi } else { lo })
-                .map_err(invalid)?;
-            let terrain = std::sync::Arc::new(cfg.terrain.build(0).map_err(invalid)?);
-            crate::rover::Rover::new(cfg.rover, terrain, cfg.start_x_m).map_err(invalid)?;
-        }
-        Ok(())
+        self.check_feasible_box()
     }
 
     /// The commanded speed's range over episodes, m/s: its randomisation range if it has one,
@@ -560,11 +722,16 @@ impl ScenarioConfig {
     /// A copy with every randomisation range drawn through `draw(lo, hi)`, validated (fields that
     /// constrain each other can clash inside the ranges).
     pub(crate) fn sample(&self, mut draw: impl FnMut(f64, f64) -> f64) -> Result<Self> {
+        self.sample_with(|_, lo, hi| draw(lo, hi))
+    }
+
+    /// [`Self::sample`] with the key passed to `draw(key, lo, hi)`.
+    fn sample_with(&self, mut draw: impl FnMut(&str, f64, f64) -> f64) -> Result<Self> {
         let mut value = serde_json::to_value(self)
             .map_err(|e| CoreError::ConfigParse(format!("cannot serialise the scenario: {e}")))?;
         for (key, [lo, hi]) in &self.randomization.ranges {
             if let Some(v) = lookup_mut(&mut value, key) {
-                *v = serde_json::json!(draw(*lo, *hi));
+                *v = serde_json::json!(draw(key, *lo, *hi));
             }
         }
         let drawn: Self = serde_json::from_value(value)
@@ -637,7 +804,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            err.contains("control.physics_dt_s") && err.contains("0.05]"),
+            err.contains("control.physics_dt_s") && err.contains("0.01]"),
             "{err}"
         );
     }
