@@ -129,7 +129,7 @@ def test_zero_load_gives_zero_sinkage() -> None:
         (
             lambda: tm.wheel_forces(0.01, 0.1, soil={"friction_angle_deg": 90}),
             bekker.ConfigError,
-            ["`soil.friction_angle_deg`", "[0, 55]"],
+            ["`soil.friction_angle_deg`", "[0, 50]"],
         ),
         (
             lambda: tm.wheel_forces(0.01, 0.1, soil="mars"),

@@ -191,13 +191,30 @@ impl Default for RoverConfig {
     }
 }
 
+/// The static sinkage of a wheel carrying `load_n` on `model`'s soil, m. A soil that cannot carry
+/// the rover at rest is a config error naming `terrain.soil` (the masses, gravity, the wheel and
+/// the soil do not go together), not a failed solve.
+pub(crate) fn static_sinkage(model: &WongReece, load_n: f64) -> Result<f64> {
+    match model.solve_sinkage(load_n, 0.0) {
+        Ok(solution) => Ok(solution.sinkage_m),
+        Err(e @ CoreError::LoadExceedsCapacity { .. }) => Err(CoreError::config(
+            "terrain.soil",
+            format!(
+                "cannot carry the rover at rest: a wheel's static load (a third of the side's \
+                 weight, the rover's masses × gravity_m_s2) is {load_n:.4} N, and {e}"
+            ),
+        )),
+        Err(e) => Err(e),
+    }
+}
+
 /// The largest physics step per motor time constant, h/τ_m (see
 /// [`RoverConfig::check_spin_stability`]).
-pub const MAX_STEP_PER_MOTOR_TIME_CONSTANT: f64 = 0.5;
+pub const MAX_STEP_PER_MOTOR_TIME_CONSTANT: f64 = 2.0;
 
-/// The largest spin change the soil's grip may make in one step, as a fraction of the motor's
-/// no-load speed (see [`RoverConfig::check_soil_spin_stability`]).
-pub const MAX_SOIL_SPIN_CHANGE: f64 = 0.2;
+/// The largest spin change the soil's grip may make in one step, rad/s (see
+/// [`RoverConfig::check_soil_spin_stability`]).
+pub const MAX_SOIL_SPIN_CHANGE_RAD_S: f64 = 1.0;
 /// Entry angle of the contact over which [`RoverConfig::check_soil_spin_stability`] counts the
 /// cohesion, rad.
 const SOIL_REFERENCE_ENTRY_ANGLE_RAD: f64 = 0.5;
@@ -346,13 +363,13 @@ impl RoverConfig {
     /// Why: the motor envelope (the torque falling with spin, T_s (1 − ω/ω0)) is evaluated at the
     /// start of each step, so it is explicit in the integrator: for a free wheel it is explicit
     /// Euler on Iw ω̇ = T_s (1 − ω/ω0), ω − ω0 multiplied by (1 − h/τ_m) per step, which
-    /// overshoots ω0 beyond h = τ_m and oscillates with a growing amplitude beyond h = 2 τ_m (the
-    /// torque clamp bounds it at about T_s h / Iw, so the wheels chatter, then trip the spin check
-    /// of [`Rover::step`]; measured on flat ground at full and alternating torque, h/τ_m = 1
-    /// already chatters on a short bogie in a ditch, and beyond h/τ_m ≈ 40 the spin runs away).
-    /// The bound, h ≤ τ_m / 2, keeps the envelope monotone with a margin of two. The defaults sit
-    /// at h/τ_m = 0.1 (5 ms step, τ_m = 50 ms), the largest accepted step at 0.2. The error names
-    /// both fields.
+    /// overshoots ω0 and rings down beyond h = τ_m and oscillates with a growing amplitude
+    /// beyond h = 2 τ_m, its stability limit, which is the bound (the torque clamp caps the
+    /// swing at about T_s h / Iw = (h/τ_m) ω0 per step, so beyond the bound the wheels chatter
+    /// and trip the spin check of [`Rover::step`]; measured on flat ground at full and
+    /// alternating torque, h/τ_m = 3.7 chatters at once, and beyond h/τ_m ≈ 40 the spin runs
+    /// away). The defaults sit at h/τ_m = 0.1 (5 ms step, τ_m = 50 ms), the largest accepted
+    /// step at 0.2, twenty and ten times inside. The error names both fields.
     pub fn check_spin_stability(&self, path: &str, physics_dt_s: f64) -> Result<()> {
         let tau = self.motor_time_constant_s();
         let ratio = physics_dt_s / tau;
@@ -376,7 +393,7 @@ impl RoverConfig {
 
     /// Checks the wheel–soil spin mode's stability at the physics step `physics_dt_s` on each of
     /// `soils`: the spin the soil's grip can take out of a wheel in one step, Δω = h T_grip / Iw,
-    /// must not exceed [`MAX_SOIL_SPIN_CHANGE`] × ω0. T_grip = r (W tan φ + c b r θ_ref) is the
+    /// must not exceed [`MAX_SOIL_SPIN_CHANGE_RAD_S`]. T_grip = r (W tan φ + c b r θ_ref) is the
     /// torque of the soil's shear strength under the static load W of a third of the side's
     /// weight, over a contact of entry angle θ_ref = 0.5 rad (that of the default rover's static
     /// sinkage); it is what the stiff, saturating shear law of the linearly implicit step swings
@@ -384,10 +401,12 @@ impl RoverConfig {
     ///
     /// Measured on flat ground with torques reversed at every 50 ms (issue 14, finding 6), the
     /// wheels chatter (spins beyond six times the no-load speed, then a runaway) from
-    /// Δω/ω0 ≈ 0.24 (φ = 68° at a 5 ms step) up to 0.4–0.8 (a cohesion of 12 kPa at 5 ms,
-    /// 4.3 kPa at 20 ms, Earth gravity, a 300 kg body at 9 ms) and 1.9 (30 kPa at 10 ms); the
-    /// bound, 0.2, is below every one of them. The defaults give 0.074, the `rough` scenario's
-    /// stickiest soil (800 Pa, 40°) 0.11.
+    /// Δω ≈ 1.2 rad/s (φ = 68° at a 5 ms step) up to 2–4 rad/s (a cohesion of 12 kPa at 5 ms,
+    /// 4.3 kPa at 20 ms, Earth gravity, a 300 kg body at 9 ms) and 9.5 rad/s (30 kPa at 10 ms);
+    /// the bound, 1 rad/s, is below every one of them. The defaults give 0.37 rad/s, the
+    /// `rough` scenario's stickiest soil (800 Pa, 40°) 0.54, the stickiest accepted soil
+    /// (3 kPa, 50°) 1.09 at 5 ms, which is refused (0.87 at 4 ms, accepted, and measured to run
+    /// clean; see [`crate::soil::MAX_COHESION_PA`]).
     pub fn check_soil_spin_stability(
         &self,
         path: &str,
@@ -399,24 +418,23 @@ impl RoverConfig {
         for soil in soils {
             let grip_n = load_n * soil.friction_angle_rad().tan()
                 + soil.cohesion_pa * self.wheel.width_m * r * SOIL_REFERENCE_ENTRY_ANGLE_RAD;
-            let change = physics_dt_s * r * grip_n
-                / (self.wheel_spin_inertia_kg_m2 * self.motor_no_load_speed_rad_s);
-            if change > MAX_SOIL_SPIN_CHANGE {
+            let change = physics_dt_s * r * grip_n / self.wheel_spin_inertia_kg_m2;
+            if change > MAX_SOIL_SPIN_CHANGE_RAD_S {
                 return Err(CoreError::config(
                     format!("{path}.wheel_spin_inertia_kg_m2"),
                     format!(
                         "{} kg·m² is too small for control.physics_dt_s = {physics_dt_s} s on a \
                          soil of cohesion {} Pa and friction angle {}° under a wheel load of \
                          {load_n:.4} N: the soil's grip torque r (W tan φ + c b r × 0.5) = \
-                         {:.4} N·m changes the spin by {change:.3} × \
-                         motor_no_load_speed_rad_s per step, at most {MAX_SOIL_SPIN_CHANGE} \
-                         is stable; allowed wheel_spin_inertia_kg_m2 ≥ {:.4e} (or shorten \
-                         control.physics_dt_s, or lighten the load)",
+                         {:.4} N·m changes the spin by {change:.3} rad/s per step, at most \
+                         {MAX_SOIL_SPIN_CHANGE_RAD_S} rad/s is stable; allowed \
+                         wheel_spin_inertia_kg_m2 ≥ {:.4e} (or shorten control.physics_dt_s, \
+                         or lighten the load)",
                         self.wheel_spin_inertia_kg_m2,
                         soil.cohesion_pa,
                         soil.friction_angle_deg,
                         r * grip_n,
-                        self.wheel_spin_inertia_kg_m2 * change / MAX_SOIL_SPIN_CHANGE,
+                        self.wheel_spin_inertia_kg_m2 * change / MAX_SOIL_SPIN_CHANGE_RAD_S,
                     ),
                 ));
             }
@@ -742,7 +760,7 @@ impl Rover {
             model.zero_slip_stiffness(0.0);
         }
         let load = config.side_mass_kg() * config.gravity_m_s2 / NUM_WHEELS as f64;
-        let static_sinkage_m = models[0].solve_sinkage(load, 0.0)?.sinkage_m;
+        let static_sinkage_m = static_sinkage(&models[0], load)?;
         let mut rover = Self {
             geometry: Geometry::new(&config),
             config,

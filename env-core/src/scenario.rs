@@ -244,8 +244,8 @@ pub const MIN_COMMANDED_SPEED_M_S: f64 = 0.01;
 /// and ditch runs within 0.3% of the 0.5 ms run at 10 ms (0.5% at 20 ms), but torques reversed at
 /// every step make the linearly implicit scheme create energy from about 20 ms: at 50 ms the
 /// `rough` scenario's wheels spin at 50 times their no-load speed and throw the rover over within
-/// 1.2 s (issue 14, finding 3), and at 20 ms a soil of 4.3 kPa cohesion (5 kPa is accepted) or a
-/// friction angle of 50° (55° is accepted) chatters. 10 ms leaves a margin of two.
+/// 1.2 s (issue 14, finding 3), and at 20 ms a soil of 4.3 kPa cohesion or a friction angle of
+/// 50° chatters. 10 ms leaves a margin of two.
 pub const MAX_CONFIG_PHYSICS_DT_S: f64 = 0.01;
 
 /// The largest reward scale accepted: the most progress one step can earn, the motors' no-load
@@ -420,6 +420,15 @@ impl ScenarioConfig {
         for (i, patch) in self.terrain.patches.iter().enumerate() {
             soils.push(patch.soil.resolve(&format!("terrain.patches[{i}].soil"))?);
         }
+        // The base soil must carry the rover at rest before its grip is weighed.
+        let model = crate::terramechanics::WongReece::new(
+            self.rover.wheel,
+            soils[0],
+            self.rover.quadrature_points,
+        )?;
+        let load_n =
+            self.rover.side_mass_kg() * self.rover.gravity_m_s2 / crate::rover::NUM_WHEELS as f64;
+        crate::rover::static_sinkage(&model, load_n)?;
         self.rover
             .check_soil_spin_stability("rover", &soils, c.physics_dt_s)?;
         self.check_reward_scale()?;

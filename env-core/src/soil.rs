@@ -11,18 +11,20 @@ use serde::{Deserialize, Serialize};
 use crate::error::{CoreError, Result, check_range};
 
 /// Largest accepted cohesion c, Pa. Lunar regolith has 0.1–3 kPa (Lunar Sourcebook, table 9.11),
-/// its simulants 0.2–2.4 kPa, dry sand about 1 kPa and sandy loams 1.7–3.3 kPa (Wong, table 2.3),
-/// so 5 kPa covers every soil a lunar rover meets. It is also a stability bound: under torques
-/// reversed at every 50 ms step the linearly implicit scheme chatters (wheel spins beyond the
-/// motor's no-load speed) from about 12 kPa at a 5 ms step and 30 kPa at 10 ms (measured on flat
-/// ground; the stiff clays above 10 kPa are out of the model's reach at these steps).
-pub const MAX_COHESION_PA: f64 = 5000.0;
+/// its simulants 0.2–2.4 kPa, dry sand about 1 kPa (Wong, table 2.3), so 3 kPa covers the soils a
+/// lunar rover meets (the stiff clays of 4–70 kPa are out). It is also a stability bound: under
+/// torques reversed at every 50 ms step the linearly implicit scheme chatters (wheel spins beyond
+/// the motor's no-load speed) from about 12 kPa at a 5 ms step and 4.3 kPa at 20 ms, and with
+/// φ = 55° from 5 kPa at 2.5 ms (measured on flat ground); 3 kPa with φ = 50° runs clean at every
+/// step the soil-grip check ([`crate::rover::RoverConfig::check_soil_spin_stability`]) accepts
+/// (1, 1.5, 2.5, 3 and 4 ms measured on the flat, slope, ditch and rough scenarios).
+pub const MAX_COHESION_PA: f64 = 3000.0;
 
 /// Largest accepted internal friction angle φ, degrees. Lunar regolith runs to about 50° when
 /// dense (Lunar Sourcebook, table 9.11), simulants to 47°, terrestrial soils lower. It is also a
 /// stability bound: under torques reversed at every step the scheme chatters from about 68° at
-/// a 5 ms step and 72° at 10 ms (measured on flat ground).
-pub const MAX_FRICTION_ANGLE_DEG: f64 = 55.0;
+/// a 5 ms step and 50° at 20 ms (measured on flat ground; see [`MAX_COHESION_PA`]).
+pub const MAX_FRICTION_ANGLE_DEG: f64 = 50.0;
 
 /// Parameters of one soil.
 ///
@@ -43,9 +45,9 @@ pub struct SoilParams {
     /// Frictional modulus of deformation k_φ, N/m^(n+2). Default 820 000. Allowed [0, 1e8]: Wong's
     /// table spans 66 kN/m^(n+2) (snow) to 5.9 MN/m^(n+2) (loam), lunar soil 0.82 MN/m^(n+2).
     pub k_phi: f64,
-    /// Cohesion c, Pa. Default 170. Allowed [0, 5000] ([`MAX_COHESION_PA`]).
+    /// Cohesion c, Pa. Default 170. Allowed [0, 3000] ([`MAX_COHESION_PA`]).
     pub cohesion_pa: f64,
-    /// Internal friction angle φ, degrees. Default 35. Allowed [0, 55]
+    /// Internal friction angle φ, degrees. Default 35. Allowed [0, 50]
     /// ([`MAX_FRICTION_ANGLE_DEG`]).
     pub friction_angle_deg: f64,
     /// Shear deformation modulus K (Janosi–Hanamoto), m. Default 0.018. Allowed [1e-4, 0.5]:
@@ -307,7 +309,7 @@ mod tests {
         };
         let err = spec.resolve("soil").unwrap_err().to_string();
         assert!(err.contains("soil.friction_angle_deg"), "{err}");
-        assert!(err.contains("[0, 55]"), "{err}");
+        assert!(err.contains("[0, 50]"), "{err}");
     }
 
     #[test]

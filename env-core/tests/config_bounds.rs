@@ -190,9 +190,9 @@ fn terrain_memory_is_bounded_and_known_before_the_build() {
 
 /// Finding 6: a spin inertia of 5e-5 kg·m² diverged at step 10 under full torque and a cohesion
 /// of 1e6 Pa in 1.15 s (cohesion, k_c and k_φ were accepted up to the largest float). The spin
-/// inertia is checked against the physics step, naming both fields: the motor's (h ≤ τ_m / 2,
-/// τ_m = Iw ω0 / T_s) and the soil grip's (h T_grip / Iw ≤ 0.2 ω0); the soil's moduli have
-/// physical bounds. The builtins sit at h/τ_m = 0.1, five times inside the motor's bound.
+/// inertia is checked against the physics step, naming both fields: the motor's (h ≤ 2 τ_m,
+/// τ_m = Iw ω0 / T_s) and the soil grip's (h T_grip / Iw ≤ 1 rad/s); the soil's moduli have
+/// physical bounds. The builtins sit at h/τ_m = 0.1, twenty times inside the motor's bound.
 #[test]
 fn unstable_inertias_and_soils_are_refused() {
     let (field, reason) = refused_field(built(
@@ -201,17 +201,16 @@ fn unstable_inertias_and_soils_are_refused() {
     ));
     assert_eq!(field, "rover.wheel_spin_inertia_kg_m2");
     assert!(reason.contains("control.physics_dt_s"), "{reason}");
-    // The motor: τ_m = 0.05 × 5 / T_s; h = 5 ms ≤ τ_m / 2 allows T_s ≤ 25 N·m.
-    assert!(built("flat", r#"{"rover": {"motor_torque_limit_nm": 24.9}}"#).is_ok());
+    // The motor: τ_m = 0.05 × 5 / T_s; h = 5 ms ≤ 2 τ_m allows T_s ≤ 100 N·m.
+    assert!(built("flat", r#"{"rover": {"motor_torque_limit_nm": 99.9}}"#).is_ok());
     let (field, reason) = refused_field(built(
         "flat",
-        r#"{"rover": {"motor_torque_limit_nm": 25.1}}"#,
+        r#"{"rover": {"motor_torque_limit_nm": 100.1}}"#,
     ));
     assert_eq!(field, "rover.wheel_spin_inertia_kg_m2", "{reason}");
     assert!(reason.contains("τ_m"), "{reason}");
     // The soil's grip: W = 60 kg × 1.62 m/s² / 3 = 32.4 N, r (W tan 35° + 170 Pa × 0.15 m ×
-    // 0.15 m × 0.5) = 3.690 N·m, Δω/ω0 = 5 ms × 3.690 / (Iw × 5 rad/s) ≤ 0.2 for
-    // Iw ≥ 0.01845 kg·m².
+    // 0.15 m × 0.5) = 3.690 N·m, Δω = 5 ms × 3.690 N·m / Iw ≤ 1 rad/s for Iw ≥ 0.01845 kg·m².
     assert!(built("flat", r#"{"rover": {"wheel_spin_inertia_kg_m2": 0.0185}}"#).is_ok());
     let (field, reason) = refused_field(built(
         "flat",
@@ -244,7 +243,7 @@ fn unstable_inertias_and_soils_are_refused() {
         let sc = ScenarioConfig::builtin(name).unwrap();
         let ratio = sc.control.physics_dt_s / sc.rover.motor_time_constant_s();
         assert!(
-            ratio * 4.9 <= MAX_STEP_PER_MOTOR_TIME_CONSTANT,
+            ratio * 19.9 <= MAX_STEP_PER_MOTOR_TIME_CONSTANT,
             "{name}: {ratio}"
         );
     }
