@@ -227,7 +227,7 @@ def test_lifecycle_errors() -> None:
         (
             lambda: gym.make("bekker/Flat-v1", control={"physics_dt_s": 0.5}),
             bekker.ConfigError,
-            "0.05]",
+            "0.01]",
         ),
         (lambda: gym.make("bekker/Flat-v1", colour="red"), bekker.ConfigError, "colour"),
         (lambda: bekker.RoverEnv("moon"), bekker.ConfigError, "unknown scenario"),
