@@ -739,10 +739,9 @@ const RUNAWAY_SPEED: f64 = 1e3;
 /// A wheel spinning this many times faster than its motor's no-load speed plus its rolling rate
 /// over the ground is a runaway state (see [`Rover::step`]). 6 is generous: the motor envelope
 /// stops the motor's torque at ω0, and a rolling wheel turns at the axle's speed over r; the
-/// runaway of issue 14 (finding 3) passed 13 times that bound before it threw the rover over.
-/// (Wheels of heavy rovers reversing their torque at every step chatter at up to about 5 times
-/// it, a bounded oscillation that the step resolves, measured in the scan of
-/// `scripts/scan_physical_validity.py`; the factor lets it be.)
+/// runaway of issue 14 (finding 3) reached about ten times that bound before it threw the rover
+/// over. (Before the soil-grip check refused them, heavy rovers reversing their torque at every
+/// step rang at 3–5 times it in the 0.1–10× scan; the factor leaves room for bounded ringing.)
 pub const SPIN_RUNAWAY_FACTOR: f64 = 6.0;
 
 impl Rover {
