@@ -145,12 +145,25 @@ fn progress_window_len(scenario: &ScenarioConfig) -> Result<usize> {
     Ok((steps as usize).max(2))
 }
 
-/// The memory an env of `scenario` holds beyond its terrain, bytes (for the vector env's bound on
-/// N × this). An estimate from the struct's size and its window, within a few hundred bytes.
+/// The memory an env of `scenario` holds, bytes (for the vector env's bound on N × this): the
+/// struct and its immobilised window, and when the scenario draws its terrain per episode, the
+/// largest terrain it can draw ([`ScenarioConfig::terrain_bytes`]) and its wheel–soil models and
+/// traction tables ([`EPISODE_MODELS_BYTES`]). (A shared terrain is counted once, by the caller.)
 pub fn estimated_env_bytes(scenario: &ScenarioConfig) -> Result<usize> {
     let window = progress_window_len(scenario)?;
-    Ok(std::mem::size_of::<Env>() + window * std::mem::size_of::<f32>())
+    let own = std::mem::size_of::<Env>() + window * std::mem::size_of::<f32>();
+    if scenario.terrain_per_episode() {
+        Ok(own
+            .saturating_add(scenario.terrain_bytes())
+            .saturating_add(EPISODE_MODELS_BYTES))
+    } else {
+        Ok(own)
+    }
 }
+
+/// What an episode's own wheel–soil models (with their stiffness tables) and traction tables hold
+/// at most, bytes: a generous bound (a soil's pair is ≈ 10 KiB; a terrain has a few soils).
+pub const EPISODE_MODELS_BYTES: usize = 64 << 10;
 
 /// Number of always-present observation components.
 const BASE_OBS: usize = MEASURED_OBS;

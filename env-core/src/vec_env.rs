@@ -42,7 +42,7 @@ use crate::state::EnvState;
 pub const VEC_STATE_FORMAT: &str = "bekker-vec-env-state";
 
 /// The largest memory a vector env's sub-envs may hold together, bytes (2 GiB): `num_envs`
-/// times [`estimated_env_bytes`](crate::env::estimated_env_bytes) is checked against it before
+/// times [`estimated_env_bytes`] is checked against it before
 /// anything is allocated.
 pub const MAX_VEC_ENV_BYTES: usize = 2 << 30;
 
@@ -172,7 +172,9 @@ impl VecEnv {
                 "num_envs",
                 format!(
                     "{num_envs} sub-envs of ≈ {per_env} bytes each (episode.immobile_time_s sets \
-                     the immobilised window's size) need ≈ {:.2} GiB; at most {} GiB are allowed",
+                     the immobilised window's size; a scenario that draws its terrain per episode, \
+                     terrain.* and randomization, builds one per sub-env) need ≈ {:.2} GiB; at \
+                     most {} GiB are allowed",
                     total / f64::from(1u32 << 30),
                     MAX_VEC_ENV_BYTES >> 30
                 ),
