@@ -128,6 +128,12 @@ pub(crate) fn check_range(
     if value.is_finite() && above && below {
         Ok(())
     } else {
+        // Tiny and huge values in scientific notation (5e-324, not 324 digits).
+        let value = if value != 0.0 && !(1e-6..1e15).contains(&value.abs()) {
+            format!("{value:e}")
+        } else {
+            format!("{value}")
+        };
         Err(CoreError::config(
             field,
             format!(
