@@ -54,11 +54,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use bekker_env_core::control::{ControlInput, Controller, load_saved_state, saved_state};
+use bekker_env_core::control::{ControlInput, Controller};
 use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
-use crate::pid::{PidGains, PidSnapshot, VelocityPid, VelocityPidKn, engaged};
+use crate::pid::{PidGains, VelocityPid, VelocityPidKn, engaged, load_with_pid, save_with_pid};
 
 /// Number of slips of a [`WheelCurve`] grid.
 pub const CURVE_SLIPS: usize = 48;
@@ -475,22 +475,24 @@ impl Controller for Allocator {
     }
 
     fn state_json(&self) -> serde_json::Value {
-        let s = (
-            self.engaged,
-            self.previous_engaged,
-            self.pid.snapshot(),
-            self.previous_pid.snapshot(),
-        );
-        saved_state(self.rule.name(), &self.config, &s)
+        save_with_pid(
+            self.rule.name(),
+            &self.config,
+            (&self.engaged, &self.previous_engaged),
+            (&self.pid, &self.previous_pid),
+        )
     }
 
     fn set_state_json(&mut self, state: &serde_json::Value) -> Result<()> {
-        let (engaged, previous_engaged, pid, previous_pid): (bool, bool, PidSnapshot, PidSnapshot) =
-            load_saved_state(state, self.rule.name(), &self.config)?;
-        self.engaged = engaged;
-        self.previous_engaged = previous_engaged;
-        self.pid.restore(&pid);
-        self.previous_pid.restore(&previous_pid);
+        let mut pids = (self.pid.clone(), self.previous_pid.clone());
+        let (engaged, previous) = load_with_pid(
+            state,
+            self.rule.name(),
+            &self.config,
+            (&mut pids.0, &mut pids.1),
+        )?;
+        (self.engaged, self.previous_engaged) = (engaged, previous);
+        (self.pid, self.previous_pid) = pids;
         Ok(())
     }
 }

@@ -198,6 +198,33 @@ pub(crate) struct PidSnapshot {
     previous: PidState,
 }
 
+/// The saved state of a controller built on a [`VelocityPid`]: its own state and the one before
+/// its last call (for undo), and the PID and its copy before the last call.
+pub(crate) fn save_with_pid<C: Serialize, S: Serialize>(
+    kind: &str,
+    config: &C,
+    (state, previous): (&S, &S),
+    (pid, previous_pid): (&VelocityPid, &VelocityPid),
+) -> serde_json::Value {
+    let s = (state, previous, pid.snapshot(), previous_pid.snapshot());
+    saved_state(kind, config, &s)
+}
+
+/// Reads back a [`save_with_pid`] state (checked to be of `kind` with `config`) into the two
+/// PIDs; returns the controller's own (state, previous). Nothing changes on error.
+pub(crate) fn load_with_pid<C: Serialize, S: serde::de::DeserializeOwned>(
+    value: &serde_json::Value,
+    kind: &str,
+    config: &C,
+    (pid, previous_pid): (&mut VelocityPid, &mut VelocityPid),
+) -> Result<(S, S)> {
+    let (state, previous, p, pp): (S, S, PidSnapshot, PidSnapshot) =
+        load_saved_state(value, kind, config)?;
+    pid.restore(&p);
+    previous_pid.restore(&pp);
+    Ok((state, previous))
+}
+
 impl VelocityPid {
     pub(crate) fn snapshot(&self) -> PidSnapshot {
         PidSnapshot {

@@ -26,12 +26,14 @@
 
 use serde::{Deserialize, Serialize};
 
-use bekker_env_core::control::{ControlInput, Controller, load_saved_state, saved_state};
+use bekker_env_core::control::{ControlInput, Controller};
 use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
 use crate::allocation::{CURVE_SLIP_MAX, CURVE_SLIP_MIN, CURVE_SLIPS, WheelCurve, wheel_curves};
-use crate::pid::{PidGains, PidSnapshot, VelocityPid, VelocityPidKn, engaged, slip_command};
+use crate::pid::{
+    PidGains, VelocityPid, VelocityPidKn, engaged, load_with_pid, save_with_pid, slip_command,
+};
 
 /// The speed loop that sets the slip command λ_v.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -254,22 +256,24 @@ impl Controller for SlipTracking {
     }
 
     fn state_json(&self) -> serde_json::Value {
-        let s = (
-            self.state,
-            self.previous,
-            self.pid.snapshot(),
-            self.previous_pid.snapshot(),
-        );
-        saved_state("slip_tracking", &self.config, &s)
+        save_with_pid(
+            "slip_tracking",
+            &self.config,
+            (&self.state, &self.previous),
+            (&self.pid, &self.previous_pid),
+        )
     }
 
     fn set_state_json(&mut self, state: &serde_json::Value) -> Result<()> {
-        let (s, previous, pid, previous_pid): (State, State, PidSnapshot, PidSnapshot) =
-            load_saved_state(state, "slip_tracking", &self.config)?;
-        self.state = s;
-        self.previous = previous;
-        self.pid.restore(&pid);
-        self.previous_pid.restore(&previous_pid);
+        let mut pids = (self.pid.clone(), self.previous_pid.clone());
+        let (s, previous) = load_with_pid(
+            state,
+            "slip_tracking",
+            &self.config,
+            (&mut pids.0, &mut pids.1),
+        )?;
+        (self.state, self.previous) = (s, previous);
+        (self.pid, self.previous_pid) = pids;
         Ok(())
     }
 }

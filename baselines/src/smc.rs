@@ -74,11 +74,13 @@
 
 use serde::{Deserialize, Serialize};
 
-use bekker_env_core::control::{ControlInput, Controller, load_saved_state, saved_state};
+use bekker_env_core::control::{ControlInput, Controller};
 use bekker_env_core::rover::NUM_WHEELS;
 use bekker_env_core::{CoreError, Result};
 
-use crate::pid::{PidGains, PidSnapshot, VelocityPid, VelocityPidKn, engaged, slip_command};
+use crate::pid::{
+    PidGains, VelocityPid, VelocityPidKn, engaged, load_with_pid, save_with_pid, slip_command,
+};
 
 /// The sliding surface (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -664,22 +666,19 @@ impl Controller for Smc {
     }
 
     fn state_json(&self) -> serde_json::Value {
-        let s = (
-            self.state,
-            self.previous,
-            self.pid.snapshot(),
-            self.previous_pid.snapshot(),
-        );
-        saved_state("smc", &self.config, &s)
+        save_with_pid(
+            "smc",
+            &self.config,
+            (&self.state, &self.previous),
+            (&self.pid, &self.previous_pid),
+        )
     }
 
     fn set_state_json(&mut self, state: &serde_json::Value) -> Result<()> {
-        let (s, previous, pid, previous_pid): (SmcState, SmcState, PidSnapshot, PidSnapshot) =
-            load_saved_state(state, "smc", &self.config)?;
-        self.state = s;
-        self.previous = previous;
-        self.pid.restore(&pid);
-        self.previous_pid.restore(&previous_pid);
+        let mut pids = (self.pid.clone(), self.previous_pid.clone());
+        let (s, previous) = load_with_pid(state, "smc", &self.config, (&mut pids.0, &mut pids.1))?;
+        (self.state, self.previous) = (s, previous);
+        (self.pid, self.previous_pid) = pids;
         Ok(())
     }
 }

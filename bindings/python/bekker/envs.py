@@ -126,7 +126,55 @@ def _check_render_mode(render_mode: str | None) -> None:
         raise InputError(f"render_mode {render_mode!r} is not one of {_RENDER_MODES} or None")
 
 
-class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
+class _Saved:
+    """What the single and the vector env share: pickling through the native saved state (the
+    scenario and options rebuild the native env, the state restores it; the renderer starts
+    afresh), and a registry spec with ``max_episode_steps`` filled in from the scenario."""
+
+    _native: Any
+    max_episode_steps: int
+
+    def _make_viewer(self) -> None:
+        raise NotImplementedError
+
+    def _native_from(self, text: str) -> None:
+        raise NotImplementedError
+
+    @property
+    def spec(self) -> gym.envs.registration.EnvSpec | None:
+        """The registry spec ``gym.make`` / ``gym.make_vec`` made this env from (None
+        otherwise), with ``max_episode_steps`` filled in from the scenario."""
+        return self.__dict__.get("_spec")
+
+    @spec.setter
+    def spec(self, value: gym.envs.registration.EnvSpec | None) -> None:
+        if value is not None and value.max_episode_steps is None:
+            value = dataclasses.replace(value, max_episode_steps=self.max_episode_steps)
+        self.__dict__["_spec"] = value
+
+    def __getstate__(self) -> dict[str, Any]:
+        d = dict(self.__dict__)
+        native = d.pop("_native")
+        d.pop("_viewer", None)
+        if native is None:
+            d["_native_state"] = None
+        elif isinstance(native, _native.Env):
+            d["_native_state"] = native.get_state()
+        else:
+            d["_native_state"] = native.get_full_state()
+        return d
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        d = dict(d)
+        text = d.pop("_native_state")
+        self.__dict__.update(d)
+        self._make_viewer()
+        self._native = None
+        if text is not None:
+            self._native_from(text)
+
+
+class RoverEnv(_Saved, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
     """One side of the rocker-bogie rover on deformable soil (see the module docstring for the
     observation and action tables).
 
@@ -220,18 +268,6 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
             self._viewer.observe(self._env().render_data(), dt_s)
             if self.render_mode == "human":
                 self.render()
-
-    @property
-    def spec(self) -> gym.envs.registration.EnvSpec | None:
-        """The registry spec ``gym.make`` made this env from (None otherwise), with
-        ``max_episode_steps`` filled in from the scenario."""
-        return self.__dict__.get("_spec")
-
-    @spec.setter
-    def spec(self, value: gym.envs.registration.EnvSpec | None) -> None:
-        if value is not None and value.max_episode_steps is None:
-            value = dataclasses.replace(value, max_episode_steps=self.max_episode_steps)
-        self.__dict__["_spec"] = value
 
     def _env(self) -> _native.Env:
         if self._native is None:
@@ -336,26 +372,15 @@ class RoverEnv(gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]):
         new._make_viewer()  # a fresh view (and window) of its own
         return new
 
-    def __getstate__(self) -> dict[str, Any]:
-        d = dict(self.__dict__)
-        native = d.pop("_native")
-        d.pop("_viewer", None)
-        d["_native_state"] = None if native is None else native.get_state()
-        return d
-
-    def __setstate__(self, d: dict[str, Any]) -> None:
-        d = dict(d)
-        text = d.pop("_native_state")
-        self.__dict__.update(d)
-        self._make_viewer()
-        self._native = None
-        if text is not None:
-            native = _native.Env(json.dumps(self.scenario), _dumps_or_none(self.base_controller))
-            native.set_state(text)
-            self._native = native
+    def _native_from(self, text: str) -> None:
+        native = _native.Env(json.dumps(self.scenario), _dumps_or_none(self.base_controller))
+        native.set_state(text)
+        self._native = native
 
 
-class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[Any]]):
+class RoverVectorEnv(
+    _Saved, VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], npt.NDArray[Any]]
+):
     """``num_envs`` rovers stepped in parallel in Rust (one batch call per step).
 
     Args:
@@ -482,18 +507,6 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         frame_: npt.NDArray[np.uint8] = frame
         return frame_
 
-    @property
-    def spec(self) -> gym.envs.registration.EnvSpec | None:
-        """The registry spec ``gym.make_vec`` made this env from (None otherwise), with
-        ``max_episode_steps`` filled in from the scenario."""
-        return self.__dict__.get("_spec")
-
-    @spec.setter
-    def spec(self, value: gym.envs.registration.EnvSpec | None) -> None:
-        if value is not None and value.max_episode_steps is None:
-            value = dataclasses.replace(value, max_episode_steps=self.max_episode_steps)
-        self.__dict__["_spec"] = value
-
     def get_state(self, index: int) -> EnvState:
         """The saved state of sub-env ``index`` (:class:`bekker.EnvState`): it restores on this
         sub-env, another sub-env or a single :class:`RoverEnv` of the same scenario."""
@@ -524,30 +537,16 @@ class RoverVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32],
         """An independent copy in the same state (``copy.deepcopy(env)``)."""
         return copy.deepcopy(self)
 
-    def __getstate__(self) -> dict[str, Any]:
-        d = dict(self.__dict__)
-        native = d.pop("_native")
-        d.pop("_viewer", None)
-        d["_native_state"] = None if native is None else native.get_full_state()
-        return d
-
-    def __setstate__(self, d: dict[str, Any]) -> None:
-        d = dict(d)
-        text = d.pop("_native_state")
-        self.__dict__.update(d)
-        self._make_viewer()
-        self._native = None
-        if text is not None:
-            mode = self.metadata["autoreset_mode"]
-            native = _native.VecEnv(
-                json.dumps(self.scenario),
-                self.num_envs,
-                self._num_threads,
-                mode.value,
-                _dumps_or_none(self.base_controller),
-            )
-            native.set_full_state(text)
-            self._native = native
+    def _native_from(self, text: str) -> None:
+        native = _native.VecEnv(
+            json.dumps(self.scenario),
+            self.num_envs,
+            self._num_threads,
+            self.metadata["autoreset_mode"].value,
+            _dumps_or_none(self.base_controller),
+        )
+        native.set_full_state(text)
+        self._native = native
 
     def _env(self) -> _native.VecEnv:
         if self._native is None:

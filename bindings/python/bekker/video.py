@@ -77,28 +77,19 @@ def record(
         raise InputError(f"seconds must be > 0, got {seconds!r}")
     path = os.fspath(out)
     act: Callable[[npt.NDArray[np.float32]], npt.ArrayLike]
-    if policy is not None:
-        loaded = load_policy(policy)
-        kwargs = {**loaded.env_kwargs(), **overrides}
-        env = RoverEnv(
-            scenario,
-            render_mode="rgb_array",
-            width=width,
-            height=height,
-            render_options=render_options,
-            **kwargs,
-        )
+    loaded = None if policy is None else load_policy(policy)
+    env = RoverEnv(
+        scenario,
+        render_mode="rgb_array",
+        width=width,
+        height=height,
+        render_options=render_options,
+        **{**({} if loaded is None else loaded.env_kwargs()), **overrides},
+    )
+    if loaded is not None and policy is not None:
         act = loaded
         env.render_label = f"policy {os.path.splitext(os.path.basename(os.fspath(policy)))[0]}"
     else:
-        env = RoverEnv(
-            scenario,
-            render_mode="rgb_array",
-            width=width,
-            height=height,
-            render_options=render_options,
-            **overrides,
-        )
         name = "smc" if controller is None else controller
         act = baselines.policy(env, name)
         env.render_label = name if isinstance(name, str) else str(name.get("kind", "controller"))
