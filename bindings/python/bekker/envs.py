@@ -133,9 +133,36 @@ class _Saved:
 
     _native: Any
     max_episode_steps: int
+    scenario: dict[str, Any]
+    render_mode: str | None
+    metadata: dict[str, Any]
+    _render_args: tuple[int, int, dict[str, Any] | None]
+    _viewer: Any
+    #: Sub-envs the renderer can tile (1 for the single env).
+    _viewer_tiles: int = 1
 
     def _make_viewer(self) -> None:
-        raise NotImplementedError
+        """The renderer of ``render_mode`` (None without one); a vector env's shows a grid of up
+        to 16 sub-envs unless ``render_options["tiles"]`` says otherwise."""
+        from bekker.render import Viewer
+
+        width, height, options = self._render_args
+        options = dict(options or {})
+        if self._viewer_tiles > 1:
+            options.setdefault("tiles", min(self._viewer_tiles, 16))
+        self._viewer = (
+            None
+            if self.render_mode is None
+            else Viewer(
+                self.scenario["rover"],
+                self.render_mode,
+                width,
+                height,
+                options,
+                float(self.metadata["render_fps"]),
+                tiles=self._viewer_tiles,
+            )
+        )
 
     def _native_from(self, text: str) -> None:
         raise NotImplementedError
@@ -242,25 +269,8 @@ class RoverEnv(_Saved, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]
             height,
             None if render_options is None else dict(render_options),
         )
-        self._viewer: Any = None
+        self._viewer = None
         self._make_viewer()
-
-    def _make_viewer(self) -> None:
-        from bekker.render import Viewer
-
-        width, height, options = self._render_args
-        self._viewer = (
-            None
-            if self.render_mode is None
-            else Viewer(
-                self.scenario["rover"],
-                self.render_mode,
-                width,
-                height,
-                options,
-                float(self.metadata["render_fps"]),
-            )
-        )
 
     def _render_hook(self, dt_s: float) -> None:
         """Keeps the view's history (wheel angles, ruts) and refreshes the human window."""
@@ -456,33 +466,14 @@ class RoverVectorEnv(
             height,
             None if render_options is None else dict(render_options),
         )
-        self._viewer: Any = None
+        self._viewer_tiles = self.num_envs
+        self._viewer = None
         self._make_viewer()
         #: As :attr:`RoverEnv.max_episode_steps`.
         self.max_episode_steps: int = self._native.max_episode_steps
         self._num_threads = int(num_threads)
         self._needs_reset = True
         self._seeded = False
-
-    def _make_viewer(self) -> None:
-        from bekker.render import Viewer
-
-        width, height, options = self._render_args
-        options = dict(options or {})
-        options.setdefault("tiles", min(self.num_envs, 16))
-        self._viewer = (
-            None
-            if self.render_mode is None
-            else Viewer(
-                self.scenario["rover"],
-                self.render_mode,
-                width,
-                height,
-                options,
-                float(self.metadata["render_fps"]),
-                tiles=self.num_envs,
-            )
-        )
 
     def _render_hook(self, dt_s: float) -> None:
         if self._viewer is not None:
