@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import subprocess
 import sys
 from collections import Counter
@@ -67,12 +68,30 @@ def test_reproduce_writes_the_plots_csv_and_the_table(tmp_path, capsys) -> None:
         assert per_run[(experiment, "proposed (smc)")] == 1401
 
 
-def test_compare_prints_a_row_per_controller(capsys) -> None:  # type: ignore[no-untyped-def]
-    assert main(["compare", "--rough-seeds", "2"]) == 0
+def test_compare_prints_a_row_per_controller(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["compare", "--rough-seeds", "2", "--out", str(tmp_path)]) == 0
     printed = capsys.readouterr().out
     assert "| proposed (smc) |" in printed
     assert "| smc cascade |" in printed
     assert "(2/2)" in printed or "(1/2)" in printed or "(0/2)" in printed
+    assert " 1 episode," in printed
+    assert " 2 episodes," in printed
+    with open(tmp_path / "compare.csv", encoding="utf-8") as f:
+        rows = list(csv.DictReader(f))
+    smc_rough = [r for r in rows if r["controller"] == "proposed (smc)" and r["terrain"] == "rough"]
+    assert len(smc_rough) == 1
+    assert smc_rough[0]["episodes"] == "2"
+    assert (tmp_path / "compare.png").stat().st_size > 0
+    assert (tmp_path / "compare.md").read_text(encoding="utf-8").startswith("| controller |")
+
+
+def test_a_quick_bench_table_says_when_a_peer_is_missing() -> None:
+    from bekker import bench
+
+    res = bench.Results(single={bench.BEKKER_ID: 1.0})
+    table = bench.markdown(res)
+    assert "nan×" not in table
+    assert "not measured (peer missing)" in table
 
 
 def test_version_and_a_closed_pipe() -> None:

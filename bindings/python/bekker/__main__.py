@@ -154,6 +154,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
         "--rough-seeds", type=int, default=100, help="rough terrains (default 100)"
     )
     compare.add_argument("--threads", type=int, default=0, help="threads (default: one per core)")
+    compare.add_argument("--out", help="also write compare.csv, compare.md and compare.png here")
     sub.add_parser("evaluate", help="policies on a benchmark suite (see evaluate --help)")
     sub.add_parser("train", help="ARS, CMA-ES or PPO on a suite's train split (see train --help)")
     sub.add_parser("video", help="a baseline or a saved policy to MP4 or GIF (see video --help)")
@@ -172,7 +173,9 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
             start = time.perf_counter()
             print()
-            print(reproduce.compare(args.rough_seeds, num_threads=args.threads))
+            print(reproduce.compare(args.rough_seeds, num_threads=args.threads, out_dir=args.out))
+            if args.out:
+                print(f"wrote compare.csv, compare.md and compare.png into {args.out}/")
             print(f"\n({time.perf_counter() - start:.0f} s)")
         elif args.command == "reproduce":
             from bekker import reproduce

@@ -29,6 +29,7 @@ import datetime
 import importlib.metadata
 import importlib.util
 import json
+import math
 import os
 import platform
 import statistics
@@ -472,6 +473,9 @@ def markdown(res: Results) -> str:
     lines += ["", "| target | wanted | measured | met |", "|---|---:|---:|---|"]
     for name, wanted in TARGETS.items():
         got = measured[name]
+        if math.isnan(got):  # a peer is not installed: nothing to compare with
+            lines.append(f"| {name} | ≥ {wanted:g}× | not measured (peer missing) | — |")
+            continue
         lines.append(
             f"| {name} | ≥ {wanted:g}× | {got:.2f}× | {'yes' if got >= wanted else 'no'} |"
         )

@@ -97,6 +97,8 @@ def run(
     """Runs every experiment under every controller of :data:`RUNS`, writes the outputs into
     ``out_dir`` and returns the runs."""
     out_dir = os.fspath(out_dir)
+    if plots:
+        _pyplot()  # before the runs: a missing matplotlib fails at once, not after them
     os.makedirs(out_dir, exist_ok=True)
     runs: list[Run] = []
     total = len(EXPERIMENTS) * len(RUNS)
@@ -194,17 +196,23 @@ def markdown_table(runs: Sequence[Run]) -> str:
     return "\n".join(lines)
 
 
-def write_plots(runs: Sequence[Run], out_dir: str) -> None:
-    """The paper's Fig. 4 (a)/(b) and Fig. 5 as slip-ratio plots, and torques and energy."""
+def _pyplot() -> Any:
+    """matplotlib's pyplot on the Agg backend, or a BekkerError saying how to get it."""
     try:
         import matplotlib
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-    except ImportError:  # pragma: no cover - matplotlib is a dependency of the demo
+    except ImportError:
         raise BekkerError(
             "the plots need matplotlib (pip install 'bekker[plots]'); or pass --no-plots"
         ) from None
+    return plt
+
+
+def write_plots(runs: Sequence[Run], out_dir: str) -> None:
+    """The paper's Fig. 4 (a)/(b) and Fig. 5 as slip-ratio plots, and torques and energy."""
+    plt = _pyplot()
 
     colors = {"front": "tab:blue", "middle": "tab:orange", "rear": "tab:green"}
 
@@ -275,10 +283,15 @@ def compare(
     *,
     num_threads: int = 0,
     progress: Callable[[str], None] | None = print,
+    out_dir: str | os.PathLike[str] | None = None,
 ) -> str:
     """Every controller of :data:`RUNS` on flat, slope, ditch (seed 0) and ``rough_seeds`` seeded
     rough terrains: energy per metre, mean |λ − λ̄|, the time mean of max(Tᵢ/Nᵢ) and time to goal,
-    as a Markdown table (rough: means over the seeds that reached the goal, with how many did)."""
+    as a Markdown table (rough: means over the seeds that reached the goal, with how many did).
+    With ``out_dir``, also writes ``compare.csv`` (one row per controller and terrain),
+    ``compare.md`` and ``compare.png`` (energy per metre by terrain)."""
+    if out_dir is not None:
+        _pyplot()
     rows: dict[str, dict[str, tuple[float, float, float, float, int, int]]] = {}
     for label, controller in RUNS.items():
         rows[label] = {}
@@ -302,7 +315,8 @@ def compare(
             )
             if progress is not None:
                 progress(
-                    f"{label:26s} {terrain:9s} {len(metrics):3d} episodes, "
+                    f"{label:26s} {terrain:9s} {len(metrics):3d} "
+                    f"episode{'' if len(metrics) == 1 else 's'}, "
                     f"{len(reached):3d} at the goal ({time.perf_counter() - start:.1f} s)"
                 )
     terrains = list(COMPARE_TERRAINS)
@@ -317,4 +331,47 @@ def compare(
             goal = _fmt(ttg, ".1f") if n == 1 else f"{_fmt(ttg, '.1f')} ({n_goal}/{n})"
             cells.append(f"{e:.1f} · {dev:.3f} · {tn:.4f} · {goal}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    table = "\n".join(lines)
+    if out_dir is not None:
+        _write_compare(rows, terrains, table, os.fspath(out_dir))
+    return table
+
+
+def _write_compare(
+    rows: dict[str, dict[str, tuple[float, float, float, float, int, int]]],
+    terrains: list[str],
+    table: str,
+    out_dir: str,
+) -> None:
+    os.makedirs(out_dir, exist_ok=True)
+    with open(os.path.join(out_dir, "compare.csv"), "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(
+            [
+                "controller",
+                "terrain",
+                "energy_per_m",
+                "mean_abs_slip_deviation",
+                "mean_max_torque_per_load_m",
+                "time_to_goal_s",
+                "episodes_at_goal",
+                "episodes",
+            ]
+        )
+        for label, per in rows.items():
+            for t in terrains:
+                w.writerow([label, t, *per[t]])
+    with open(os.path.join(out_dir, "compare.md"), "w", encoding="utf-8") as f:
+        f.write(table + "\n")
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(10, 4.5), layout="constrained")
+    width = 0.8 / len(rows)
+    for k, (label, per) in enumerate(rows.items()):
+        xs = np.arange(len(terrains)) + k * width
+        ax.bar(xs, [per[t][0] for t in terrains], width, label=label)
+    ax.set_xticks(np.arange(len(terrains)) + 0.4 - width / 2, terrains)
+    ax.set_ylabel("energy per metre, J/m")
+    ax.set_title("Every controller on each terrain (rough: the episodes that reached the goal)")
+    ax.legend(fontsize=7, ncol=2)
+    fig.savefig(os.path.join(out_dir, "compare.png"), dpi=120)
+    plt.close(fig)
