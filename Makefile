@@ -6,36 +6,43 @@ PYTHON ?= python3
 VENV := .venv
 VENV_ABS := $(abspath $(VENV))
 PY := $(VENV)/bin/python
-DEPS_STAMP := $(VENV)/.deps-stamp
+RUNTIME_STAMP := $(VENV)/.runtime-stamp
+DEV_STAMP := $(VENV)/.dev-stamp
 CARGO_TEST := cargo test --workspace --exclude bekker-bindings --release
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: help setup build test test-rust test-python lint demo leaderboard train bench soak clean
+.PHONY: help setup dev build test test-rust test-python lint demo leaderboard train bench soak clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
 
-$(DEPS_STAMP): requirements-dev.txt
+$(RUNTIME_STAMP): requirements.txt
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.txt
+	touch $@
+
+$(DEV_STAMP): $(RUNTIME_STAMP) requirements-dev.txt
 	$(PY) -m pip install --quiet -r requirements-dev.txt
 	touch $@
 
-setup: $(DEPS_STAMP) ## create .venv and install the Python tools (maturin, numpy, gymnasium, matplotlib, pytest, ruff, mypy)
+setup: $(RUNTIME_STAMP) ## create .venv and install what bekker needs to build and run (maturin, numpy, gymnasium, matplotlib, …)
 
-build: setup ## build the native extension (release) and install bekker into .venv
-	$(IN_VENV) maturin develop --release --quiet
+dev: $(DEV_STAMP) ## add the test and lint tools (pytest, hypothesis, ruff, mypy, pygame) to .venv
 
-test: build test-rust test-python lint ## build, then every Rust and Python test and the lints (what CI runs)
+build: setup ## build the native extension (release, with cargo's progress) and install bekker into .venv
+	$(IN_VENV) maturin develop --release
+
+test: dev build test-rust test-python lint ## build, then every Rust and Python test and the lints (what CI runs)
 
 test-rust: ## cargo test over the pure-Rust crates (the pyo3 crate needs Python and has no Rust tests)
 	$(CARGO_TEST)
 
-test-python: build ## the pytest suite against the installed extension
+test-python: dev build ## the pytest suite against the installed extension
 	$(PY) -m pytest
 
-lint: build ## cargo fmt/clippy/doc, ruff check/format, mypy, stubtest
+lint: dev build ## cargo fmt/clippy/doc, ruff check/format, mypy, stubtest
 	cargo fmt --all --check
 	cargo clippy --workspace --all-targets -- -D warnings
 	RUSTDOCFLAGS="-D warnings" cargo doc --workspace --no-deps --quiet
@@ -61,7 +68,7 @@ bench: build ## the peers (gymnasium[mujoco], envpool), criterion benchmarks of 
 	$(PY) scripts/bench_python.py
 	$(PY) -m bekker bench
 
-soak: build ## 3 minutes of a 256-sub-env vector env with saved states and rollouts beside, printing resident memory; fails if it grows
+soak: dev build ## 3 minutes of a 256-sub-env vector env with saved states and rollouts beside, printing resident memory; fails if it grows
 	$(PY) scripts/soak.py --minutes 3
 
 clean: ## remove build products and the venv
