@@ -490,11 +490,10 @@ impl Env {
         if !f32_finite {
             return bad("the observation or progress window holds a value beyond f32".to_string());
         }
+        // (The observation and the window passed the f32 check above, which implies this one.)
         let finite = state
-            .observation
+            .last_torques_nm
             .iter()
-            .chain(&p.offsets_m)
-            .chain(&state.last_torques_nm)
             .chain(&[state.start_x_m])
             .chain(&m.spin_rate_rad_s)
             .chain(&m.torque_nm)
@@ -700,13 +699,7 @@ impl Env {
     /// The episode's terrain for a randomised draw: rebuilt when the draw touches the terrain,
     /// else the one built at construction.
     fn episode_terrain(&self, episode: &ScenarioConfig, terrain_seed: u64) -> Result<Arc<Terrain>> {
-        let randomization = &self.scenario.randomization;
-        let new_terrain = randomization.terrain_seed
-            || randomization
-                .ranges
-                .keys()
-                .any(|k| k.starts_with("terrain"));
-        if new_terrain {
+        if self.scenario.terrain_per_episode() {
             Ok(Arc::new(episode.terrain.build(terrain_seed)?))
         } else {
             Ok(self.base_terrain.clone())

@@ -512,8 +512,9 @@ class RoverVectorEnv(
             InputError: a bad index, or a state of another scenario, base controller or state
                 version, or malformed; nothing is then changed.
         """
-        self._env().set_state(_check_index(index, self.num_envs), state_text(state))
-        if json.loads(state_text(state)).get("has_reset"):
+        text = state_text(state)
+        self._env().set_state(_check_index(index, self.num_envs), text)
+        if json.loads(text).get("has_reset"):
             self._needs_reset = False
             self._seeded = True
         if self._viewer is not None and index < len(self._viewer.views):
