@@ -12,7 +12,7 @@ CARGO_TEST := cargo test --workspace --exclude bekker-bindings --release
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: help setup dev build test test-rust test-python lint demo leaderboard train bench soak clean
+.PHONY: help setup dev build wheel test test-rust test-python test-wheel lint demo leaderboard train bench soak clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -34,13 +34,20 @@ dev: $(DEV_STAMP) ## add the test and lint tools (pytest, hypothesis, ruff, mypy
 build: setup ## build the native extension (release, with cargo's progress) and install bekker into .venv
 	$(IN_VENV) maturin develop --release
 
-test: dev build test-rust test-python lint ## build, then every Rust and Python test and the lints (what CI runs)
+wheel: setup ## the release wheel → ./dist (abi3: one file for CPython ≥ 3.10; manylinux2014 on Linux, linked with zig from PyPI)
+	$(PY) -m pip install --quiet -r requirements-wheel.txt
+	$(IN_VENV) maturin build --release --zig --compatibility manylinux2014 --out dist
+
+test: dev build test-rust test-python lint test-wheel ## build, then every Rust and Python test, the lints and the wheel (what CI runs)
 
 test-rust: ## cargo test over the pure-Rust crates (the pyo3 crate needs Python and has no Rust tests)
 	$(CARGO_TEST)
 
 test-python: dev build ## the pytest suite against the installed extension
 	$(PY) -m pytest
+
+test-wheel: wheel ## install the wheel into a fresh venv with no Rust on PATH and run it
+	$(PY) scripts/check_wheel.py
 
 lint: dev build ## cargo fmt/clippy/doc, ruff check/format, mypy, stubtest
 	cargo fmt --all --check
@@ -73,4 +80,4 @@ soak: dev build ## 3 minutes of a 256-sub-env vector env with saved states and r
 
 clean: ## remove build products and the venv
 	cargo clean
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) dist .pytest_cache .mypy_cache .ruff_cache

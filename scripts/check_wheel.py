@@ -1,0 +1,132 @@
+"""Install a built bekker wheel into a fresh venv with no Rust on PATH and run it.
+
+`make wheel` builds the wheel (abi3, manylinux2014) into ./dist; `make test-wheel` (part of
+`make test`) then runs this script. It checks what a user who runs `pip install bekker-….whl`
+gets: the wheel's tags (one file for every CPython ≥ 3.10, a platform tag PyPI accepts), that
+it installs with its dependencies from PyPI into an empty venv, and that, with no `cargo` or
+`rustc` reachable, the package imports from that venv (not from this checkout), registers its
+envs, steps the single and the vector env, runs a baseline and the command line.
+
+    python scripts/check_wheel.py [dist/bekker-*.whl]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# Runs inside the fresh venv, from a directory outside the checkout.
+SMOKE = r"""
+import json, os, shutil, subprocess, sys
+assert shutil.which("cargo") is None and shutil.which("rustc") is None, "Rust is on PATH"
+import gymnasium as gym
+import numpy as np
+import bekker
+from bekker import baselines, terramechanics as tm
+
+where = os.path.realpath(bekker.__file__)
+assert where.startswith(os.path.realpath(sys.prefix)), f"bekker imported from {where}"
+native = os.path.basename(bekker._native.__file__)
+assert ".abi3." in native, f"not the abi3 extension: {native}"
+
+env = gym.make("bekker/PaperSlope-v1", episode={"time_limit_s": 2})
+obs, info = env.reset(seed=0)
+policy = baselines.smc(env)
+steps, done = 0, False
+while not done:
+    obs, reward, terminated, truncated, info = env.step(policy(obs))
+    steps, done = steps + 1, terminated or truncated
+assert steps == 40 and np.isfinite(reward), (steps, reward)
+
+venv_ = gym.make_vec("bekker/Rough-v1", num_envs=4)
+obs, _ = venv_.reset(seed=1)
+for _ in range(5):
+    obs, rewards, terminated, truncated, infos = venv_.step(venv_.action_space.sample())
+assert obs.shape == (4, venv_.single_observation_space.shape[0]) and np.isfinite(rewards).all()
+
+sol = tm.solve_sinkage(32.0, np.array([0.2]), radius_m=0.1, width_m=0.1)
+assert 0.0 < float(sol.sinkage_m[0]) < 0.1
+
+out = subprocess.run(
+    [sys.executable, "-m", "bekker", "--version"], capture_output=True, text=True, check=True
+).stdout
+assert out.strip().endswith(bekker.__version__), out
+print(json.dumps({"bekker": bekker.__version__, "native": native, "steps": steps}))
+"""
+
+
+def _wheel(arg: str | None) -> Path:
+    if arg is not None:
+        return Path(arg)
+    found = sorted((ROOT / "dist").glob("bekker-*.whl"), key=lambda p: p.stat().st_mtime)
+    if not found:
+        raise SystemExit("no wheel in ./dist: run `make wheel` first")
+    return found[-1]
+
+
+def _check_tags(wheel: Path) -> None:
+    # name-version-python-abi-platform.whl (PEP 427); the platform may hold several tags.
+    _, _, python, abi, platform = wheel.stem.split("-", 4)
+    problems = []
+    if (python, abi) != ("cp310", "abi3"):
+        problems.append(f"expected cp310-abi3 (one wheel for CPython ≥ 3.10), got {python}-{abi}")
+    if sys.platform.startswith("linux") and "manylinux2014" not in platform:
+        problems.append(f"expected a manylinux2014 platform tag, got {platform}")
+    if problems:
+        raise SystemExit(f"{wheel.name}: " + "; ".join(problems))
+
+
+def _no_rust_path() -> str:
+    keep = [
+        d
+        for d in os.environ.get("PATH", "").split(os.pathsep)
+        if d
+        and not any(
+            (Path(d) / (tool + ext)).exists() for tool in ("cargo", "rustc") for ext in ("", ".exe")
+        )
+    ]
+    return os.pathsep.join(keep)
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("wheel", nargs="?", help="the wheel (default: the newest in ./dist)")
+    args = parser.parse_args()
+    wheel = _wheel(args.wheel).resolve()
+    _check_tags(wheel)
+    with tempfile.TemporaryDirectory(prefix="bekker-wheel-") as tmp:
+        env_dir = Path(tmp) / "venv"
+        venv.create(env_dir, with_pip=True, clear=True)
+        bindir = env_dir / ("Scripts" if os.name == "nt" else "bin")
+        python = bindir / ("python.exe" if os.name == "nt" else "python")
+        clean = {
+            k: v
+            for k, v in os.environ.items()
+            if k not in ("VIRTUAL_ENV", "PYTHONPATH", "CARGO_HOME", "RUSTUP_HOME")
+        }
+        clean["PATH"] = os.pathsep.join([str(bindir), _no_rust_path()])
+        subprocess.run(
+            [str(python), "-m", "pip", "install", "--quiet", str(wheel)], env=clean, check=True
+        )
+        if shutil.which("cargo", path=clean["PATH"]) is not None:
+            raise SystemExit("could not hide cargo from PATH")
+        result = subprocess.run(
+            [str(python), "-c", SMOKE], env=clean, cwd=tmp, capture_output=True, text=True
+        )
+        if result.returncode != 0:
+            sys.stderr.write(result.stdout + result.stderr)
+            raise SystemExit(f"{wheel.name}: the installed wheel failed its smoke run")
+    print(f"{wheel.name}: installs into a fresh venv, runs without Rust: {result.stdout.strip()}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
