@@ -1,15 +1,34 @@
-"""The README's Python code blocks run as written."""
+"""The Python code blocks of the README and of the docs pages run as written."""
 
 from __future__ import annotations
 
 import pathlib
 import re
 
-README = pathlib.Path(__file__).resolve().parents[1] / "README.md"
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 
-def test_readme_python_blocks_run() -> None:
-    blocks = re.findall(r"```python\n(.*?)```", README.read_text(encoding="utf-8"), re.S)
-    assert blocks, "the README has no python example"
-    for block in blocks:
-        exec(compile(block, str(README), "exec"), {})
+def _blocks(page: pathlib.Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), re.S)
+
+
+def test_the_readme_has_examples() -> None:
+    assert _blocks(ROOT / "README.md"), "the README has no python example"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_python_blocks_run(page: pathlib.Path) -> None:
+    for block in _blocks(page):
+        exec(compile(block, str(page), "exec"), {})
+
+
+def test_readme_links_stay_in_the_repository() -> None:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    for target in re.findall(r"\]\(([^)#\s]+)", text):
+        if target.startswith(("http://", "https://")):
+            assert target == "https://rustup.rs", f"README links outside the repository: {target}"
+            continue
+        assert (ROOT / target).exists(), f"README links to a missing file: {target}"
