@@ -28,7 +28,5 @@ def test_python_blocks_run(page: pathlib.Path) -> None:
 def test_readme_links_stay_in_the_repository() -> None:
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     for target in re.findall(r"\]\(([^)#\s]+)", text):
-        if target.startswith(("http://", "https://")):
-            assert target == "https://rustup.rs", f"README links outside the repository: {target}"
-            continue
+        assert not target.startswith(("http://", "https://")), f"README links outside: {target}"
         assert (ROOT / target).exists(), f"README links to a missing file: {target}"
