@@ -688,6 +688,78 @@ class _Progress:
             self.bar.close()
 
 
+def run_episodes(
+    policy: PolicySpec,
+    task: Task,
+    seeds: Sequence[int],
+    *,
+    soil: str | Mapping[str, Any] | None = None,
+    num_threads: int = 0,
+    on_step: Callable[[float, int, int, int], None] | None = None,
+) -> tuple[list[EpisodeResult], int]:
+    """The episodes of ``task`` reset with ``seeds`` (one sub-env each, on one
+    :class:`~bekker.RoverVectorEnv` with ``DISABLED`` autoreset), driven by ``policy`` until every
+    one has ended; returns them and the env steps taken. :func:`evaluate` runs each task's split
+    through it, and :mod:`bekker.distributed` runs shards of it on other machines: an episode
+    depends only on its task, seed and policy, not on the other sub-envs beside it.
+
+    ``on_step(sim_s, goals, num_envs, env_steps)`` is called every 20 steps and at the end.
+    """
+    kwargs = dict(policy.env_kwargs)
+    base_controller = kwargs.pop("base_controller", None)
+    scenario = _merge(_with_soil(task.scenario, soil), kwargs)
+    seeds = list(seeds)
+    if not seeds:
+        return [], 0
+    env = RoverVectorEnv(
+        scenario,
+        len(seeds),
+        num_threads=num_threads,
+        autoreset_mode=AutoresetMode.DISABLED,
+        base_controller=base_controller,
+    )
+    actor = policy.make(env)
+    consecutive = seeds == list(range(seeds[0], seeds[0] + len(seeds)))
+    obs, _ = env.reset(seed=seeds[0] if consecutive else seeds)
+    done = np.zeros(env.num_envs, dtype=bool)
+    infos: dict[str, Any] = {}
+    steps = 0
+    total_steps = 0
+    while not done.all():
+        actions = np.asarray(actor(obs), dtype=np.float64)
+        obs, _, terminated, truncated, infos = env.step(actions)
+        total_steps += int((~done).sum())
+        done |= terminated | truncated
+        steps += 1
+        if on_step is not None and (steps % 20 == 0 or done.all()):
+            goals = int((infos["end_reason"] == "goal").sum())
+            on_step(float(np.max(infos["time_s"])), goals, env.num_envs, total_steps)
+    episodes = [
+        EpisodeResult(
+            task=task.name,
+            seed=int(seed),
+            end_reason=str(infos["end_reason"][i]),
+            episode_return=float(infos["episode_return"][i]),
+            time_s=float(infos["time_s"][i]),
+            furthest_m=float(infos["episode_furthest_m"][i]),
+            energy_j=float(infos["episode_energy_j"][i]),
+            slip_excess=float(infos["episode_slip_excess"][i]),
+            slip_spread=float(infos["episode_slip_spread"][i]),
+            peak_slip=float(np.max(infos["episode_peak_slip"][i])),
+            mean_needed_slip=float(infos["episode_mean_needed_slip"][i]),
+            obs_clipped=int(infos["episode_obs_clipped"][i]),
+            reward_terms={
+                k[len("episode_reward_") :]: float(infos[k][i])
+                for k in infos
+                if k.startswith("episode_reward_")
+            },
+        )
+        for i, seed in enumerate(seeds)
+    ]
+    env.close()
+    return episodes, total_steps
+
+
 def evaluate(
     policy: Any,
     suite: str | Suite = TRACTION_V1,
@@ -711,8 +783,6 @@ def evaluate(
     spec = resolve_policy(policy, label=label, **env_kwargs)
     s = get_suite(suite)
     chosen = [s.task(t) for t in tasks] if tasks is not None else list(s.tasks)
-    kwargs = dict(spec.env_kwargs)
-    base_controller = kwargs.pop("base_controller", None)
     episodes: list[EpisodeResult] = []
     started = time.perf_counter()
     total_steps = 0
@@ -721,59 +791,26 @@ def evaluate(
     elapsed_sim = 0.0
     for task in chosen:
         seeds = task.seeds(split)
-        scenario = _merge(_with_soil(task.scenario, soil), kwargs)
-        env = RoverVectorEnv(
-            scenario,
-            len(seeds),
-            num_threads=num_threads,
-            autoreset_mode=AutoresetMode.DISABLED,
-            base_controller=base_controller,
+
+        def on_step(
+            sim: float,
+            goals: int,
+            n: int,
+            steps_done: int,
+            name: str = task.name,
+            sim_before: float = elapsed_sim,
+            steps_before: int = total_steps,
+        ) -> None:
+            rate = (steps_before + steps_done) / max(time.perf_counter() - started, 1e-9)
+            bar.update(sim_before + sim, task=name, goals=f"{goals}/{n}", steps_per_s=f"{rate:.0f}")
+
+        task_episodes, steps_done = run_episodes(
+            spec, task, seeds, soil=soil, num_threads=num_threads, on_step=on_step
         )
-        actor = spec.make(env)
-        obs, _ = env.reset(seed=seeds.start)
-        done = np.zeros(env.num_envs, dtype=bool)
-        infos: dict[str, Any] = {}
-        limit = float(scenario["episode"]["time_limit_s"])
-        steps = 0
-        while not done.all():
-            actions = np.asarray(actor(obs), dtype=np.float64)
-            obs, _, terminated, truncated, infos = env.step(actions)
-            total_steps += int((~done).sum())
-            done |= terminated | truncated
-            steps += 1
-            if steps % 20 == 0 or done.all():
-                sim = float(np.max(infos["time_s"]))
-                bar.update(
-                    elapsed_sim + sim,
-                    task=task.name,
-                    goals=f"{int((infos['end_reason'] == 'goal').sum())}/{env.num_envs}",
-                    steps_per_s=f"{total_steps / max(time.perf_counter() - started, 1e-9):.0f}",
-                )
-        elapsed_sim += limit
+        episodes += task_episodes
+        total_steps += steps_done
+        elapsed_sim += float(task.scenario["episode"]["time_limit_s"])
         bar.update(elapsed_sim)
-        for i, seed in enumerate(seeds):
-            episodes.append(
-                EpisodeResult(
-                    task=task.name,
-                    seed=seed,
-                    end_reason=str(infos["end_reason"][i]),
-                    episode_return=float(infos["episode_return"][i]),
-                    time_s=float(infos["time_s"][i]),
-                    furthest_m=float(infos["episode_furthest_m"][i]),
-                    energy_j=float(infos["episode_energy_j"][i]),
-                    slip_excess=float(infos["episode_slip_excess"][i]),
-                    slip_spread=float(infos["episode_slip_spread"][i]),
-                    peak_slip=float(np.max(infos["episode_peak_slip"][i])),
-                    mean_needed_slip=float(infos["episode_mean_needed_slip"][i]),
-                    obs_clipped=int(infos["episode_obs_clipped"][i]),
-                    reward_terms={
-                        k[len("episode_reward_") :]: float(infos[k][i])
-                        for k in infos
-                        if k.startswith("episode_reward_")
-                    },
-                )
-            )
-        env.close()
     bar.close()
     return Result(spec.label, s.name, split, episodes, time.perf_counter() - started, total_steps)
 
@@ -1026,10 +1063,16 @@ def _cache_key(spec: PolicySpec, suite: Suite, split: str, soil: Any = None) -> 
 
 
 def evaluate_cached(
-    policy: Any, suite: Suite, split: str, cache_dir: str | None, **kwargs: Any
+    policy: Any,
+    suite: Suite,
+    split: str,
+    cache_dir: str | None,
+    runner: Callable[..., Result] | None = None,
+    **kwargs: Any,
 ) -> Result:
-    """:func:`evaluate`, keeping the result of a cacheable policy (a baseline or reference) in
-    ``cache_dir`` for the same suite, split, options and native build."""
+    """:func:`evaluate` (or ``runner``, taking the same arguments), keeping the result of a
+    cacheable policy (a baseline or reference) in ``cache_dir`` for the same suite, split,
+    options and native build."""
     spec = resolve_policy(policy, label=kwargs.pop("label", None))
     key = _cache_key(spec, suite, split, kwargs.get("soil")) if cache_dir else None
     path = (
@@ -1040,7 +1083,7 @@ def evaluate_cached(
             result = Result.from_json(json.load(f))
         result.label = spec.label
         return result
-    result = evaluate(spec, suite, split, **kwargs)
+    result = (evaluate if runner is None else runner)(spec, suite, split, **kwargs)
     if path:
         os.makedirs(os.path.dirname(path), exist_ok=True)
         with open(path, "w", encoding="utf-8") as f:
@@ -1083,8 +1126,28 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--no-plot", action="store_true", help="skip leaderboard.png")
     parser.add_argument("--no-cache", action="store_true", help="re-run the baselines' rows")
     parser.add_argument("--quiet", action="store_true", help="no progress bars")
+    parser.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="shard the episodes over a Ray cluster: 'auto' (the one this machine joined), "
+        "HOST:PORT of its head, or 'local' (a cluster of this machine); needs the ray extra; "
+        "the numbers are the local run's",
+    )
     args = parser.parse_args(argv)
     suite = get_suite(args.suite)
+    runner: Callable[..., Result] | None = None
+    if args.ray:
+        try:
+            from bekker import distributed
+        except ImportError as exc:
+            parser.error(str(exc))
+        distributed.init(None if args.ray == "local" else args.ray)
+
+        def runner(spec: Any, suite: Suite, split: str, **kwargs: Any) -> Result:
+            kwargs.pop("num_threads", None)
+            kwargs.pop("progress", None)
+            return distributed.evaluate(spec, suite, split, **kwargs)
+
     rows: dict[str, Any] = {}
     if args.baselines in ("default", "all"):
         rows.update(DEFAULT_BASELINES)
@@ -1115,6 +1178,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             suite,
             args.split,
             cache,
+            runner,
             label=label,
             tasks=tasks,
             num_threads=args.threads,
