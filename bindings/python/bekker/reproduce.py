@@ -26,7 +26,7 @@ import csv
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,7 +34,7 @@ import numpy as np
 import numpy.typing as npt
 
 from bekker import baselines
-from bekker.errors import BekkerError
+from bekker.errors import BekkerError, InputError
 
 __all__ = ["EXPERIMENTS", "PAPER", "RUNS", "Run", "markdown_table", "run"]
 
@@ -284,23 +284,30 @@ def compare(
     num_threads: int = 0,
     progress: Callable[[str], None] | None = print,
     out_dir: str | os.PathLike[str] | None = None,
+    evaluator: Callable[..., list[dict[str, float]]] | None = None,
+    runs: Sequence[str] | None = None,
+    terrains: Sequence[str] | None = None,
 ) -> str:
     """Every controller of :data:`RUNS` on flat, slope, ditch (seed 0) and ``rough_seeds`` seeded
     rough terrains: energy per metre, mean |λ − λ̄|, the time mean of max(Tᵢ/Nᵢ) and time to goal,
     as a Markdown table (rough: means over the seeds that reached the goal, with how many did).
     With ``out_dir``, also writes ``compare.csv`` (one row per controller and terrain),
-    ``compare.md`` and ``compare.png`` (energy per metre by terrain)."""
+    ``compare.md`` and ``compare.png`` (energy per metre by terrain). ``evaluator`` replaces
+    :func:`bekker.baselines.evaluate` (same arguments and result; :func:`bekker.distributed.compare`
+    passes one that gathers the episodes from a cluster). ``runs`` and ``terrains`` pick a subset
+    of :data:`RUNS` and :data:`COMPARE_TERRAINS` by name (all by default)."""
+    run = baselines.evaluate if evaluator is None else evaluator
+    chosen_runs = _subset(RUNS, runs, "runs")
+    chosen_terrains = _subset(COMPARE_TERRAINS, terrains, "terrains")
     if out_dir is not None:
         _pyplot()
     rows: dict[str, dict[str, tuple[float, float, float, float, int, int]]] = {}
-    for label, controller in RUNS.items():
+    for label, controller in chosen_runs.items():
         rows[label] = {}
-        for terrain, (scenario, overrides) in COMPARE_TERRAINS.items():
+        for terrain, (scenario, overrides) in chosen_terrains.items():
             seeds = range(rough_seeds) if scenario == "rough" else range(1)
             start = time.perf_counter()
-            metrics = baselines.evaluate(
-                scenario, controller, seeds, num_threads=num_threads, **overrides
-            )
+            metrics = run(scenario, controller, seeds, num_threads=num_threads, **overrides)
             reached = [m for m in metrics if not math.isnan(m["time_to_goal_s"])]
             # Means over the episodes that reached the goal (an energy per metre of a stalled run
             # is not comparable); the count says how many did.
@@ -319,22 +326,31 @@ def compare(
                     f"episode{'' if len(metrics) == 1 else 's'}, "
                     f"{len(reached):3d} at the goal ({time.perf_counter() - start:.1f} s)"
                 )
-    terrains = list(COMPARE_TERRAINS)
+    names = list(chosen_terrains)
     head = "| controller | " + " | ".join(
-        f"{t}: J/m · mean ∣λ−λ̄∣ · max T/N m · time to goal s" for t in terrains
+        f"{t}: J/m · mean ∣λ−λ̄∣ · max T/N m · time to goal s" for t in names
     )
-    lines = [head + " |", "|---|" + "---|" * len(terrains)]
+    lines = [head + " |", "|---|" + "---|" * len(names)]
     for label, per in rows.items():
         cells = []
-        for t in terrains:
+        for t in names:
             e, dev, tn, ttg, n_goal, n = per[t]
             goal = _fmt(ttg, ".1f") if n == 1 else f"{_fmt(ttg, '.1f')} ({n_goal}/{n})"
             cells.append(f"{e:.1f} · {dev:.3f} · {tn:.4f} · {goal}")
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     table = "\n".join(lines)
     if out_dir is not None:
-        _write_compare(rows, terrains, table, os.fspath(out_dir))
+        _write_compare(rows, names, table, os.fspath(out_dir))
     return table
+
+
+def _subset(table: Mapping[str, Any], names: Sequence[str] | None, what: str) -> dict[str, Any]:
+    if names is None:
+        return dict(table)
+    unknown = [n for n in names if n not in table]
+    if unknown:
+        raise InputError(f"unknown {what} {unknown}; known: {', '.join(table)}")
+    return {n: table[n] for n in names}
 
 
 def _write_compare(
