@@ -17,6 +17,10 @@ Commands:
                   (``python -m bekker train --help``).
     video         a baseline or a saved policy driving a scenario, recorded to MP4 or GIF
                   (``python -m bekker video --help``).
+    tune          a baseline's gains tuned on a suite's train split by Ray Tune and Optuna, the
+                  best config evaluated on the test split beside the default and written as a
+                  controller JSON file (needs the ray extra; ``python -m bekker tune --help``).
+                  ``evaluate`` and ``compare`` take ``--ray ADDRESS`` to run on a Ray cluster.
     wheel-table   the Wong–Reece wheel–soil table: sinkage, drawbar pull and torque against slip
                   for a wheel carrying a load, solved from the static single-wheel problem.
 """
@@ -120,6 +124,17 @@ def _main(argv: Sequence[str] | None = None) -> int:
         except BekkerError as exc:
             print(f"bekker: error: {exc}", file=sys.stderr)
             return 2
+    if argv[:1] == ["tune"]:
+        try:
+            from bekker.distributed._tune import main as tune_main
+        except ImportError as exc:
+            print(f"bekker: error: {exc}", file=sys.stderr)
+            return 2
+        try:
+            return tune_main(argv[1:])
+        except BekkerError as exc:
+            print(f"bekker: error: {exc}", file=sys.stderr)
+            return 2
     from bekker._native import __version__
 
     parser = argparse.ArgumentParser(prog="bekker", description=__doc__.splitlines()[0])
@@ -155,9 +170,16 @@ def _main(argv: Sequence[str] | None = None) -> int:
     )
     compare.add_argument("--threads", type=int, default=0, help="threads (default: one per core)")
     compare.add_argument("--out", help="also write compare.csv, compare.md and compare.png here")
+    compare.add_argument(
+        "--ray",
+        metavar="ADDRESS",
+        help="run on a Ray cluster: 'auto' (the one this machine joined), HOST:PORT of its head, "
+        "or 'local' (a cluster of this machine); needs the ray extra",
+    )
     sub.add_parser("evaluate", help="policies on a benchmark suite (see evaluate --help)")
     sub.add_parser("train", help="ARS, CMA-ES or PPO on a suite's train split (see train --help)")
     sub.add_parser("video", help="a baseline or a saved policy to MP4 or GIF (see video --help)")
+    sub.add_parser("tune", help="a baseline's gains by Ray Tune + Optuna (see tune --help)")
     bench = sub.add_parser(
         "bench", help="throughput beside MuJoCo and EnvPool envs, kernels, memory"
     )
@@ -173,7 +195,18 @@ def _main(argv: Sequence[str] | None = None) -> int:
 
             start = time.perf_counter()
             print()
-            print(reproduce.compare(args.rough_seeds, num_threads=args.threads, out_dir=args.out))
+            if args.ray:
+                try:
+                    from bekker import distributed
+                except ImportError as exc:
+                    print(f"bekker: error: {exc}", file=sys.stderr)
+                    return 2
+                distributed.init(None if args.ray == "local" else args.ray)
+                print(distributed.compare(args.rough_seeds, out_dir=args.out))
+            else:
+                print(
+                    reproduce.compare(args.rough_seeds, num_threads=args.threads, out_dir=args.out)
+                )
             if args.out:
                 print(f"wrote compare.csv, compare.md and compare.png into {args.out}/")
             print(f"\n({time.perf_counter() - start:.0f} s)")
