@@ -276,18 +276,30 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
         self._pending = [(self._call(k, op), op) for k, op in enumerate(ops)]
         self._pending_kind = kind
 
-    def _gather(self) -> tuple[list[Any], list[int]]:
-        """Every pending call's result, recovering failed actors; and the recovered actors."""
+    def _gather(self, state_at: int) -> tuple[list[Any], list[int]]:
+        """Every pending call's result, recovering failed actors; and the recovered actors.
+        Each actor's checkpoint (item ``state_at`` of its result) is kept, or its call logged.
+        An error of the env itself in one actor is raised once every other actor's call is in
+        and recorded, so the driver's log stays true to each actor's state."""
         if self._pending is None:
             raise InputError("recv() without a send(): nothing is pending")
         pending, self._pending = self._pending, None
         results: list[Any] = []
         recovered: list[int] = []
+        error: BaseException | None = None
         for k, (ref, op) in enumerate(pending):
-            result, failed = self._get(k, ref, op)
+            try:
+                result, failed = self._get(k, ref, op)
+            except Exception as exc:
+                error = error or exc
+                results.append(None)
+                continue
             results.append(result)
+            self._record(k, result[state_at], op)
             if failed:
                 recovered.append(k)
+        if error is not None:
+            raise error
         return results, recovered
 
     def _get(self, k: int, ref: Any, op: _Op) -> tuple[Any, bool]:
@@ -337,15 +349,13 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
             f"could not be recovered: {_first_line(last)}"
         )
 
-    def _record(self, results: list[Any], ops: list[_Op], state_at: int) -> None:
-        """Keeps each actor's checkpoint (the result's item ``state_at``) or logs its call."""
-        for k, (result, op) in enumerate(zip(results, ops, strict=True)):
-            state = result if state_at < 0 else result[state_at]
-            if state is not None:
-                self._checkpoints[k] = state
-                self._logs[k] = []
-            else:
-                self._logs[k].append(op)
+    def _record(self, k: int, checkpoint: bytes | None, op: _Op) -> None:
+        """Keeps actor k's new checkpoint, or logs the call it has run since its last one."""
+        if checkpoint is not None:
+            self._checkpoints[k] = checkpoint
+            self._logs[k] = []
+        else:
+            self._logs[k].append(op)
 
     # -- the VectorEnv API ----------------------------------------------------------------------
 
@@ -388,8 +398,7 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
             )
             ops.append(("reset", (shard_seed, shard_mask, True)))
         self._dispatch("reset", ops)
-        results, recovered = self._gather()
-        self._record(results, ops, 1)
+        results, recovered = self._gather(1)
         self._seeded = True
         self._needs_reset = False
         parts = [pickle.loads(r[0]) for r in results]
@@ -453,9 +462,7 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
         """The results of the step :meth:`send` dispatched (as :meth:`step` returns them)."""
         if self._pending is None or self._pending_kind != "step":
             raise InputError("recv() without a send(): nothing is pending")
-        ops = [op for _, op in self._pending]
-        results, recovered = self._gather()
-        self._record(results, ops, 1)
+        results, recovered = self._gather(1)
         parts = [pickle.loads(r[0]) for r in results]
         obs = np.concatenate([p[0] for p in parts])
         rewards = np.concatenate([p[1] for p in parts])
