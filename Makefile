@@ -12,7 +12,7 @@ CARGO_TEST := cargo test --workspace --exclude bekker-bindings --release
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: help setup dev build wheel test test-rust test-python test-wheel lint demo leaderboard train bench soak clean
+.PHONY: help setup dev build wheel test test-rust test-python test-wheel lint demo leaderboard train tune bench bench-ray soak clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -68,6 +68,12 @@ leaderboard: build ## every baseline and reference policy on traction-v1's test 
 train: build ## the default training recipe (ARS, residual over the sensor-only SMC; 30 min) → results/train, then its leaderboard
 	$(PY) -m bekker train --minutes 30 --iterations 1000 --tasks ditch,step,rough,soft-patch,slope-12 \
 	  --out results/train/ars-linear-residual-sensors
+
+tune: dev build ## tune the SMC's gains (ε, k, Δ, r1, r2) by Ray Tune + Optuna on traction-v1's train split (40 trials, ≤ 14 min of trials) → results/tune-smc, beside the default on the test split
+	$(PY) -m bekker tune --baseline smc --samples 40 --seed 0 --train-seeds 4 --minutes 14 --out results/tune-smc
+
+bench-ray: dev build ## RayVectorEnv with 1 and 2 actors against the local vector env at N = 256: steps/s and the per-step overhead
+	$(PY) scripts/bench_ray.py --num-envs 256
 
 bench: build ## the peers (gymnasium[mujoco], envpool), criterion benchmarks of the kernels, then `python -m bekker bench` side by side
 	$(PY) -m pip install --quiet -r requirements-bench.txt
