@@ -1,10 +1,12 @@
 """RayVectorEnv against the local vector env: steps/s at N sub-envs with M = 1, 2 actors, and the
 per-step overhead, side by side in one process on a Ray instance of this machine.
 
-    python scripts/bench_ray.py [--num-envs 256] [--steps 300] [--scenario flat]
+    python scripts/bench_ray.py [--num-envs 256] [--steps 100] [--rounds 5] [--scenario flat]
 
-Prints a Markdown table and the machine. The overhead is the Ray env's time per step less the
-local env's (the same physics, so the difference is dispatch, serialisation and gathering).
+Prints a Markdown table and the machine, at N and at N = 4 (where the physics is negligible and
+the time is the fixed cost of a step through Ray). The overhead is the Ray env's time per step
+less the local env's (the same physics, so the difference is dispatch, serialisation, gathering
+and the checkpoints).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import argparse
 import os
 import platform
 import time
+from typing import Any
 
 import numpy as np
 import ray
@@ -21,52 +24,81 @@ import bekker
 from bekker.distributed import RayVectorEnv
 
 
-def timed(env: object, steps: int, n: int) -> float:
-    """Seconds per step over ``steps`` steps of a constant forward torque (after 20 warm-up)."""
+def _cpu() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine()
+
+
+def _seconds_per_step(env: Any, steps: int, n: int) -> float:
     actions = np.full((n, 3), 0.4)
-    env.reset(seed=0)  # type: ignore[attr-defined]
-    for _ in range(20):
-        env.step(actions)  # type: ignore[attr-defined]
     started = time.perf_counter()
     for _ in range(steps):
-        env.step(actions)  # type: ignore[attr-defined]
+        env.step(actions)
     return (time.perf_counter() - started) / steps
+
+
+def measure(envs: dict[str, Any], n: int, steps: int, rounds: int) -> dict[str, float]:
+    """Seconds per step of each env: the envs take turns, ``rounds`` times ``steps`` steps each
+    (after a reset and 20 warm-up steps), and each keeps its fastest round, so load from other
+    processes on the machine spreads over all of them rather than one."""
+    for env in envs.values():
+        env.reset(seed=0)
+        _seconds_per_step(env, 20, n)
+    best = dict.fromkeys(envs, float("inf"))
+    for _ in range(rounds):
+        for name, env in envs.items():
+            best[name] = min(best[name], _seconds_per_step(env, steps, n))
+    return best
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--num-envs", type=int, default=256)
-    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--steps", type=int, default=100, help="steps per round")
+    parser.add_argument("--rounds", type=int, default=5, help="rounds (each env keeps its best)")
     parser.add_argument("--scenario", default="flat")
-    parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
     args = parser.parse_args()
-    n, cores = args.num_envs, os.cpu_count() or 1
-    ray.init(num_cpus=cores, logging_level="warning", log_to_driver=False)
-    rows = []
-    local = bekker.RoverVectorEnv(args.scenario, n)
-    base = min(timed(local, args.steps, n) for _ in range(args.repeats))
-    rows.append(("local RoverVectorEnv", f"{cores} threads", base))
-    local.close()
-    for m in (1, 2):
-        per_actor = max(1, cores // m)
-        for every in (100, 0):
-            env = RayVectorEnv(
-                args.scenario, n, num_actors=m, num_cpus_per_actor=per_actor, checkpoint_every=every
-            )
-            t = min(timed(env, args.steps, n) for _ in range(args.repeats))
-            label = "every 100 steps" if every else "at resets only"
-            rows.append((f"RayVectorEnv M={m}", f"{per_actor} thread(s)/actor, ckpt {label}", t))
+    cores = os.cpu_count() or 1
+    # The envs take turns, so they may reserve more logical CPUs than the machine has (each
+    # RayVectorEnv reserves num_actors × num_cpus_per_actor while it lives).
+    ray.init(num_cpus=8 * cores, logging_level="warning", log_to_driver=False)
+    for n in (args.num_envs, 4):
+        envs: dict[str, Any] = {"local RoverVectorEnv": bekker.RoverVectorEnv(args.scenario, n)}
+        setups = {"local RoverVectorEnv": f"{cores} threads"}
+        for m in (1, 2):
+            per_actor = max(1, cores // m)
+            for every in (100, 0):
+                name = f"RayVectorEnv M={m}" + ("" if every else ", no checkpoints")
+                envs[name] = RayVectorEnv(
+                    args.scenario,
+                    n,
+                    num_actors=m,
+                    num_cpus_per_actor=per_actor,
+                    checkpoint_every=every,
+                )
+                setups[name] = f"{per_actor} thread(s)/actor, " + (
+                    f"checkpoint every {every} steps" if every else "checkpoint at resets only"
+                )
+        t = measure(envs, n, args.steps, args.rounds)
+        base = t["local RoverVectorEnv"]
+        print(
+            f"\n{args.scenario}, N = {n}, best of {args.rounds} rounds of {args.steps} steps; "
+            f"{_cpu()}, {cores} cores, Python {platform.python_version()}, "
+            f"Ray {ray.__version__}, one node\n"
+        )
+        print("| env | set-up | steps/s | ms/step | overhead/step µs |")
+        print("|---|---|---:|---:|---:|")
+        for name, sec in t.items():
+            overhead = "—" if name == "local RoverVectorEnv" else f"{(sec - base) * 1e6:,.0f}"
+            print(f"| {name} | {setups[name]} | {n / sec:,.0f} | {sec * 1e3:.2f} | {overhead} |")
+        for env in envs.values():
             env.close()
-    print(
-        f"\n{args.scenario}, N = {n}, {args.steps} steps (best of {args.repeats}); "
-        f"{platform.processor() or platform.machine()}, {cores} cores, "
-        f"Python {platform.python_version()}, Ray {ray.__version__}, one node\n"
-    )
-    print("| env | set-up | steps/s | ms/step | overhead/step µs |")
-    print("|---|---|---:|---:|---:|")
-    for name, setup, t in rows:
-        overhead = "—" if name.startswith("local") else f"{(t - base) * 1e6:,.0f}"
-        print(f"| {name} | {setup} | {n / t:,.0f} | {t * 1e3:.2f} | {overhead} |")
     ray.shutdown()
 
 
