@@ -246,3 +246,14 @@ def test_bad_tune_arguments(cluster: Cluster, tmp_path: Any) -> None:
 def test_import_bekker_does_not_import_ray() -> None:
     code = "import sys, bekker; assert 'ray' not in sys.modules, 'bekker imported ray'"
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_without_ray_the_import_error_names_the_extra() -> None:
+    code = (
+        "import sys; sys.modules['ray'] = None\n"
+        "try:\n    import bekker.distributed\nexcept ImportError as e:\n    print(e)\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], check=True, timeout=120, capture_output=True, text=True
+    ).stdout
+    assert "pip install 'bekker[ray]'" in out
