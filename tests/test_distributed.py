@@ -22,17 +22,20 @@ from bekker import benchmark, reproduce
 from bekker.distributed import RayVectorEnv, compare, evaluate, tune
 from bekker.errors import InputError, ResetNeeded
 
-pytestmark = [
-    # Ray's own modules warn at import and start-up about things bekker does not control.
-    pytest.mark.filterwarnings("ignore::DeprecationWarning:ray"),
-    pytest.mark.filterwarnings("ignore::DeprecationWarning:google"),
-    pytest.mark.filterwarnings("ignore::DeprecationWarning:pkg_resources"),
-    pytest.mark.filterwarnings("ignore::ResourceWarning"),
-]
-
-# Short episodes, so a few hundred steps see several autoresets (time-limit truncations).
-SHORT = {"episode": {"time_limit_s": 1.0}}
+# Short episodes, so a few dozen steps see several autoresets (time-limit truncations). The
+# rough scenario draws its terrain, soil and commanded speed per seed, so a sub-env seeded
+# wrongly shows.
+SHORT = {"episode": {"time_limit_s": 0.6}}
 MODES = ["next_step", "same_step", "disabled"]
+
+
+def small_suite() -> benchmark.Suite:
+    """traction-v1's flat task (speed and soil drawn per seed) cut to 1 m, 5 test seeds: the
+    evaluations here take seconds, not minutes."""
+    flat = benchmark.TRACTION_V1.task("flat")
+    scenario = {**flat.scenario, "episode": {"goal_distance_m": 1.0, "time_limit_s": 40.0}}
+    task = benchmark.Task("flat-1m", "1 m of flat ground", scenario, 5, 2)
+    return benchmark.Suite("small-v1", "one short task", (task,))
 
 
 @pytest.fixture(scope="module")
@@ -85,10 +88,10 @@ def assert_step_equal(a: tuple[Any, ...], b: tuple[Any, ...], where: str) -> Non
 @pytest.mark.parametrize("num_actors", [1, 2])
 @pytest.mark.parametrize("mode", MODES)
 def test_matches_the_local_vector_env(cluster: Cluster, mode: str, num_actors: int) -> None:
-    # 5 sub-envs: uneven shards (3 + 2) with two actors; 60 steps of 0.05 s over 1 s episodes.
+    # 5 sub-envs: uneven shards (3 + 2) with two actors; 40 steps of 0.05 s over 0.6 s episodes.
     n = 5
-    local = bekker.RoverVectorEnv("flat", n, autoreset_mode=mode, **SHORT)
-    remote = RayVectorEnv("flat", n, num_actors=num_actors, autoreset_mode=mode, **SHORT)
+    local = bekker.RoverVectorEnv("rough", n, autoreset_mode=mode, **SHORT)
+    remote = RayVectorEnv("rough", n, num_actors=num_actors, autoreset_mode=mode, **SHORT)
     assert remote.shards == ((range(5),) if num_actors == 1 else (range(3), range(3, 5)))
     assert remote.observation_space == local.observation_space
     assert remote.action_space == local.action_space
@@ -98,7 +101,7 @@ def test_matches_the_local_vector_env(cluster: Cluster, mode: str, num_actors: i
     assert a[0].tobytes() == b[0].tobytes()
     assert_infos_equal(a[1], b[1])
     ended = 0
-    for t in range(60):
+    for t in range(40):
         actions = rng.uniform(-1, 1, (n, 3))
         sa, sb = local.step(actions), remote.step(actions)
         assert_step_equal(sa, sb, f"step {t}")
@@ -159,13 +162,13 @@ def test_rejects_bad_construction(cluster: Cluster) -> None:
 @pytest.mark.parametrize(("how", "recovery"), [("ray.kill", "restarted"), ("replace", "replaced")])
 def test_a_killed_actor_resumes_bit_for_bit(cluster: Cluster, how: str, recovery: str) -> None:
     n = 6
-    local = bekker.RoverVectorEnv("flat", n, autoreset_mode="same_step", **SHORT)
+    local = bekker.RoverVectorEnv("rough", n, autoreset_mode="same_step", **SHORT)
     remote = RayVectorEnv(
-        "flat",
+        "rough",
         n,
         num_actors=2,
         autoreset_mode="same_step",
-        checkpoint_every=7,
+        checkpoint_every=5,
         max_restarts=0 if how == "replace" else 3,
         **SHORT,
     )
@@ -173,8 +176,8 @@ def test_a_killed_actor_resumes_bit_for_bit(cluster: Cluster, how: str, recovery
     local.reset(seed=42)
     remote.reset(seed=42)
     failed_steps = []
-    for t in range(45):
-        if t == 20:
+    for t in range(30):
+        if t == 14:
             victim = remote.actors[1]
             if how == "ray.kill":
                 ray.kill(victim, no_restart=False)
@@ -190,20 +193,21 @@ def test_a_killed_actor_resumes_bit_for_bit(cluster: Cluster, how: str, recovery
         assert_step_equal(sa, (*sb[:4], infos), f"step {t}")
     # ray.kill is asynchronous: the step that notices may be a few after the kill.
     assert len(failed_steps) == 1, failed_steps
-    assert 20 <= failed_steps[0] <= 25, failed_steps
+    assert 14 <= failed_steps[0] <= 19, failed_steps
     (failure,) = remote.failures
     assert failure.actor == 1
     assert failure.sub_envs == range(3, 6)
     assert failure.recovery == recovery
-    # Checkpoints every 7 steps: the replay is the steps since the last one and the failed step.
-    assert 1 <= failure.replayed <= 7
+    # Checkpoints every 5 steps: the replay is the steps since the last one and the failed step.
+    assert 1 <= failure.replayed <= 5
     remote.close()
 
 
 def test_evaluate_matches_the_local_run(cluster: Cluster) -> None:
-    tasks = ["step"]
-    local = benchmark.evaluate("smc", tasks=tasks, progress=False, num_threads=1)
-    sharded = evaluate("smc", tasks=tasks, shard_size=3)  # 8 seeds: shards of 3 + 3 + 2
+    suite = small_suite()
+    local = benchmark.evaluate("smc", suite, progress=False, num_threads=1)
+    sharded = evaluate("smc", suite, shard_size=2)  # 5 seeds: shards of 2 + 2 + 1
+    assert len({e.end_reason for e in local.episodes} | {e.energy_j for e in local.episodes}) > 2
     assert sharded.episodes == local.episodes
     assert sharded.overall() == local.overall()
     assert sharded.env_steps == local.env_steps
@@ -218,8 +222,9 @@ def test_compare_matches_the_local_run(cluster: Cluster) -> None:
 
 
 def test_tune_writes_a_config_the_benchmark_takes(cluster: Cluster, tmp_path: Any) -> None:
+    suite = small_suite()
     result = tune(
-        "smc", num_samples=3, tasks=["flat"], train_seeds=2, out_dir=tmp_path, max_concurrent=2
+        "smc", num_samples=3, suite=suite, train_seeds=2, out_dir=tmp_path, max_concurrent=2
     )
     assert len(result.trials) == 3
     # The first trial runs the default gains, so the best is at least as good on the train split.
@@ -229,7 +234,7 @@ def test_tune_writes_a_config_the_benchmark_takes(cluster: Cluster, tmp_path: An
     assert config == result.best_config
     assert config["kind"] == "smc"
     assert bekker.baselines.controller_config(config) == config
-    again = benchmark.evaluate(str(path), tasks=["flat"], progress=False)
+    again = benchmark.evaluate(str(path), suite, progress=False)
     assert again.episodes == result.tuned_test.episodes
     summary = json.loads((tmp_path / "tune.json").read_text())
     assert summary["tuned_test"] == result.tuned_test.overall()
