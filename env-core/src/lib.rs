@@ -11,6 +11,7 @@
 //! - [`terrain`]: height profiles with soil patches, and wheel–terrain contact;
 //! - [`rover`]: the planar rocker-bogie half-rover, its integrator and energy accounting;
 //! - [`scenario`]: the scenario config (JSON) and the built-in scenarios;
+//! - [`schema`]: the scenario config's JSON Schema (for docs and editors);
 //! - [`control`]: the controller interface (measurements, privileged state, the trait);
 //! - [`mod@env`]: the single environment: observation, action, reward, episode ends;
 //! - [`observation`]: the observation and action layouts: bounds, units, normalisation;
@@ -36,6 +37,7 @@ pub mod quadrature;
 pub mod reward;
 pub mod rover;
 pub mod scenario;
+pub mod schema;
 pub mod soil;
 pub mod state;
 pub mod terrain;

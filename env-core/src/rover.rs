@@ -62,6 +62,7 @@
 use std::sync::Arc;
 
 use nalgebra::{SMatrix, SVector, Vector2};
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result, check_range};
@@ -84,9 +85,10 @@ const ITHETA: usize = 2;
 const IBETA: usize = 3;
 const IOMEGA: usize = 4;
 
-/// Geometry, masses and contact options of one side of the rover (SPEC.md §2). Positions are given
-/// for the rover at rest on flat ground, with x from the rocker pivot and heights above the ground.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+/// Geometry, masses and contact options of one side of the rover (`docs/physics.md`). Positions
+/// are given for the rover at rest on flat ground, with x from the rocker pivot and heights above
+/// the ground.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RoverConfig {
     /// Gravitational acceleration, m/s². Default 1.62 (Moon). Allowed [0.1, 30] (Ceres' 0.28 to
@@ -98,37 +100,42 @@ pub struct RoverConfig {
     /// massless point would make the mass matrix singular).
     pub wheel_mass_kg: f64,
     /// Spin inertia of each wheel including reflected gear and rotor inertia, kg·m². Default 0.05.
-    /// Allowed [1e-5, 1e4], and large enough for the physics step: see
-    /// [`RoverConfig::check_spin_stability`].
+    /// Allowed [1e-5, 1e4], and large enough for the physics step h: h ≤ 2 Iw ω0/T_s (the motor
+    /// envelope's stability) and a spin change of at most 1 rad/s per step from the soil's grip
+    /// ([`RoverConfig::check_spin_stability`]).
     pub wheel_spin_inertia_kg_m2: f64,
-    /// Mass of the main body on this side, kg. Default 40.
+    /// Mass of the main body on this side, kg. Default 40. Allowed [0.01, 1e4].
     pub body_mass_kg: f64,
     /// Pitch inertia of the main body about its centre of mass, kg·m². Default 3.6 (a uniform
     /// 1.0 m × 0.3 m box of 40 kg). Allowed [1e-4, 1e4] (every pitch inertia).
     pub body_pitch_inertia_kg_m2: f64,
     /// Body centre of mass, x from the rocker pivot, m. Default 0.0 (above the middle wheel).
+    /// Allowed [−10, 10].
     pub body_com_x_m: f64,
-    /// Body centre of mass height above flat ground, m. Default 0.50.
+    /// Body centre of mass height above flat ground, m. Default 0.50. Allowed (0, 10].
     pub body_com_height_m: f64,
     /// Rocker mass, kg; its centre of mass is midway between the rocker pivot and the front axle.
-    /// Default 4.
+    /// Default 4. Allowed [0.01, 1e4].
     pub rocker_mass_kg: f64,
-    /// Rocker pitch inertia about its centre of mass, kg·m². Default 0.12.
+    /// Rocker pitch inertia about its centre of mass, kg·m². Default 0.12. Allowed [1e-4, 1e4].
     pub rocker_pitch_inertia_kg_m2: f64,
-    /// Bogie mass, kg; its centre of mass is at the bogie pivot. Default 4.
+    /// Bogie mass, kg; its centre of mass is at the bogie pivot. Default 4. Allowed [0.01, 1e4].
     pub bogie_mass_kg: f64,
-    /// Bogie pitch inertia about its pivot, kg·m². Default 0.083.
+    /// Bogie pitch inertia about its pivot, kg·m². Default 0.083. Allowed [1e-4, 1e4].
     pub bogie_pitch_inertia_kg_m2: f64,
-    /// Front axle x from the rocker pivot, m. Default +0.50.
+    /// Front axle x from the rocker pivot, m. Default +0.50. Allowed [−10, 10], with front >
+    /// middle > rear.
     pub front_axle_x_m: f64,
-    /// Middle axle x from the rocker pivot, m. Default 0.00.
+    /// Middle axle x from the rocker pivot, m. Default 0.00. Allowed [−10, 10].
     pub middle_axle_x_m: f64,
-    /// Rear axle x from the rocker pivot, m. Default −0.50. The bogie pivot is midway between the
-    /// middle and rear axles.
+    /// Rear axle x from the rocker pivot, m. Default −0.50. Allowed [−10, 10]. The bogie pivot is
+    /// midway between the middle and rear axles.
     pub rear_axle_x_m: f64,
-    /// Rocker pivot height above flat ground, m. Default 0.45.
+    /// Rocker pivot height above flat ground, m. Default 0.45. Allowed (r, 10], r the wheel
+    /// radius.
     pub rocker_pivot_height_m: f64,
-    /// Bogie pivot height above flat ground, m. Default 0.30.
+    /// Bogie pivot height above flat ground, m. Default 0.30. Allowed (r, 10], r the wheel
+    /// radius.
     pub bogie_pivot_height_m: f64,
     /// Motor torque limit per wheel (the stall torque), N·m. Default 5. Allowed [0.01, 1e4]
     /// (below 0.01 N·m the torque is lost in the soil's rolling resistance of any wheel here; the
@@ -139,15 +146,17 @@ pub struct RoverConfig {
     /// a wheel that loses traction cannot spin up without bound. Default 5 (a rim speed of
     /// 0.75 m/s, 13× the paper's 0.056 m/s). Allowed [0.1, 1000].
     pub motor_no_load_speed_rad_s: f64,
-    /// Bogie joint limit |β| relative to the rocker, degrees. Default 40. Beyond it a stiff,
-    /// damped end stop acts.
+    /// Bogie joint limit |β| relative to the rocker, degrees. Default 40. Allowed (0, 90). Beyond
+    /// it a stiff, damped end stop acts.
     pub bogie_angle_limit_deg: f64,
-    /// Damping ratio ζ of the wheel–soil normal contact (dimensionless). Default 1.0 (critical).
+    /// Damping ratio ζ of the wheel–soil normal contact, dimensionless. Default 1.0 (critical).
+    /// Allowed [0, 10].
     pub contact_damping_ratio: f64,
     /// v_eps of the slip regularisation and the forward/backward contact blend, m/s. Default 0.001
-    /// (2% of the paper's 0.056 m/s).
+    /// (2% of the paper's 0.056 m/s). Allowed [1e-6, 1].
     pub slip_velocity_epsilon_m_s: f64,
-    /// Gauss–Legendre points per contact segment of the wheel–soil model. Default 8.
+    /// Gauss–Legendre points per contact segment of the wheel–soil model (on each side of the
+    /// peak-stress angle). Default 8. Allowed [2, 64].
     pub quadrature_points: usize,
     /// Physics steps between re-evaluations of the stiff partials D = ∂Q/∂v, K = ∂Q/∂q and of the
     /// contact stiffness ∂W/∂z (dimensionless). Default 1 ([`JACOBIAN_INTERVAL_DEFAULT`]): the

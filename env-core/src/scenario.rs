@@ -6,6 +6,7 @@
 
 use std::collections::BTreeMap;
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result, check_range};
@@ -16,19 +17,19 @@ use crate::terrain::{Terrain, TerrainConfig, TerrainFamily};
 pub const PAPER_SPEED_M_S: f64 = 200.0 / 3600.0;
 
 /// How actions become motor torques.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum ActionMode {
     /// The action in [−1, 1]³ times the motor torque limit is the torque of each wheel.
     #[default]
     Torque,
-    /// The action times the torque limit is added to a base controller's torque (the paper's SMC
-    /// once the baselines provide it; zero until a base controller is attached), then clamped.
+    /// The action times the torque limit is added to a base controller's torque (from Python the
+    /// paper's SMC unless another is named; zero if none is attached), then clamped.
     Residual,
 }
 
 /// Control timing and the command.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControlConfig {
     /// Commanded body speed, m/s. Default 200 m/h = 0.0556 m/s (the paper's). Allowed
@@ -42,7 +43,7 @@ pub struct ControlConfig {
     /// Physics substeps per env step; control_dt = substeps × physics_dt. Default 10 (0.05 s).
     /// Allowed [1, 10 000].
     pub substeps: usize,
-    /// How actions map to torques. Default `torque`.
+    /// How actions map to torques: `torque` or `residual`. Default `torque`.
     pub action_mode: ActionMode,
 }
 
@@ -58,7 +59,7 @@ impl Default for ControlConfig {
 }
 
 /// Optional privileged observation terms (true quantities a real rover cannot measure directly).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct PrivilegedConfig {
     /// True normal load of each wheel, N. Default off.
@@ -74,22 +75,26 @@ pub struct PrivilegedConfig {
     pub soil: bool,
 }
 
-/// Standard deviations of the seeded Gaussian sensor noise. All default to 0 (noise off).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+/// Standard deviations of the seeded Gaussian sensor noise, added to the measured terms (the slip
+/// estimates are then formed from the noisy speed and spin rates). All default to 0 (noise off).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoiseConfig {
-    /// On the wheel spin rates, rad/s.
+    /// Standard deviation of the noise on each wheel spin rate, rad/s. Default 0. Allowed
+    /// [0, 1e3].
     pub spin_rate_rad_s: f64,
-    /// On the estimated body speed, m/s.
+    /// Standard deviation of the noise on the estimated body speed, m/s. Default 0. Allowed
+    /// [0, 1e3].
     pub speed_m_s: f64,
-    /// On the pitch and bogie angles, rad.
+    /// Standard deviation of the noise on the pitch and bogie angles, rad. Default 0. Allowed
+    /// [0, 1e3].
     pub angle_rad: f64,
-    /// On the pitch rate, rad/s.
+    /// Standard deviation of the noise on the pitch rate, rad/s. Default 0. Allowed [0, 1e3].
     pub pitch_rate_rad_s: f64,
 }
 
 /// What the observation contains beyond the always-present sensor terms, and its scaling.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObservationConfig {
     /// Privileged terms to append. Default none (the sensor-only observation).
@@ -104,7 +109,7 @@ pub struct ObservationConfig {
 
 /// Reward weights (SPEC.md §7; the terms and their scales are in the `reward` module). Each
 /// per-step term is O(1) at the commanded speed; arrival and failure are paid once.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
     /// Weight of progress on new ground: +1 per step at the commanded speed, dimensionless.
@@ -143,7 +148,7 @@ impl Default for RewardConfig {
 }
 
 /// When an episode ends.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct EpisodeConfig {
     /// Distance along x from the start that ends the episode (terminated, `goal`), m. Default 5.
@@ -175,7 +180,7 @@ impl Default for EpisodeConfig {
 }
 
 /// Per-reset randomisation.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct RandomizationConfig {
     /// Draw the terrain's build seed (the `rough` family's shape) from the env's generator at every
@@ -183,7 +188,11 @@ pub struct RandomizationConfig {
     pub terrain_seed: bool,
     /// Uniform ranges [lo, hi] for numeric scenario fields, keyed by their path in this config,
     /// e.g. `"terrain.soil.cohesion_pa": [100, 800]` or `"terrain.profile.angle_deg": [4, 12]`.
-    /// Each is drawn at every reset. Default none.
+    /// Each is drawn at every reset. Any real-valued field may be drawn except those that size
+    /// the observation space or the env's buffers (`control.*` other than
+    /// `control.commanded_speed_m_s`, `observation.*`, `episode.immobile_time_s`,
+    /// `rover.motor_torque_limit_nm`; integer fields are never drawn). The scenario at both ends
+    /// of every range must be valid. Default none.
     pub ranges: BTreeMap<String, [f64; 2]>,
 }
 
@@ -196,16 +205,17 @@ impl RandomizationConfig {
 
 /// A whole scenario: rover, terrain (with its soil), control, observation, reward, episode and
 /// randomisation. Every section and field has a documented default.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ScenarioConfig {
-    /// A name for the scenario (informational). Default `"custom"`.
+    /// A name for the scenario (informational). Default `"custom"` (a built-in's own name for a
+    /// built-in).
     pub name: String,
     /// The rover.
     pub rover: RoverConfig,
     /// The terrain and its soil.
     pub terrain: TerrainConfig,
-    /// Rocker pivot x at reset, m. Default 0.
+    /// Rocker pivot x at reset, m. Default 0. Allowed [−1e6, 1e6].
     pub start_x_m: f64,
     /// Control timing, command and action mode.
     pub control: ControlConfig,

@@ -1,4 +1,4 @@
-//! Soil parameters for the Bekker/Wong–Reece wheel–soil model, and the named presets of SPEC.md §3.
+//! Soil parameters for the Bekker/Wong–Reece wheel–soil model, and the named soil presets.
 //!
 //! A config names a preset and may override any field ([`SoilSpec`]); [`SoilSpec::resolve`] applies
 //! the overrides and validates the result, naming the bad field and its allowed range.
@@ -6,6 +6,7 @@
 use std::fmt;
 use std::str::FromStr;
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result, check_range};
@@ -145,8 +146,8 @@ impl SoilParams {
     }
 }
 
-/// The named soils of SPEC.md §3.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+/// The named soils (their sources in `docs/physics.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum SoilPreset {
     /// The paper's lunar soil (Lunar Sourcebook values): n = 1, k_c = 1400, k_φ = 820 000,
@@ -171,7 +172,7 @@ impl SoilPreset {
         }
     }
 
-    /// The preset's parameters (SPEC.md §3 table).
+    /// The preset's parameters.
     pub fn params(self) -> SoilParams {
         match self {
             SoilPreset::LunarNominal => SoilParams {
@@ -229,28 +230,41 @@ impl FromStr for SoilPreset {
 /// A soil as written in a config: a preset plus optional per-field overrides.
 ///
 /// JSON example: `{"preset": "regolith-simulant", "cohesion_pa": 600}`. Unknown fields are rejected.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct SoilSpec {
-    /// The preset the overrides apply to. Default `lunar-nominal`.
+    /// The preset the overrides apply to: `lunar-nominal` or `regolith-simulant`. Default
+    /// `lunar-nominal`.
     pub preset: SoilPreset,
-    /// Override of [`SoilParams::sinkage_exponent`].
+    /// Sinkage exponent n of Bekker's pressure–sinkage law, dimensionless. Default: the preset's
+    /// (1.0 for both presets). Allowed [0.1, 2] (Wong's table spans 0.11 for heavy clay to 1.6
+    /// for snow; lunar soil fits n ≈ 0.8–1.2).
     pub sinkage_exponent: Option<f64>,
-    /// Override of [`SoilParams::k_c`], N/m^(n+1).
+    /// Cohesive modulus of deformation k_c, N/m^(n+1). Default: the preset's (1400 lunar-nominal,
+    /// 1370 regolith-simulant). Allowed [−1e6, 1e6], with k_c/b + k_φ > 0 for the wheel.
+    #[schemars(extend("x-unit" = "N/m^(n+1)"))]
     pub k_c: Option<f64>,
-    /// Override of [`SoilParams::k_phi`], N/m^(n+2).
+    /// Frictional modulus of deformation k_φ, N/m^(n+2). Default: the preset's (820 000
+    /// lunar-nominal, 814 000 regolith-simulant). Allowed [0, 1e8].
+    #[schemars(extend("x-unit" = "N/m^(n+2)"))]
     pub k_phi: Option<f64>,
-    /// Override of [`SoilParams::cohesion_pa`], Pa.
+    /// Cohesion c, Pa. Default: the preset's (170 lunar-nominal, 800 regolith-simulant). Allowed
+    /// [0, 3000] (lunar regolith has 0.1–3 kPa).
     pub cohesion_pa: Option<f64>,
-    /// Override of [`SoilParams::friction_angle_deg`], degrees.
+    /// Internal friction angle φ, degrees. Default: the preset's (35 lunar-nominal, 37.2
+    /// regolith-simulant). Allowed [0, 50] (dense lunar regolith reaches about 50°).
     pub friction_angle_deg: Option<f64>,
-    /// Override of [`SoilParams::shear_modulus_m`], m.
+    /// Shear deformation modulus K of the Janosi–Hanamoto shear law, m. Default: the preset's
+    /// (0.018 lunar-nominal, 0.036 regolith-simulant). Allowed [1e-4, 0.5].
     pub shear_modulus_m: Option<f64>,
-    /// Override of [`SoilParams::a0`].
+    /// Coefficient a0 of the peak-stress angle θm = (a0 + a1 λ) θ1, dimensionless. Default: the
+    /// preset's (0.40). Allowed (0, 1), with a0 ± |a1| inside (0, 1).
     pub a0: Option<f64>,
-    /// Override of [`SoilParams::a1`].
+    /// Slip coefficient a1 of the peak-stress angle θm = (a0 + a1 λ) θ1, dimensionless. Default:
+    /// the preset's (0.15). Allowed (−1, 1), with a0 ± |a1| inside (0, 1).
     pub a1: Option<f64>,
-    /// Override of [`SoilParams::rebound_ratio`].
+    /// Rebound ratio κ of the exit angle θ2 = −acos(1 − κ z/r), dimensionless. Default: the
+    /// preset's (0: θ2 = 0, no rebound contact). Allowed [0, 1] (Ishigami uses about 0.9).
     pub rebound_ratio: Option<f64>,
 }
 

@@ -1,4 +1,4 @@
-//! Terrain: 2-D height profiles with soil patches, and wheel–terrain contact (SPEC.md §4).
+//! Terrain: 2-D height profiles with soil patches, and wheel–terrain contact.
 //!
 //! # Frames and units
 //! World frame, side view: x forward along the traverse, z up, both in metres. Angles are radians
@@ -55,6 +55,7 @@ use std::f64::consts::{PI, TAU};
 
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result, check_range};
@@ -143,12 +144,13 @@ const fn default_rough_length_m() -> f64 {
 ///
 /// JSON example: `{"family": "ditch", "depth_m": 0.08}`; omitted fields take their defaults and
 /// unknown fields are rejected (also for `flat`, which has none).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(tag = "family", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum TerrainFamily {
-    /// Level ground, h(x) = 0. The default. An empty struct variant rather than a unit one: serde
-    /// ignores extra fields beside the tag of a unit variant even with `deny_unknown_fields`, so
-    /// `{"family": "flat", "angle_deg": 8}` (a slope with the wrong family) would pass silently.
+    /// Level ground, h(x) = 0. The default.
+    // An empty struct variant rather than a unit one: serde ignores extra fields beside the tag of
+    // a unit variant even with `deny_unknown_fields`, so `{"family": "flat", "angle_deg": 8}` (a
+    // slope with the wrong family) would pass silently.
     Flat {},
     /// Flat until `run_in_m`, then a constant incline: h(x) = (x − run_in) tan(angle) for
     /// x ≥ run_in.
@@ -157,7 +159,7 @@ pub enum TerrainFamily {
         #[serde(default = "default_slope_run_in_m")]
         run_in_m: f64,
         /// Incline angle, degrees; negative is downhill. Default 8 (about 35% slip for the
-        /// paper's soil and wheel, SPEC.md §9). Allowed [−60, 60].
+        /// paper's soil and wheel). Allowed [−60, 60].
         #[serde(default = "default_slope_angle_deg")]
         angle_deg: f64,
     },
@@ -196,7 +198,7 @@ pub enum TerrainFamily {
     },
     /// Seeded procedural roughness plus rocks, flat outside [`flat_start_m`, `length_m`].
     ///
-    /// Roughness: a sum of [`ROUGH_COMPONENTS`] sinusoids A_i sin(2π x/λ_i + φ_i). The wavelengths
+    /// Roughness: a sum of 24 ([`ROUGH_COMPONENTS`]) sinusoids A_i sin(2π x/λ_i + φ_i). The wavelengths
     /// are log-stratified over [λ/4, 4λ] (one random λ_i in each of the equal log-width strata),
     /// the phases φ_i uniform in [0, 2π), and A_i ∝ λ_i × U(0.5, 1): amplitude proportional to
     /// wavelength gives each component the same slope, the power spectral density ∝ Ω⁻² that is
@@ -222,8 +224,8 @@ pub enum TerrainFamily {
         /// and at least 16 × `resolution_m` so that the shortest component has 4 samples.
         #[serde(default = "default_rough_wavelength_m")]
         wavelength_m: f64,
-        /// Mean number of rocks per metre, 1/m. Default 0.2. Allowed [0, 1000], with at most
-        /// [`MAX_ROUGH_ROCKS`] rocks expected over the length.
+        /// Mean number of rocks per metre, 1/m. Default 0.2. Allowed [0, 1000], with at most 10⁶
+        /// rocks expected over the length ([`MAX_ROUGH_ROCKS`]).
         #[serde(default = "default_rough_rocks_per_m")]
         rocks_per_m: f64,
         /// Height of the tallest rock, m. Default 0.04. Allowed [0, 10].
@@ -233,16 +235,16 @@ pub enum TerrainFamily {
         /// level ground. Default 1.0. Allowed [0, `length_m`).
         #[serde(default = "default_rough_flat_start_m")]
         flat_start_m: f64,
-        /// End of the rough region, m; flat beyond. Default 30. Allowed (0, 1e6], with at most
-        /// [`MAX_ROUGH_SAMPLES`] samples.
+        /// End of the rough region, m; flat beyond. Default 30. Allowed (0, 1e6], with at most 2²⁰
+        /// samples ([`MAX_ROUGH_SAMPLES`]).
         #[serde(default = "default_rough_length_m")]
         length_m: f64,
     },
     /// User points joined by straight lines, flat beyond the first and last point.
     Profile {
-        /// (x, h) points, m; at least 2 and at most [`MAX_ROUGH_SAMPLES`], x strictly increasing,
-        /// every coordinate finite with magnitude ≤ [`COORDINATE_LIMIT_M`]. No default (an
-        /// empty list is an error).
+        /// (x, h) points, m; x strictly increasing, every coordinate finite. Default none, which is
+        /// an error: a `profile` needs its points. Allowed: 2 to 2²⁰ points
+        /// ([`MAX_ROUGH_SAMPLES`]), each coordinate of magnitude ≤ 1e6 m ([`COORDINATE_LIMIT_M`]).
         #[serde(default)]
         points: Vec<[f64; 2]>,
     },
@@ -653,7 +655,7 @@ impl RoughSpec {
 /// A stretch of ground with its own soil.
 ///
 /// JSON example: `{"x_start_m": 2.0, "x_end_m": 3.5, "soil": {"preset": "regolith-simulant"}}`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct SoilPatch {
     /// Start of the patch (inclusive), m. Required. Allowed [−1e6, 1e6].
@@ -696,7 +698,7 @@ impl SoilPatch {
 /// `{"profile": {"family": "slope", "angle_deg": 8}, "patches": [{"x_start_m": 3, "x_end_m": 4}]}`.
 /// The shape sits in its own `profile` object (not flattened into this one) because serde's
 /// `flatten` cannot be combined with `deny_unknown_fields`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct TerrainConfig {
     /// The height profile. Default `flat`.

@@ -1,5 +1,6 @@
 //! Rigid wheel geometry.
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Result, check_range};
@@ -10,10 +11,10 @@ pub const MIN_WHEEL_SIZE_M: f64 = 0.02;
 pub const MAX_WHEEL_SIZE_M: f64 = 2.0;
 
 /// A rigid cylindrical wheel (no grousers).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Wheel {
-    /// Wheel radius r, m. Default 0.15 (Yutu-class rover, SPEC.md §2). Allowed [0.02, 2]:
+    /// Wheel radius r, m. Default 0.15 (a Yutu-class rover's). Allowed [0.02, 2]:
     /// planetary rover wheels run from Sojourner's 0.065 m to the Apollo LRV's 0.41 m; a smaller
     /// wheel is a degenerate contact (the sinkage is then a large fraction of the radius).
     pub radius_m: f64,
