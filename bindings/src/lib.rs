@@ -14,6 +14,7 @@ mod baselines;
 mod bench;
 mod env;
 mod errors;
+mod schema;
 mod terramechanics;
 
 /// Runs `f` with the GIL released: the one helper every long native call goes through.
@@ -90,5 +91,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     env::register(m)?;
     baselines::register(m)?;
     bench::register(m)?;
+    schema::register(m)?;
     Ok(())
 }

@@ -21,6 +21,8 @@ Commands:
                   best config evaluated on the test split beside the default and written as a
                   controller JSON file (needs the ray extra; ``python -m bekker tune --help``).
                   ``evaluate`` and ``compare`` take ``--ray ADDRESS`` to run on a Ray cluster.
+    config        the scenario config's JSON Schema (``--schema``), or a scenario with every field
+                  resolved (``python -m bekker config paper-slope``).
     wheel-table   the Wong–Reece wheel–soil table: sinkage, drawbar pull and torque against slip
                   for a wheel carrying a load, solved from the static single-wheel problem.
 """
@@ -115,10 +117,15 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv[:1] in (["evaluate"], ["train"], ["video"]):
-        from bekker import benchmark, train, video
+    if argv[:1] in (["evaluate"], ["train"], ["video"], ["config"]):
+        from bekker import benchmark, config, train, video
 
-        command = {"evaluate": benchmark.main, "train": train.main, "video": video.main}[argv[0]]
+        command = {
+            "evaluate": benchmark.main,
+            "train": train.main,
+            "video": video.main,
+            "config": config.main,
+        }[argv[0]]
         try:
             return command(argv[1:])
         except BekkerError as exc:
@@ -157,7 +164,9 @@ def _main(argv: Sequence[str] | None = None) -> int:
         default=[-0.6, -0.3, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.8],
         help="slip ratios to tabulate",
     )
-    wheel.add_argument("--no-reference", action="store_true", help="omit the SPEC comparison")
+    wheel.add_argument(
+        "--no-reference", action="store_true", help="omit the comparison with the reference table"
+    )
     rep = sub.add_parser("reproduce", help="the paper's slope and ditch experiments")
     rep.add_argument("--out", default="results", help="output folder (default ./results)")
     rep.add_argument("--seed", type=int, default=0, help="reset seed (default 0)")
@@ -180,6 +189,7 @@ def _main(argv: Sequence[str] | None = None) -> int:
     sub.add_parser("train", help="ARS, CMA-ES or PPO on a suite's train split (see train --help)")
     sub.add_parser("video", help="a baseline or a saved policy to MP4 or GIF (see video --help)")
     sub.add_parser("tune", help="a baseline's gains by Ray Tune + Optuna (see tune --help)")
+    sub.add_parser("config", help="the scenario JSON Schema or a resolved scenario (config --help)")
     bench = sub.add_parser(
         "bench", help="throughput beside MuJoCo and EnvPool envs, kernels, memory"
     )
