@@ -1,5 +1,5 @@
-"""The reference controllers (SPEC.md §8) as Gymnasium-style policies, on the single and the
-vector env.
+"""The reference controllers (the docs' Physics page, "Controllers") as Gymnasium-style policies,
+on the single and the vector env.
 
 Each factory binds a controller to an env and returns a :class:`Policy`; calling it with the env's
 observation gives the action for ``env.step``::

@@ -1,9 +1,9 @@
-"""The paper's two experiments (Wu et al. 2011, §4; SPEC.md §9), side by side with its numbers.
+"""The paper's two experiments (Wu et al. 2011, §4; the docs' Physics page), beside its numbers.
 
 Both at 200 m/h for 70 s on the paper's soil, from rest:
 
-- ``paper-slope``: an 8° slope under the whole rover (SPEC.md: "an 8° slope needs about 35% slip
-  with this soil and wheel"; the paper does not give its angle). Fig. 4 (a): velocity-only
+- ``paper-slope``: an 8° slope under the whole rover (an 8° slope needs about 35% slip with this
+  soil and wheel; the paper does not give its angle). Fig. 4 (a): velocity-only
   control, the unloaded front wheel slips most (~60%); Fig. 4 (b): the proposed control, the three
   slips converge (~35%). Wheel energy 139.8 J vs 123.1 J.
 - ``paper-ditch``: a ditch 0.10 m deep, 0.60 m wide at the top, with 30° walls, starting 1.0 m

@@ -8,10 +8,11 @@ Two functions, both broadcasting their array arguments against each other like a
 - :func:`solve_sinkage` — the static single-wheel problem: the sinkage that carries a load at a
   slip.
 
-Conventions (SPEC.md §3): slip λ = (rω − v)/(rω) when driving (λ ∈ [0, 1]) and (rω − v)/v when
-braking (λ ∈ [−1, 0]); angles from the downward normal at the axle, positive forward; the normal
-force along the contact normal, the drawbar pull along the direction of travel, the soil torque
-positive when it opposes a forward spin. SI units throughout.
+Conventions (the docs' Physics page, "Wheel–soil model"): slip λ = (rω − v)/(rω) when driving
+(λ ∈ [0, 1]) and (rω − v)/v when braking (λ ∈ [−1, 0]); angles from the downward normal at the
+axle, positive forward; the normal force along the contact normal, the drawbar pull along the
+direction of travel, the soil torque positive when it opposes a forward spin. SI units
+throughout.
 
 The ``soil`` argument is a preset name (see :func:`soil_presets`) or a mapping with an optional
 ``"preset"`` and per-field overrides (see :func:`soil_parameters` for the fields and their units),
