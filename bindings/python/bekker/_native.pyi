@@ -13,6 +13,7 @@ __all__ = [
     "VecEnv",
     "__version__",
     "builtin_scenarios",
+    "config_schema",
     "controller_json",
     "controller_names",
     "evaluate",
