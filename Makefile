@@ -8,11 +8,12 @@ VENV_ABS := $(abspath $(VENV))
 PY := $(VENV)/bin/python
 RUNTIME_STAMP := $(VENV)/.runtime-stamp
 DEV_STAMP := $(VENV)/.dev-stamp
+DOCS_STAMP := $(VENV)/.docs-stamp
 CARGO_TEST := cargo test --workspace --exclude bekker-bindings --release
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: help setup dev build wheel test test-rust test-python test-wheel lint demo leaderboard train tune bench bench-ray soak clean
+.PHONY: help setup dev build wheel test test-rust test-python test-wheel lint docs demo leaderboard train tune bench bench-ray soak clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -38,7 +39,7 @@ wheel: setup ## the release wheel → ./dist (abi3: one file for CPython ≥ 3.1
 	$(PY) -m pip install --quiet -r requirements-wheel.txt
 	$(IN_VENV) maturin build --release --zig --compatibility manylinux2014 --out dist
 
-test: dev build test-rust test-python lint test-wheel ## build, then every Rust and Python test, the lints and the wheel (what CI runs)
+test: dev build test-rust test-python lint docs test-wheel ## build, then every Rust and Python test, the lints, the docs build and the wheel (what CI runs)
 
 test-rust: ## cargo test over the pure-Rust crates (the pyo3 crate needs Python and has no Rust tests)
 	$(CARGO_TEST)
@@ -57,6 +58,14 @@ lint: dev build ## cargo fmt/clippy/doc, ruff check/format, mypy, stubtest
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
 	$(PY) -m mypy.stubtest bekker._native
+
+$(DOCS_STAMP): $(RUNTIME_STAMP) requirements-docs.txt
+	$(PY) -m pip install --quiet -r requirements-docs.txt
+	touch $@
+
+docs: build $(DOCS_STAMP) ## the docs site (MkDocs; generated pages checked current, warnings as errors) → ./site
+	$(PY) scripts/gen_docs.py --check
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
 
 demo: build ## the main job: the paper's slope and ditch experiments with the baselines → ./results (plots, CSV, table, a video of the ditch)
 	$(PY) -m bekker reproduce --out results
@@ -86,4 +95,4 @@ soak: dev build ## 3 minutes of a 256-sub-env vector env with saved states and r
 
 clean: ## remove build products and the venv
 	cargo clean
-	rm -rf $(VENV) dist .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) dist site .pytest_cache .mypy_cache .ruff_cache
