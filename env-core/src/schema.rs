@@ -59,7 +59,10 @@ mod tests {
             "RandomizationConfig",
         ] {
             let def = &defs[name];
-            assert!(def.get("description").is_some(), "{name} has no description");
+            assert!(
+                def.get("description").is_some(),
+                "{name} has no description"
+            );
             if def.get("properties").is_some() {
                 assert_eq!(def["additionalProperties"], Value::Bool(false), "{name}");
             }
@@ -81,11 +84,18 @@ mod tests {
             properties(def, name, &mut fields);
         }
         properties(&schema, "ScenarioConfig", &mut fields);
+        let defs = schema["$defs"].as_object().unwrap();
+        let is_section = |p: &Value| {
+            p.get("$ref")
+                .and_then(Value::as_str)
+                .and_then(|r| defs.get(r.trim_start_matches("#/$defs/")))
+                .is_some_and(|d| d.get("properties").is_some())
+        };
         let mut missing = Vec::new();
         for (path, p) in &fields {
             let text = p.get("description").and_then(Value::as_str).unwrap_or("");
-            if path.ends_with(".family") {
-                continue; // the variant's tag, described by the variant
+            if path.ends_with(".family") || is_section(p) {
+                continue; // the variant's tag (described by the variant), or a whole section
             }
             let ty = p.get("type").map(|t| t.to_string()).unwrap_or_default();
             let numeric = ty.contains("number") || ty.contains("integer");
