@@ -16,7 +16,7 @@ def test_wheel_table_prints_both_tables(capsys) -> None:  # type: ignore[no-unty
     out = capsys.readouterr().out
     assert "wheel r = 0.15 m, b = 0.15 m, load W = 32.40 N" in out
     assert "Reference: an independent Wong–Reece integration" in out
-    # The SPEC's 0.3-slip row, as we compute it.
+    # The reference table's 0.3-slip row, as we compute it.
     assert "  0.30   15.035   15.03    1.003   1.003   0.952  0.952" in out
 
 

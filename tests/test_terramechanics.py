@@ -1,4 +1,4 @@
-"""bekker.terramechanics from Python: the SPEC.md §3 table, broadcasting, errors, invariants."""
+"""bekker.terramechanics from Python: the docs/physics.md, “Soils”, broadcasting, errors, invariants."""
 
 from __future__ import annotations
 
@@ -11,16 +11,16 @@ from hypothesis import strategies as st
 
 import bekker
 from bekker import terramechanics as tm
-from conftest import SPEC_TABLE
+from conftest import REFERENCE_TABLE
 
 REF_WHEEL = {"radius_m": 0.1, "width_m": 0.1}
 
 
 @pytest.mark.parametrize("points", [tm.FAST_QUADRATURE_POINTS, tm.CONVERGED_QUADRATURE_POINTS])
 def test_spec_reference_table_within_half_a_percent(points: int) -> None:
-    slips = np.array([row[0] for row in SPEC_TABLE])
+    slips = np.array([row[0] for row in REFERENCE_TABLE])
     sol = tm.solve_sinkage(32.0, slips, quadrature_points=points, **REF_WHEEL)
-    for i, (_, z_mm, dp, torque) in enumerate(SPEC_TABLE):
+    for i, (_, z_mm, dp, torque) in enumerate(REFERENCE_TABLE):
         assert sol.sinkage_m[i] * 1e3 == pytest.approx(z_mm, rel=0.005)
         assert sol.drawbar_pull_n[i] == pytest.approx(dp, rel=0.005)
         assert sol.soil_torque_nm[i] == pytest.approx(torque, rel=0.005)

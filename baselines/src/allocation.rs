@@ -4,7 +4,7 @@
 //!
 //! # The wheel curves
 //! At a control step, for each wheel in contact, the Wong–Reece model of the soil under it
-//! (SPEC.md §3; privileged: the env's `models`) is evaluated at the wheel's current sinkage z over
+//! (docs/physics.md, “Wheel–soil model (Wong–Reece)”; privileged: the env's `models`) is evaluated at the wheel's current sinkage z over
 //! [`CURVE_SLIPS`] slips λ in [−0.3, 0.95], and scaled to the wheel's current load N:
 //! DP(λ) = N · DP(z, λ)/W(z, λ), T(λ) = N · T(z, λ)/W(z, λ) (the traction and torque
 //! coefficients at the current sinkage, times the current load). With the axle's speed v along its

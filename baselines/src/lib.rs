@@ -1,6 +1,6 @@
 //! # bekker-baselines
 //!
-//! The reference controllers of SPEC.md §8 over `bekker-env-core`'s types. Each implements
+//! The reference controllers of docs/physics.md, “Controllers” over `bekker-env-core`'s types. Each implements
 //! [`bekker_env_core::control::Controller`]: it maps the env's observation (parsed into
 //! measurements) and, where it is model-based, the documented privileged state to wheel torques,
 //! so it can drive the env's `residual` mode or act as a policy ([`policy::Policy`]) on the single

@@ -1,4 +1,4 @@
-//! The paper's velocity-only baseline and its load-proportional variant (SPEC.md §8).
+//! The paper's velocity-only baseline and its load-proportional variant (docs/physics.md, “Controllers”).
 //!
 //! - [`VelocityPid`]: a PID on body speed to the commanded speed (the paper's 200 m/h), giving the
 //!   same torque T_v to every wheel — the paper's "only velocity-controlled algorithm".

@@ -1,5 +1,5 @@
 //! Closed-loop episodes of a controller on a scenario: time series (one [`Record`] per step) and the
-//! metrics of SPEC.md §6 ([`EpisodeMetrics`]), single or many seeds in parallel.
+//! metrics of docs/physics.md, “Motors and energy” ([`EpisodeMetrics`]), single or many seeds in parallel.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -39,7 +39,7 @@ pub struct Record {
     pub energy_j: f64,
 }
 
-/// The metrics of one episode (SPEC.md §6; the env's [`EpisodeStats`] plus the final slips).
+/// The metrics of one episode (docs/physics.md, “Motors and energy”; the env's [`EpisodeStats`] plus the final slips).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeMetrics {
     /// Seed of the episode's reset.

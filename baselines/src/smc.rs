@@ -1,10 +1,10 @@
 //! The paper's slip-ratio sliding-mode traction coordinating controller (Wu et al. 2011, §3;
-//! SPEC.md §8).
+//! docs/physics.md, “Controllers”).
 //!
 //! # Slip dynamics (the model behind the equivalent control)
 //! For wheel i, with rim speed a = r ω_abs (ω_abs the wheel's absolute forward spin rate, the
 //! link's pitch rate Ω removed: ω_abs = ωᵢ − Ω) and axle speed v along the contact tangent, the
-//! simulator's slip is (SPEC.md eq. 3, regularised) λ = (a − v)/D with D = max(|a|, |v|, v_eps).
+//! simulator's slip is (the paper's eq. 3, docs/physics.md “Conventions”, regularised) λ = (a − v)/D with D = max(|a|, |v|, v_eps).
 //! The wheel's spin equation in this model is exact and uncoupled, because the spin inertia is
 //! taken on the motor-side rate (see `bekker_env_core::rover`):
 //!
@@ -45,7 +45,7 @@
 //!   integrates it, ė_des = ė + Δt (R(s) − r1 ė)/r2 with ė the measured backward difference. It is
 //!   the same surface as `integral` one derivative up, with a measured ė (noisier).
 //!
-//! The reaching law is the improved exponential law of SPEC.md §8,
+//! The reaching law is the improved exponential law of docs/physics.md, “Controllers”,
 //! R(s) = −ε |s|^α sat(s/Δ) − k s, with α = 1 by default (then R = −(ε + k) s outside the
 //! boundary layer |s| > Δ, and the sat keeps it smooth inside); α = 0 gives the classical
 //! exponential law −ε sat(s/Δ) − k s.
@@ -93,7 +93,7 @@ pub enum Surface {
     Paper,
 }
 
-/// How the SMC combines with the velocity PID and kn (SPEC.md §8).
+/// How the SMC combines with the velocity PID and kn (docs/physics.md, “Controllers”).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Strategy {
@@ -166,7 +166,7 @@ pub struct SmcConfig {
     pub r2: f64,
     /// ε of the reaching law's ε|s|^α sat(s/Δ) term, 1/s. Default 2.
     pub epsilon: f64,
-    /// α, the power of |s| in the reaching law. Default 1 (SPEC.md's form); 0 gives the classical
+    /// α, the power of |s| in the reaching law. Default 1 (the form of docs/physics.md, “Controllers”); 0 gives the classical
     /// exponential law. Allowed [0, 2].
     pub exponent: f64,
     /// k of the reaching law's −k s term, 1/s. Default 4.

@@ -47,7 +47,7 @@ fn the_pid_holds_the_commanded_speed_on_flat_ground() {
 
 #[test]
 fn velocity_only_control_gives_the_front_wheel_the_highest_slip_on_the_slope() {
-    // SPEC.md §9 (a): the unloaded front wheel slips most under equal torques.
+    // docs/physics.md, “The paper's experiments” (a): the unloaded front wheel slips most under equal torques.
     let mut pid = VelocityPid::new(PidGains::default(), 5.0).unwrap();
     let run = closed_loop("paper-slope", &mut pid, 1400); // the paper's 70 s
     let (_, slips, _) = run[1399];

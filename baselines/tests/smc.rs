@@ -1,5 +1,5 @@
 //! The sliding-mode controller: its slip model against the simulator, its reaching condition in
-//! closed loop, determinism, configs, and the paper's claims (SPEC.md §9) on our physics.
+//! closed loop, determinism, configs, and the paper's claims (docs/physics.md, “The paper's experiments”) on our physics.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a failing test panics
 
@@ -197,7 +197,7 @@ fn reaching_checks(run: &[([f64; 3], bool)], layer: f64) -> (usize, Vec<(usize, 
 
 #[test]
 fn the_reaching_condition_holds_outside_the_boundary_layer_in_closed_loop() {
-    // s·ṡ < 0 wherever |s| > Δ (SPEC.md §8), with ṡ the difference of s over the next env step,
+    // s·ṡ < 0 wherever |s| > Δ (docs/physics.md, “Controllers”), with ṡ the difference of s over the next env step,
     // along the paper's 70 s slope run with the default SMC (integral surface): the slips start
     // apart as the rover gets going, and the SMC reaches its surface. Left out: steps where a
     // motor could not deliver the SMC's torque (limit or speed envelope: no deliverable torque
@@ -400,7 +400,7 @@ fn configs_parse_by_name_and_refuse_unknown_fields_and_bad_values() {
 
 #[test]
 fn the_papers_claims_on_our_physics() {
-    // SPEC.md §9 / issue 6: on the slope, velocity-only control gives the front wheel the highest
+    // docs/physics.md, “The paper's experiments” / issue 6: on the slope, velocity-only control gives the front wheel the highest
     // slip; the SMC's three slips converge to within a few percent (here: 0.02 of each other over
     // the last 10 s); the SMC spends less energy than velocity-only control on slope and ditch.
     let pid = ControllerConfig::by_name("velocity_pid").unwrap();

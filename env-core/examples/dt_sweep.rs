@@ -1,4 +1,4 @@
-//! The physics-step sweep of SPEC.md §5: a 70 s slope climb (8°) and a ditch crossing (0.1 m deep,
+//! The physics-step sweep of docs/physics.md, “Integration”: a 70 s slope climb (8°) and a ditch crossing (0.1 m deep,
 //! 0.6 m wide, 30° walls) under the paper-speed hold, at physics steps from 0.5 ms to 200 ms;
 //! final x and positive energy against the 0.5 ms run, and the peak front-wheel slip.
 //!

@@ -1,4 +1,4 @@
-//! The interface every controller implements (SPEC.md §8): what a controller sees each env step
+//! The interface every controller implements (docs/physics.md, “Controllers”): what a controller sees each env step
 //! and what it returns.
 //!
 //! A controller maps a [`ControlInput`] — the env's observation, parsed into [`Measurements`],
@@ -107,7 +107,7 @@ pub struct ControlInput<'a> {
     pub dt_s: f64,
 }
 
-/// A wheel-torque controller: the baselines' common interface (SPEC.md §8).
+/// A wheel-torque controller: the baselines' common interface (docs/physics.md, “Controllers”).
 ///
 /// Implementations must be deterministic (same inputs, same state → same torques) and must not
 /// allocate in [`Controller::torques`].

@@ -1,4 +1,4 @@
-//! Episode statistics (SPEC.md §6), accumulated by the env as it steps: what the benchmark and the
+//! Episode statistics (docs/physics.md, “Motors and energy”), accumulated by the env as it steps: what the benchmark and the
 //! rollouts report per episode, with no per-step allocation and no trace to keep.
 //!
 //! - return: the sum of the rewards, and of each of its terms;

@@ -1,4 +1,4 @@
-//! The observation and action layouts (SPEC.md §7): every component's name, unit, bounds and
+//! The observation and action layouts (docs/environments.md): every component's name, unit, bounds and
 //! normalisation, and the writing of one observation (clipping, counting, normalising).
 //!
 //! # Bounds: the operating envelope

@@ -1,4 +1,4 @@
-//! The reward (SPEC.md §7; the `-v1` envs): what a traction engineer ranks controllers by —
+//! The reward (docs/environments.md; the `-v1` envs): what a traction engineer ranks controllers by —
 //! reaching the goal first, then energy per metre, then slip beyond what the terrain needs — as
 //! per-step terms a learner can follow, none of which can be farmed.
 //!

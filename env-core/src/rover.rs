@@ -1,4 +1,5 @@
-//! The planar rocker-bogie half-rover: dynamics, integrator, energy accounting (SPEC.md §2, §5, §6).
+//! The planar rocker-bogie half-rover: dynamics, integrator, energy accounting (docs/physics.md:
+//! “The rocker-bogie half-rover”, “Integration”, “Motors and energy”).
 //!
 //! # Model
 //! One side of the rover under bilateral symmetry (the paper's m0 = m/2), side view, world frame x
@@ -27,7 +28,7 @@
 //! penetration z along that contact's own normal n, with the tangent t (so ditch walls push along
 //! their normal): a force W n + DP t at the axle and the soil torque T about it. The slip is taken
 //! from the axle velocity along t and the wheel's absolute forward spin rate ω_abs = ωᵢ − Ω_link:
-//! λ = (rω_abs − v_t)/max(|rω_abs|, |v_t|, v_eps), clamped to [−1, 1] (SPEC.md eq. 3, regularised
+//! λ = (rω_abs − v_t)/max(|rω_abs|, |v_t|, v_eps), clamped to [−1, 1] (docs/physics.md, “Conventions”: Wu et al. 2011, eq. 3, regularised
 //! with [`RoverConfig::slip_velocity_epsilon_m_s`]).
 //!
 //! Wong–Reece is a model of a wheel *rolling forward*: its stress distribution has an entry side.
@@ -55,7 +56,7 @@
 //! its row by ωᵢ' = 0. Everything is fixed-size
 //! (nalgebra `SMatrix`): a step allocates nothing.
 //!
-//! # Energy (SPEC.md §6)
+//! # Energy (docs/physics.md, “Motors and energy”)
 //! E⁺ = ∫ Σ max(uᵢ ωᵢ, 0) dt (motor mechanical output, no regeneration), E_abs = ∫ Σ |uᵢ ωᵢ| dt and
 //! E_net = ∫ Σ uᵢ ωᵢ dt, integrated with the end-of-step ωᵢ (the implicit scheme's rates).
 
@@ -567,7 +568,7 @@ pub struct Pose {
     pub bogie_rad: f64,
 }
 
-/// Energy integrals of SPEC.md §6, J.
+/// Energy integrals of docs/physics.md, “Motors and energy”, J.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Energy {
     /// E⁺ = ∫ Σ max(uᵢ ωᵢ, 0) dt, motor mechanical output without regeneration, J.
@@ -595,7 +596,7 @@ pub struct RoverState {
 /// What the wheel–soil contact of one wheel did in the last step.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct WheelOutput {
-    /// Slip ratio λ (SPEC.md eq. 3, regularised), in [−1, 1].
+    /// Slip ratio λ (the paper's eq. 3, docs/physics.md “Conventions”, regularised), in [−1, 1].
     pub slip: f64,
     /// Normal load: sum of the contact normal forces, N.
     pub normal_load_n: f64,

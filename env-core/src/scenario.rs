@@ -1,4 +1,4 @@
-//! Scenario configuration (SPEC.md §7): everything that defines an environment, as one serde/JSON
+//! Scenario configuration (docs/environments.md): everything that defines an environment, as one serde/JSON
 //! document, with the built-in scenarios `flat`, `paper-slope`, `paper-ditch` and `rough`.
 //!
 //! Parsing rejects unknown fields with their path (`episode.time_limt_s`: unknown field) and
@@ -107,7 +107,7 @@ pub struct ObservationConfig {
     pub normalize: bool,
 }
 
-/// Reward weights (SPEC.md §7; the terms and their scales are in the `reward` module). Each
+/// Reward weights (docs/environments.md; the terms and their scales are in the `reward` module). Each
 /// per-step term is O(1) at the commanded speed; arrival and failure are paid once.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
@@ -302,7 +302,7 @@ pub const BUILTIN_SCENARIOS: [&str; 4] = ["flat", "paper-slope", "paper-ditch", 
 impl ScenarioConfig {
     /// A built-in scenario by name (see [`BUILTIN_SCENARIOS`]):
     /// - `flat`: level lunar-nominal ground, goal 5 m, 120 s;
-    /// - `paper-slope`: the paper's slope experiment (SPEC.md §9): the whole rover on an 8° incline
+    /// - `paper-slope`: the paper's slope experiment (docs/physics.md, “The paper's experiments”): the whole rover on an 8° incline
     ///   from the start (an 8° slope needs about 35% slip with this soil and wheel), 70 s at
     ///   200 m/h, goal 5 m (beyond reach in 70 s, so the run lasts the paper's 70 s);
     /// - `paper-ditch`: the paper's ditch experiment: a trapezoidal ditch 0.10 m deep, 0.60 m wide

@@ -1,4 +1,4 @@
-//! Rigid wheel on deformable soil: the Wong–Reece model (SPEC.md §3).
+//! Rigid wheel on deformable soil: the Wong–Reece model (docs/physics.md, “Wheel–soil model (Wong–Reece)”).
 //!
 //! Angles are measured at the wheel axle from the downward contact normal, positive towards the
 //! direction of travel: the soil is met at the entry angle θ1 > 0 and left at the exit angle
@@ -14,7 +14,7 @@
 //!   k = (k_c/b + k_φ) rⁿ;
 //! - τ(θ) = (c + σ tan φ)(1 − e^(−|j|/K)) sgn j, with the shear displacement
 //!   j(θ) = r[(θ1 − θ) − ρ (sin θ1 − sin θ)], where ρ = v/(rω) is the wheel's velocity ratio:
-//!   ρ = 1 − λ when driving (λ ≥ 0, SPEC.md eq. 3 with λ = (rω − v)/(rω)) and ρ = 1/(1 + λ) when
+//!   ρ = 1 − λ when driving (λ ≥ 0, the paper's eq. 3, docs/physics.md “Conventions” with λ = (rω − v)/(rω)) and ρ = 1/(1 + λ) when
 //!   braking (λ < 0, λ = (rω − v)/v). Both branches give ρ = 1 and dρ/dλ = −1 at λ = 0, so the
 //!   model is continuously differentiable through zero slip; a locked wheel (λ = −1) mobilises the
 //!   full shear strength;
@@ -41,7 +41,7 @@ use crate::wheel::Wheel;
 pub const FAST_POINTS: usize = 8;
 /// Gauss–Legendre points per segment of the converged reference evaluation.
 pub const CONVERGED_POINTS: usize = 256;
-/// Bound of the slip ratio's domain: λ ∈ [−1, 1] (SPEC.md §1).
+/// Bound of the slip ratio's domain: λ ∈ [−1, 1] (docs/physics.md, “Conventions”).
 pub const SLIP_LIMIT: f64 = 1.0;
 
 /// Forces and contact angles of one wheel on the soil.

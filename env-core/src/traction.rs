@@ -14,7 +14,7 @@
 //!
 //! with Wᵢ the wheel's normal load (N), αᵢ the tilt of its contact normal from the vertical (rad,
 //! positive when the wheel climbs), and DP(λ, W) the Wong–Reece drawbar pull of the wheel carrying
-//! W at slip λ on the soil under it, at the static sinkage that carries W (SPEC.md §3, the static
+//! W at slip λ on the soil under it, at the static sinkage that carries W (docs/physics.md, “Wheel–soil model (Wong–Reece)”, the static
 //! single-wheel problem). On a uniform slope of angle α this is Σ DP = m g sin α; on level ground
 //! it is the slip at which the pull just overcomes the compaction resistance (0.14 for the
 //! default wheel on `lunar-nominal`); the paper's 8° slope needs 0.37, a 12° slope 0.54.
@@ -236,7 +236,7 @@ mod tests {
     fn the_needed_slip_balances_the_slope() {
         // On a uniform slope α with the loads W₀ cos α each, Σ DP(λ_need) = 3 W₀ sin α: solved
         // here by bisection on the direct static solve, against the table's answer. The values
-        // are SPEC.md §9's: an 8° slope needs about 35% slip (0.368 here).
+        // are docs/physics.md, “The paper's experiments”'s: an 8° slope needs about 35% slip (0.368 here).
         let m = model();
         let tables = [TractionTable::new(&m, W0).unwrap()];
         for (deg, expected) in [(0.0, 0.144), (4.0, 0.243), (8.0, 0.368), (12.0, 0.537)] {

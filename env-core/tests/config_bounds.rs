@@ -27,7 +27,7 @@ fn refused_field(result: Result<ScenarioConfig, CoreError>) -> (String, String) 
 /// Finding 2: the slope family accepts ±60°, and the rover is placed on every such slope (the
 /// whole rover on the incline; before, anything above ~15.6° was a "singular placement" input
 /// error). On a uniform incline the three axles sit on one line parallel to it, so the rest pose
-/// has the body pitched by the slope angle and the bogie straight (geometry of SPEC.md §2).
+/// has the body pitched by the slope angle and the bogie straight (geometry of docs/physics.md, “The rocker-bogie half-rover”).
 #[test]
 fn the_rover_is_placed_on_every_accepted_slope() {
     for angle in (-60..=60).step_by(5) {

@@ -1,4 +1,4 @@
-//! SPEC.md §3 reference table: an independent Wong–Reece integration (θ2 = 0, the paper's soil with
+//! the reference table of docs/simulator.md: an independent Wong–Reece integration (θ2 = 0, the paper's soil with
 //! K = 0.018 m, a0 = 0.40, a1 = 0.15; wheel r = b = 0.1 m; W = 32 N, sinkage solved from W).
 //! Both the converged quadrature and the simulator's fast path must reproduce it within 0.5%.
 
@@ -6,7 +6,7 @@
 
 use bekker_env_core::{SoilPreset, Wheel, WongReece};
 
-/// (slip, sinkage mm, DP N, torque N·m), copied from SPEC.md §3.
+/// (slip, sinkage mm, DP N, torque N·m), copied from docs/physics.md, “Wheel–soil model (Wong–Reece)”.
 const TABLE: [(f64, f64, f64, f64); 6] = [
     (0.1, 14.92, -2.892, 0.555),
     (0.2, 14.96, -0.731, 0.774),

@@ -27,7 +27,7 @@ fn run(rover: &mut Rover, seconds: f64, dt: f64, mut torques: impl FnMut(&Rover)
 
 #[test]
 fn at_rest_on_flat_ground_the_three_loads_are_equal_and_carry_the_weight() {
-    // SPEC.md §2: the default geometry puts the body's centre of mass above the middle wheel, the
+    // docs/physics.md, “The rocker-bogie half-rover”: the default geometry puts the body's centre of mass above the middle wheel, the
     // rocker's midway to the front axle and the bogie's at its pivot midway between the middle and
     // rear axles, so the moments about both pivots balance with N1 = N2 = N3 = m0 g / 3.
     let cfg = RoverConfig::default();
@@ -187,7 +187,7 @@ fn speed_hold_run(terrain: &Arc<Terrain>, cfg: RoverConfig, dt: f64) -> (f64, f6
 
 #[test]
 fn halving_the_physics_step_changes_position_and_energy_by_less_than_one_percent() {
-    // SPEC.md §5: from the default 5 ms to 2.5 ms, for a 70 s slope climb and a ditch crossing.
+    // docs/physics.md, “Integration”: from the default 5 ms to 2.5 ms, for a 70 s slope climb and a ditch crossing.
     for (name, t) in [("slope", slope_terrain()), ("ditch", ditch_terrain())] {
         let (x1, e1, _) = speed_hold_run(&t, RoverConfig::default(), DT);
         let (x2, e2, _) = speed_hold_run(&t, RoverConfig::default(), DT / 2.0);

@@ -1,4 +1,4 @@
-//! Terrain profiles, soil patches, config validation and wheel–terrain contact (SPEC.md §4).
+//! Terrain profiles, soil patches, config validation and wheel–terrain contact (docs/physics.md, “Terrain”).
 //!
 //! Expected values are hand derivations from the geometry of a circle against lines and vertices;
 //! each test says which.

@@ -43,9 +43,9 @@ from bekker.errors import BekkerError
 # The reference table (bekker's specification, §3): an independent Wong–Reece integration,
 # theta2 = 0, paper soil with K = 0.018 m, a0 = 0.40, a1 = 0.15, wheel r = b = 0.1 m, W = 32 N.
 # Rows: (slip, sinkage mm, DP N, torque N·m).
-SPEC_RADIUS_M = SPEC_WIDTH_M = 0.1
-SPEC_LOAD_N = 32.0
-SPEC_ROWS: list[tuple[float, float, float, float]] = [
+REFERENCE_RADIUS_M = REFERENCE_WIDTH_M = 0.1
+REFERENCE_LOAD_N = 32.0
+REFERENCE_ROWS: list[tuple[float, float, float, float]] = [
     (0.1, 14.92, -2.892, 0.555),
     (0.2, 14.96, -0.731, 0.774),
     (0.3, 15.03, 1.003, 0.952),
@@ -82,8 +82,8 @@ def wheel_table(
 def reference_comparison() -> str:
     """The reference table (an independent Wong–Reece integration) beside ours, with the relative
     deviations."""
-    slips = np.array([row[0] for row in SPEC_ROWS])
-    sol = tm.solve_sinkage(SPEC_LOAD_N, slips, radius_m=SPEC_RADIUS_M, width_m=SPEC_WIDTH_M)
+    slips = np.array([row[0] for row in REFERENCE_ROWS])
+    sol = tm.solve_sinkage(REFERENCE_LOAD_N, slips, radius_m=REFERENCE_RADIUS_M, width_m=REFERENCE_WIDTH_M)
     z, dp_ours, torque_ours = (
         np.atleast_1d(f) for f in (sol.sinkage_m, sol.drawbar_pull_n, sol.soil_torque_nm)
     )
@@ -93,7 +93,7 @@ def reference_comparison() -> str:
         f"{'slip':>6} {'z mm':>8} {'ref':>7} {'DP N':>8} {'ref':>7} {'T N·m':>7} {'ref':>6}"
         f" {'max dev':>8}",
     ]
-    for i, (slip, z_mm, dp, torque) in enumerate(SPEC_ROWS):
+    for i, (slip, z_mm, dp, torque) in enumerate(REFERENCE_ROWS):
         ours = (z[i] * 1e3, dp_ours[i], torque_ours[i])
         dev = max(abs(o / s - 1.0) for o, s in zip(ours, (z_mm, dp, torque), strict=True))
         lines.append(
