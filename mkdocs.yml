@@ -19,11 +19,19 @@ theme:
 # that is not listed here, or a listed file that does not exist, fails the build.
 nav:
   - Home: index.md
+  - Using the environments: usage.md
   - Environments: environments.md
   - Configuration: configuration.md
   - Example scenarios: examples.md
   - Physics: physics.md
+  - Baselines and the paper: baselines.md
+  - The benchmark: benchmark.md
+  - Training: training.md
+  - Running on a cluster: distributed.md
+  - Performance: performance.md
+  - The simulator's numerics: simulator.md
   - API reference: api.md
+  - Changelog: changelog.md
 
 markdown_extensions:
   - admonition

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pathlib
 import re
+import sys
 
 import pytest
 
@@ -21,8 +22,13 @@ def test_the_readme_has_examples() -> None:
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
 def test_python_blocks_run(page: pathlib.Path) -> None:
-    for block in _blocks(page):
-        exec(compile(block, str(page), "exec"), {})
+    try:
+        for block in _blocks(page):
+            exec(compile(block, str(page), "exec"), {})
+    finally:
+        ray = sys.modules.get("ray")  # the cluster page starts a local Ray cluster
+        if ray is not None and ray.is_initialized():
+            ray.shutdown()
 
 
 def test_readme_links_stay_in_the_repository() -> None:
