@@ -28,7 +28,7 @@ def test_the_smc_on_the_registered_slope_converges_the_slips_and_matches_the_rus
     _, info = _run(env, baselines.smc(env))
     slips = info["slips"]
     assert info["end_reason"] == "time-limit"
-    assert np.ptp(slips) < 0.02, slips  # the paper's converged slips (SPEC.md §9)
+    assert np.ptp(slips) < 0.02, slips  # the paper's converged slips (docs/physics.md)
     # The same episode run in Rust: the same energy (the policy is the same code).
     _, metrics = baselines.rollout("paper-slope", "smc", seed=0)
     assert info["energy_j"] == pytest.approx(metrics["energy_j"], rel=1e-12)

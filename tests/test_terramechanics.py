@@ -1,4 +1,4 @@
-"""bekker.terramechanics from Python: the docs/physics.md, “Soils”, broadcasting, errors, invariants."""
+"""bekker.terramechanics from Python: the reference table, broadcasting, errors, invariants."""
 
 from __future__ import annotations
 

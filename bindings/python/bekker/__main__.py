@@ -83,7 +83,9 @@ def reference_comparison() -> str:
     """The reference table (an independent Wong–Reece integration) beside ours, with the relative
     deviations."""
     slips = np.array([row[0] for row in REFERENCE_ROWS])
-    sol = tm.solve_sinkage(REFERENCE_LOAD_N, slips, radius_m=REFERENCE_RADIUS_M, width_m=REFERENCE_WIDTH_M)
+    sol = tm.solve_sinkage(
+        REFERENCE_LOAD_N, slips, radius_m=REFERENCE_RADIUS_M, width_m=REFERENCE_WIDTH_M
+    )
     z, dp_ours, torque_ours = (
         np.atleast_1d(f) for f in (sol.sinkage_m, sol.drawbar_pull_n, sol.soil_torque_nm)
     )
