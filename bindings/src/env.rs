@@ -715,8 +715,14 @@ impl PyVecEnv {
     /// The saved state of the whole vector env (JSON text of the core's `VecEnvState`).
     fn get_full_state(&self, py: Python<'_>) -> PyResult<String> {
         let env = &self.inner;
-        crate::detach(py, || serde_json::to_string(&env.full_state()))?
-            .map_err(|e| InputError::new_err(format!("cannot serialise the state: {e}")))
+        crate::detach(py, || {
+            env.full_state().and_then(|state| {
+                serde_json::to_string(&state).map_err(|e| {
+                    CoreError::input("state", format!("cannot serialise the state: {e}"))
+                })
+            })
+        })?
+        .map_err(to_py)
     }
 
     /// Restores a whole vector env's saved state; on error nothing changes.

@@ -21,6 +21,7 @@
 //! - [`metrics`]: episode statistics accumulated as the env steps;
 //! - [`state`]: saved env states (save, restore, clone) for planning and checkpoints;
 //! - [`vec_env`]: N sub-envs stepped in parallel with Gymnasium's autoreset modes;
+//! - [`vec_async`]: the vector env's asynchronous `send` / `recv` (EnvPool's), deterministic;
 //! - [`drive`]: scripted drivers (speed hold) for examples and tests;
 //! - [`error`]: the crate's one error type.
 //!
@@ -43,6 +44,7 @@ pub mod state;
 pub mod terrain;
 pub mod terramechanics;
 pub mod traction;
+pub mod vec_async;
 pub mod vec_env;
 pub mod wheel;
 

@@ -84,9 +84,9 @@ pub enum AutoresetMode {
 
 /// What each sub-env did in the last call, besides the flat buffers.
 #[derive(Debug, Clone, Copy, Default)]
-struct Slot {
+pub(crate) struct Slot {
     /// SAME_STEP: this step ended an episode; the final observation/info are kept.
-    has_final: bool,
+    pub(crate) has_final: bool,
 }
 
 /// How a reset seeds the sub-envs.
@@ -98,25 +98,108 @@ enum Seeds<'a> {
     Each(&'a [u64]),
 }
 
+/// Where one sub-env's step writes its results: a row of the vector env's buffers (the
+/// synchronous step) or an in-flight sub-env's own (the asynchronous one, [`crate::vec_async`]).
+pub(crate) struct SubEnvOut<'a> {
+    pub(crate) obs: &'a mut [f32],
+    pub(crate) reward: &'a mut f64,
+    pub(crate) terminated: &'a mut bool,
+    pub(crate) truncated: &'a mut bool,
+    pub(crate) error: &'a mut Option<CoreError>,
+    pub(crate) has_final: &'a mut bool,
+    /// SAME_STEP: where the final observation and info go (None in the other modes).
+    pub(crate) finals: Option<(&'a mut [f32], &'a mut StepInfo)>,
+}
+
+/// One sub-env's step with its `action`, under the autoreset `mode` (the module docs): the one
+/// function both the synchronous and the asynchronous step run, so that a sub-env's trajectory is
+/// the same whichever steps it.
+pub(crate) fn step_sub_env(mode: AutoresetMode, env: &mut Env, action: &[f64], out: SubEnvOut<'_>) {
+    let SubEnvOut {
+        obs,
+        reward,
+        terminated: term,
+        truncated: trunc,
+        error: err,
+        has_final,
+        mut finals,
+    } = out;
+    *err = None;
+    *has_final = false;
+    let running = env.end_reason() == EndReason::Running;
+    if mode == AutoresetMode::Disabled && !running {
+        // Frozen until reset: no physics, reward 0, the end's flags kept.
+        *reward = 0.0;
+        return;
+    }
+    if !running {
+        // NEXT_STEP: the episode ended at the previous step (SAME_STEP: an autoreset that
+        // failed, or a restored state that had ended).
+        *reward = 0.0;
+        *term = false;
+        *trunc = false;
+        if let Err(e) = env.reset(None, obs) {
+            *trunc = true;
+            *err = Some(e);
+        }
+        return;
+    }
+    let ended = match env.step(action, obs) {
+        Ok((r, te, tr)) => {
+            *reward = r;
+            *term = te;
+            *trunc = tr;
+            te || tr
+        }
+        Err(e) => {
+            // The sub-env is unchanged by the failed step: end it there.
+            env.end_with_error();
+            obs.copy_from_slice(env.last_observation());
+            *reward = 0.0;
+            *term = false;
+            *trunc = true;
+            *err = Some(e);
+            true
+        }
+    };
+    if ended && mode == AutoresetMode::SameStep {
+        if let Some((final_obs, final_info)) = finals.as_mut() {
+            final_obs.copy_from_slice(obs);
+            **final_info = *env.info();
+        }
+        *has_final = true;
+        if let Err(e) = env.reset(None, obs) {
+            err.get_or_insert(e);
+        }
+    }
+}
+
 /// N sub-envs of one scenario.
 #[derive(Debug)]
 pub struct VecEnv {
-    envs: Vec<Env>,
-    pool: rayon::ThreadPool,
-    mode: AutoresetMode,
-    obs_dim: usize,
-    obs: Vec<f32>,
+    /// The sub-envs (empty while the asynchronous API holds them: [`crate::vec_async`]).
+    pub(crate) envs: Vec<Env>,
+    /// The scenario the vector env was built with (its spaces and buffers follow it).
+    scenario: Arc<ScenarioConfig>,
+    /// The observation and action layouts of every sub-env.
+    specs: (Arc<VectorSpec>, Arc<VectorSpec>),
+    pub(crate) pool: Arc<rayon::ThreadPool>,
+    pub(crate) mode: AutoresetMode,
+    pub(crate) obs_dim: usize,
+    pub(crate) obs: Vec<f32>,
     /// SAME_STEP only (empty otherwise, to keep a sub-env small): the final observations and
     /// infos of the episodes that ended in the last step.
-    final_obs: Vec<f32>,
-    final_infos: Vec<StepInfo>,
-    rewards: Vec<f64>,
-    terminated: Vec<bool>,
-    truncated: Vec<bool>,
-    slots: Vec<Slot>,
+    pub(crate) final_obs: Vec<f32>,
+    pub(crate) final_infos: Vec<StepInfo>,
+    pub(crate) rewards: Vec<f64>,
+    pub(crate) terminated: Vec<bool>,
+    pub(crate) truncated: Vec<bool>,
+    pub(crate) slots: Vec<Slot>,
     /// Per-sub-env error of the last parallel call (kept allocated).
-    errors: Vec<Option<CoreError>>,
-    has_reset: bool,
+    pub(crate) errors: Vec<Option<CoreError>>,
+    pub(crate) has_reset: bool,
+    /// The asynchronous API's sub-envs, queues and worker ([`crate::vec_async`]).
+    pub(crate) asynchronous: crate::vec_async::AsyncParts,
     /// Wall time spent in the parallel section of [`VecEnv::step`] since construction.
     step_time: std::time::Duration,
 }
@@ -194,7 +277,7 @@ impl VecEnv {
             scenario.clone(),
             terrain.clone(),
             base.map(|b| b.boxed_clone()),
-            specs,
+            specs.clone(),
         )?;
         let mut envs = Vec::new();
         envs.try_reserve_exact(num_envs).map_err(|e| {
@@ -212,7 +295,9 @@ impl VecEnv {
             .map_err(|e| CoreError::config("num_threads", format!("cannot start the pool: {e}")))?;
         Ok(Self {
             envs,
-            pool,
+            scenario,
+            specs,
+            pool: Arc::new(pool),
             mode,
             obs_dim,
             obs: vec![0.0; num_envs * obs_dim],
@@ -232,13 +317,14 @@ impl VecEnv {
             slots: vec![Slot::default(); num_envs],
             errors: vec![None; num_envs],
             has_reset: false,
+            asynchronous: crate::vec_async::AsyncParts::default(),
             step_time: std::time::Duration::ZERO,
         })
     }
 
     /// Number of sub-envs.
     pub fn num_envs(&self) -> usize {
-        self.envs.len()
+        self.rewards.len()
     }
 
     /// Threads of the pool.
@@ -253,17 +339,18 @@ impl VecEnv {
 
     /// The observation layout (of each sub-env).
     pub fn observation_spec(&self) -> &VectorSpec {
-        self.envs[0].observation_spec()
+        &self.specs.0
     }
 
     /// The action layout (of each sub-env).
     pub fn action_spec(&self) -> &VectorSpec {
-        self.envs[0].action_spec()
+        &self.specs.1
     }
 
-    /// The scenario.
+    /// The scenario the vector env was built with (a sub-env's own, changed live:
+    /// [`Env::scenario`] of [`VecEnv::env`], or [`VecEnv::get_attr`]).
     pub fn scenario(&self) -> &ScenarioConfig {
-        self.envs[0].scenario()
+        &self.scenario
     }
 
     /// Wall time spent stepping the sub-envs (the parallel section of [`VecEnv::step`]: physics,
@@ -279,9 +366,13 @@ impl VecEnv {
         self.pool.install(f)
     }
 
-    /// Sub-env `i` (read-only).
+    /// Sub-env `i` (read-only; None out of range, or while an asynchronous send holds it).
     pub fn env(&self, i: usize) -> Option<&Env> {
-        self.envs.get(i)
+        if self.asynchronous.is_active() {
+            self.asynchronous.env(i)
+        } else {
+            self.envs.get(i)
+        }
     }
 
     /// Observations, N × obs_dim, row-major.
@@ -306,7 +397,7 @@ impl VecEnv {
 
     /// Info of sub-env `i` for the last call (after a SAME_STEP reset: the reset's info).
     pub fn info(&self, i: usize) -> Option<&StepInfo> {
-        self.envs.get(i).map(|e| e.info())
+        self.env(i).map(|e| e.info())
     }
 
     /// SAME_STEP: whether sub-env `i` ended in the last step (its final observation/info kept).
@@ -363,13 +454,13 @@ impl VecEnv {
     }
 
     fn check_seeds(&self, seeds: &[u64]) -> Result<()> {
-        if seeds.len() != self.envs.len() {
+        if seeds.len() != self.num_envs() {
             return Err(CoreError::input(
                 "seeds",
                 format!(
                     "has {} elements, expected num_envs = {}",
                     seeds.len(),
-                    self.envs.len()
+                    self.num_envs()
                 ),
             ));
         }
@@ -382,6 +473,7 @@ impl VecEnv {
         mask: Option<&[bool]>,
         cancel: Option<&AtomicBool>,
     ) -> Result<()> {
+        self.ensure_sync("reset")?;
         let n = self.envs.len();
         if let Some(m) = mask
             && m.len() != n
@@ -498,6 +590,7 @@ impl VecEnv {
     /// observation and state those before the step) and autoreset like any ended episode; the
     /// others' results are returned as usual. [`VecEnv::error`] gives each sub-env's error.
     pub fn step(&mut self, actions: &[f64]) -> Result<()> {
+        self.ensure_sync("step")?;
         let n = self.envs.len();
         if actions.len() != n * NUM_WHEELS {
             return Err(CoreError::input(
@@ -560,57 +653,23 @@ impl VecEnv {
                 .zip(actions.par_chunks(NUM_WHEELS))
                 .for_each(
                     |(
-                        (((((((env, obs), mut finals), slot), reward), term), trunc), err),
+                        (((((((env, obs), finals), slot), reward), term), trunc), err),
                         action,
                     )| {
-                        *err = None;
-                        slot.has_final = false;
-                        let running = env.end_reason() == EndReason::Running;
-                        if mode == AutoresetMode::Disabled && !running {
-                            // Frozen until reset: no physics, reward 0, the end's flags kept.
-                            *reward = 0.0;
-                            return;
-                        }
-                        if !running {
-                            // NEXT_STEP: the episode ended at the previous step (SAME_STEP: an
-                            // autoreset that failed, or a restored state that had ended).
-                            *reward = 0.0;
-                            *term = false;
-                            *trunc = false;
-                            if let Err(e) = env.reset(None, obs) {
-                                *trunc = true;
-                                *err = Some(e);
-                            }
-                            return;
-                        }
-                        let ended = match env.step(action, obs) {
-                            Ok((r, te, tr)) => {
-                                *reward = r;
-                                *term = te;
-                                *trunc = tr;
-                                te || tr
-                            }
-                            Err(e) => {
-                                // The sub-env is unchanged by the failed step: end it there.
-                                env.end_with_error();
-                                obs.copy_from_slice(env.last_observation());
-                                *reward = 0.0;
-                                *term = false;
-                                *trunc = true;
-                                *err = Some(e);
-                                true
-                            }
-                        };
-                        if ended && mode == AutoresetMode::SameStep {
-                            if let Some((final_obs, final_info)) = finals.as_mut() {
-                                final_obs.copy_from_slice(obs);
-                                **final_info = *env.info();
-                            }
-                            slot.has_final = true;
-                            if let Err(e) = env.reset(None, obs) {
-                                err.get_or_insert(e);
-                            }
-                        }
+                        step_sub_env(
+                            mode,
+                            env,
+                            action,
+                            SubEnvOut {
+                                obs,
+                                reward,
+                                terminated: term,
+                                truncated: trunc,
+                                error: err,
+                                has_final: &mut slot.has_final,
+                                finals,
+                            },
+                        );
                     },
                 );
         });
@@ -629,7 +688,12 @@ impl VecEnv {
     /// The saved state of sub-env `i` ([`Env::state`]).
     pub fn state(&self, i: usize) -> Result<EnvState> {
         self.check_index(i)?;
-        Ok(self.envs[i].state())
+        self.env(i).map(Env::state).ok_or_else(|| {
+            CoreError::input(
+                "index",
+                format!("sub-env {i} is in flight (sent, not yet received): recv it first"),
+            )
+        })
     }
 
     /// Restores sub-env `i` from a saved state ([`Env::set_state`]: one of this scenario, from a
@@ -638,6 +702,7 @@ impl VecEnv {
     /// at the next step (except with DISABLED, where it stays frozen). On error nothing changes.
     pub fn set_state(&mut self, i: usize, state: &EnvState) -> Result<()> {
         self.check_index(i)?;
+        self.ensure_sync("set_state")?;
         let env = &mut self.envs[i];
         env.set_state(state)?;
         let d = self.obs_dim;
@@ -655,23 +720,29 @@ impl VecEnv {
     }
 
     /// The saved state of the whole vector env: every sub-env's state and the last step's
-    /// rewards and flags (what DISABLED's frozen sub-envs keep returning).
-    pub fn full_state(&self) -> VecEnvState {
-        VecEnvState {
+    /// rewards and flags (what DISABLED's frozen sub-envs keep returning). An error while
+    /// asynchronous results are outstanding ([`VecEnv::send`]: receive them first).
+    pub fn full_state(&self) -> Result<VecEnvState> {
+        self.check_no_outstanding("full_state")?;
+        let envs = (0..self.num_envs())
+            .filter_map(|i| self.env(i).map(Env::state))
+            .collect();
+        Ok(VecEnvState {
             format: VEC_STATE_FORMAT.to_string(),
             version: crate::state::STATE_VERSION,
             autoreset_mode: self.mode,
             has_reset: self.has_reset,
-            envs: self.envs.iter().map(Env::state).collect(),
+            envs,
             rewards: self.rewards.clone(),
             terminated: self.terminated.clone(),
             truncated: self.truncated.clone(),
-        }
+        })
     }
 
     /// Restores a [`VecEnv::full_state`] of a vector env of the same scenario, number of sub-envs
     /// and autoreset mode. Checked in full first: on error nothing changes.
     pub fn set_full_state(&mut self, state: &VecEnvState) -> Result<()> {
+        self.ensure_sync("set_full_state")?;
         let n = self.envs.len();
         if state.format != VEC_STATE_FORMAT || state.version != crate::state::STATE_VERSION {
             return Err(CoreError::input(
@@ -733,14 +804,14 @@ impl VecEnv {
     }
 
     fn check_index(&self, i: usize) -> Result<()> {
-        if i < self.envs.len() {
+        if i < self.num_envs() {
             Ok(())
         } else {
             Err(CoreError::input(
                 "index",
                 format!(
                     "{i} is out of range: the vector env has {} sub-envs",
-                    self.envs.len()
+                    self.num_envs()
                 ),
             ))
         }

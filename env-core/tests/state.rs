@@ -133,7 +133,7 @@ fn vector_env_states_restore_per_sub_env_and_whole() {
         for _ in 0..90 {
             v.step(&actions).unwrap();
         }
-        let saved = v.full_state();
+        let saved = v.full_state().unwrap();
         let mut w = VecEnv::new(sc.clone(), 3, 1, mode).unwrap();
         w.set_full_state(&serde_json::from_str(&serde_json::to_string(&saved).unwrap()).unwrap())
             .unwrap();
