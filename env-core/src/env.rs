@@ -182,8 +182,16 @@ fn traction_tables(rover: &Rover) -> Result<Arc<[TractionTable]>> {
 /// The single environment.
 #[derive(Debug, Clone)]
 pub struct Env {
+    /// The scenario the env was built with (its spaces and buffers follow it).
+    built: Arc<ScenarioConfig>,
+    /// The scenario episodes start from: `built`, or a live change of it ([`crate::live`]).
     scenario: Arc<ScenarioConfig>,
-    /// The terrain built at construction (used when the randomisation draws nothing terrain-wise).
+    /// A live change waiting for the next reset ([`Env::set_next_scenario`]), with its seed-0
+    /// terrain when a vector env built it once for all its sub-envs.
+    pending: Option<Arc<ScenarioConfig>>,
+    pending_terrain: Option<Arc<Terrain>>,
+    /// The terrain of `scenario` built with seed 0 (used when the randomisation draws nothing
+    /// terrain-wise).
     base_terrain: Arc<Terrain>,
     rover: Rover,
     /// The traction table of each of the rover's soils (for the needed slip).
@@ -293,7 +301,10 @@ impl Env {
             obs_spec,
             action_spec,
             episode_scenario: scenario.clone(),
+            built: scenario.clone(),
             scenario,
+            pending: None,
+            pending_terrain: None,
             base_terrain,
             rover,
             traction,
@@ -341,9 +352,48 @@ impl Env {
         self.episode_index
     }
 
-    /// The scenario.
+    /// The scenario episodes start from: the one the env was built with, or the live change the
+    /// last reset applied ([`Env::set_next_scenario`]).
     pub fn scenario(&self) -> &ScenarioConfig {
         &self.scenario
+    }
+
+    /// The scenario the env was built with.
+    pub fn built_scenario(&self) -> &ScenarioConfig {
+        &self.built
+    }
+
+    /// The scenario the next reset starts from: the pending live change, else [`Env::scenario`].
+    pub fn next_scenario(&self) -> &ScenarioConfig {
+        self.pending.as_deref().unwrap_or(&self.scenario)
+    }
+
+    /// The pending live change, else the current scenario (shared).
+    pub(crate) fn next_scenario_arc(&self) -> &Arc<ScenarioConfig> {
+        self.pending.as_ref().unwrap_or(&self.scenario)
+    }
+
+    /// [`Env::set_next_scenario`] for a change the caller has checked.
+    /// `terrain`, when given, is `next`'s seed-0 terrain (shared by the sub-envs of a vector env).
+    pub(crate) fn set_next_scenario_checked(
+        &mut self,
+        next: Arc<ScenarioConfig>,
+        terrain: Option<Arc<Terrain>>,
+    ) {
+        let changed = *next != *self.scenario;
+        self.pending_terrain = terrain.filter(|_| changed);
+        self.pending = changed.then_some(next);
+    }
+
+    /// Sets the scenario the next reset starts from (a curriculum's change on a live env): it
+    /// must differ from the env's only in [`crate::live::LIVE_FIELDS`], keep the commanded speed
+    /// within its observation bounds ([`crate::live::check_compatible`]) and validate (the
+    /// caller has validated it: [`crate::live::with_field`] does). The running episode is
+    /// unaffected; the next reset builds the new terrain if it changed. On error nothing changes.
+    pub fn set_next_scenario(&mut self, next: Arc<ScenarioConfig>) -> Result<()> {
+        crate::live::check_compatible(&self.scenario, &next, &self.obs_spec)?;
+        self.set_next_scenario_checked(next, None);
+        Ok(())
     }
 
     /// The scenario of the current episode (with its randomised fields drawn).
@@ -417,6 +467,8 @@ impl Env {
             version: STATE_VERSION,
             bekker_version: env!("CARGO_PKG_VERSION").to_string(),
             scenario_fingerprint: scenario_fingerprint(&self.scenario),
+            scenario: (*self.scenario != *self.built).then(|| (*self.scenario).clone()),
+            next_scenario: self.pending.as_deref().cloned(),
             episode_index: self.episode_index,
             has_reset: self.has_reset,
             end_reason: self.ended,
@@ -455,14 +507,15 @@ impl Env {
                 state.format, state.version
             ));
         }
-        let own = scenario_fingerprint(&self.scenario);
-        if state.scenario_fingerprint != own {
-            return bad(format!(
-                "the state is of another scenario (fingerprint {}; this env's scenario is {own}): \
-                 restore it on an env built from the same scenario",
-                state.scenario_fingerprint
-            ));
-        }
+        // The scenario the state's episodes start from: this env's, the one it was built with,
+        // or a live change of it that the state carries.
+        let target = self.state_scenario(state)?;
+        let next = match &state.next_scenario {
+            Some(sc) => Some(self.live_change(sc)?),
+            None => None,
+        };
+        let target_base = self.terrain_of(&target)?;
+        let switching = !Arc::ptr_eq(&target, &self.scenario);
         let n = self.obs_spec.len();
         let cap = self.progress_ring.len();
         let p = &state.progress;
@@ -528,12 +581,13 @@ impl Env {
         rng.set_stream(state.rng.stream);
         rng.set_word_pos(state.rng.word_pos);
         // The episode's rover: this one, or one rebuilt on the saved draw's terrain.
-        let randomised = self.scenario.randomization.is_active();
+        let randomised = target.randomization.is_active();
         let rebuilt = match (&state.episode, randomised && state.has_reset) {
-            (None, false) if randomised && self.has_reset => {
-                // A never-reset env's state on an env that has drawn an episode: the base rover.
-                let sc = &self.scenario;
-                let rover = Rover::new(sc.rover, self.base_terrain.clone(), sc.start_x_m)?;
+            (None, false) if (randomised && self.has_reset) || switching => {
+                // A never-reset env's state on an env that has drawn an episode, or a state of
+                // another live scenario: the scenario's own rover.
+                let sc = &target;
+                let rover = Rover::new(sc.rover, target_base.clone(), sc.start_x_m)?;
                 let traction = self.traction_for(&rover)?;
                 Some((sc.clone(), rover, traction, 0))
             }
@@ -546,7 +600,12 @@ impl Env {
                     None
                 } else {
                     draw.scenario.validate()?;
-                    let terrain = self.episode_terrain(&draw.scenario, draw.terrain_seed)?;
+                    let terrain = Self::episode_terrain(
+                        &target,
+                        &target_base,
+                        &draw.scenario,
+                        draw.terrain_seed,
+                    )?;
                     let rover = Rover::new(draw.scenario.rover, terrain, draw.scenario.start_x_m)?;
                     let traction = self.traction_for(&rover)?;
                     Some((Arc::new(draw.scenario.clone()), rover, traction, draw.terrain_seed))
@@ -575,9 +634,13 @@ impl Env {
             self.traction = traction;
             self.terrain_seed = terrain_seed;
         } else if !(randomised && state.has_reset) {
-            self.episode_scenario = self.scenario.clone();
+            self.episode_scenario = target.clone();
             self.terrain_seed = 0;
         }
+        self.scenario = target;
+        self.base_terrain = target_base;
+        self.pending = next;
+        self.pending_terrain = None;
         self.rover.restore(state.rover);
         if base.is_some() {
             self.base = base;
@@ -601,6 +664,51 @@ impl Env {
         Ok(())
     }
 
+    /// The scenario a saved state's episodes start from, checked against this env (see
+    /// [`Env::set_state`]).
+    fn state_scenario(&self, state: &EnvState) -> Result<Arc<ScenarioConfig>> {
+        let fingerprint = &state.scenario_fingerprint;
+        match &state.scenario {
+            Some(sc) if scenario_fingerprint(sc) != *fingerprint => Err(CoreError::input(
+                "state",
+                "the state's scenario does not match its fingerprint (edited?)",
+            )),
+            Some(sc) => self.live_change(sc),
+            None if *fingerprint == scenario_fingerprint(&self.scenario) => {
+                Ok(self.scenario.clone())
+            }
+            None if *fingerprint == scenario_fingerprint(&self.built) => Ok(self.built.clone()),
+            None => Err(CoreError::input(
+                "state",
+                format!(
+                    "the state is of another scenario (fingerprint {fingerprint}; this env's \
+                     scenario is {}): restore it on an env built from the same scenario",
+                    scenario_fingerprint(&self.built)
+                ),
+            )),
+        }
+    }
+
+    /// `sc` as a live change of the scenario this env was built with: shared when it is this
+    /// env's current or built scenario, else checked ([`crate::live::check_compatible`]) and
+    /// validated.
+    fn live_change(&self, sc: &ScenarioConfig) -> Result<Arc<ScenarioConfig>> {
+        if *sc == *self.scenario {
+            return Ok(self.scenario.clone());
+        }
+        if *sc == *self.built {
+            return Ok(self.built.clone());
+        }
+        crate::live::check_compatible(&self.built, sc, &self.obs_spec).map_err(|e| {
+            CoreError::input(
+                "state",
+                format!("the state's scenario is not a live change of this env's: {e}"),
+            )
+        })?;
+        sc.validate()?;
+        Ok(Arc::new(sc.clone()))
+    }
+
     /// Starts an episode. With `Some(seed)` the env's generator is re-seeded (Gymnasium
     /// semantics); with `None` it continues its stream. Draws the randomised scenario fields and
     /// the terrain seed, places the rover at rest and writes the first observation into `obs`
@@ -611,14 +719,31 @@ impl Env {
             Some(s) => ChaCha8Rng::seed_from_u64(s),
             None => self.rng.clone(),
         };
-        if self.scenario.randomization.is_active() {
+        // A pending live change: its scenario, and its terrain when that changed (allocates; only
+        // the reset after a change comes here).
+        let (scenario, base_terrain) = match &self.pending {
+            Some(next) => match &self.pending_terrain {
+                Some(terrain) => (next.clone(), terrain.clone()),
+                None => (next.clone(), self.terrain_of(next)?),
+            },
+            None => (self.scenario.clone(), self.base_terrain.clone()),
+        };
+        let switching = self.pending.is_some();
+        if scenario.randomization.is_active() {
             // A new terrain or rover: rebuild (allocates; fixed scenarios never come here). A draw
             // whose fields clash (e.g. a ditch too deep for its drawn width) is redrawn.
-            let (episode, rover, traction, terrain_seed) = self.draw_episode(&mut rng)?;
+            let (episode, rover, traction, terrain_seed) =
+                self.draw_episode(&scenario, &base_terrain, &mut rng)?;
             self.rover = rover;
             self.traction = traction;
             self.episode_scenario = episode;
             self.terrain_seed = terrain_seed;
+        } else if switching {
+            let rover = Rover::new(scenario.rover, base_terrain.clone(), scenario.start_x_m)?;
+            self.traction = self.traction_for(&rover)?;
+            self.rover = rover;
+            self.episode_scenario = scenario.clone();
+            self.terrain_seed = 0;
         } else {
             let snapshot = self.rover.snapshot();
             if let Err(e) = self.rover.reset(self.scenario.start_x_m) {
@@ -628,6 +753,12 @@ impl Env {
         }
         self.rover.set_brakes([false; NUM_WHEELS]);
         // Commit the rest: nothing above touched the episode state.
+        if switching {
+            self.scenario = scenario;
+            self.base_terrain = base_terrain;
+            self.pending = None;
+            self.pending_terrain = None;
+        }
         self.rng = rng;
         if let Some(base) = self.base.as_mut() {
             base.reset();
@@ -655,13 +786,14 @@ impl Env {
     #[allow(clippy::type_complexity)]
     fn draw_episode(
         &self,
+        scenario: &ScenarioConfig,
+        base_terrain: &Arc<Terrain>,
         rng: &mut ChaCha8Rng,
     ) -> Result<(Arc<ScenarioConfig>, Rover, Arc<[TractionTable]>, u64)> {
-        let randomization = &self.scenario.randomization;
+        let randomization = &scenario.randomization;
         let mut last_error = None;
         for _ in 0..MAX_DRAWS {
-            let attempt = self
-                .scenario
+            let attempt = scenario
                 .sample(|lo, hi| lo + rng.random::<f64>() * (hi - lo))
                 .and_then(|episode| {
                     let terrain_seed = if randomization.terrain_seed {
@@ -669,7 +801,8 @@ impl Env {
                     } else {
                         0
                     };
-                    let terrain = self.episode_terrain(&episode, terrain_seed)?;
+                    let terrain =
+                        Self::episode_terrain(scenario, base_terrain, &episode, terrain_seed)?;
                     let rover = Rover::new(episode.rover, terrain, episode.start_x_m)?;
                     let traction = self.traction_for(&rover)?;
                     Ok((Arc::new(episode), rover, traction, terrain_seed))
@@ -698,11 +831,25 @@ impl Env {
 
     /// The episode's terrain for a randomised draw: rebuilt when the draw touches the terrain,
     /// else the one built at construction.
-    fn episode_terrain(&self, episode: &ScenarioConfig, terrain_seed: u64) -> Result<Arc<Terrain>> {
-        if self.scenario.terrain_per_episode() {
+    fn episode_terrain(
+        scenario: &ScenarioConfig,
+        base_terrain: &Arc<Terrain>,
+        episode: &ScenarioConfig,
+        terrain_seed: u64,
+    ) -> Result<Arc<Terrain>> {
+        if scenario.terrain_per_episode() {
             Ok(Arc::new(episode.terrain.build(terrain_seed)?))
         } else {
+            Ok(base_terrain.clone())
+        }
+    }
+
+    /// The seed-0 terrain of `scenario`: the current one when its terrain section is unchanged.
+    fn terrain_of(&self, scenario: &ScenarioConfig) -> Result<Arc<Terrain>> {
+        if scenario.terrain == self.scenario.terrain {
             Ok(self.base_terrain.clone())
+        } else {
+            Ok(Arc::new(scenario.terrain.build(0)?))
         }
     }
 

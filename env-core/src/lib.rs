@@ -19,6 +19,7 @@
 //!   slip beyond the terrain's need);
 //! - [`traction`]: the slip the terrain needs (the reference of the reward's slip term);
 //! - [`metrics`]: episode statistics accumulated as the env steps;
+//! - [`live`]: the scenario fields that may change on a live env (curriculum), at its next reset;
 //! - [`state`]: saved env states (save, restore, clone) for planning and checkpoints;
 //! - [`vec_env`]: N sub-envs stepped in parallel with Gymnasium's autoreset modes;
 //! - [`vec_async`]: the vector env's asynchronous `send` / `recv` (EnvPool's), deterministic;
@@ -32,6 +33,7 @@ pub mod drive;
 pub mod env;
 pub mod error;
 pub mod fastmath;
+pub mod live;
 pub mod metrics;
 pub mod observation;
 pub mod quadrature;

@@ -74,8 +74,16 @@ pub struct EnvState {
     pub version: u32,
     /// The bekker version that saved it (informative).
     pub bekker_version: String,
-    /// [`scenario_fingerprint`] of the env's scenario.
+    /// [`scenario_fingerprint`] of the scenario the env's episodes start from.
     pub scenario_fingerprint: String,
+    /// That scenario, when it is a live change ([`crate::live`]) of the one the env was built
+    /// with (absent otherwise, and in states saved before live changes existed): restored, the
+    /// env continues with it, on any env built from the same scenario.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<ScenarioConfig>,
+    /// A live change waiting for the env's next reset, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub next_scenario: Option<ScenarioConfig>,
     /// Resets so far.
     pub episode_index: u64,
     /// Whether the env has been reset (a fresh env's state has not).

@@ -26,8 +26,9 @@
 //! While a sub-env is in flight (sent, or reset by `async_reset`, and not yet received) the worker
 //! or the results queue owns it: [`VecEnv::env`] is `None` for it and a second send to it is an
 //! error. The synchronous calls that change sub-envs (`reset`, `step`, `set_state`,
-//! `set_full_state`, `set_attr`) and `full_state` need every result received; then they take the
-//! sub-envs back and the vector env is synchronous again until the next `async_reset`. Each call
+//! `set_full_state`) and `full_state` need every result received; then they take the sub-envs
+//! back and the vector env is synchronous again until the next `async_reset`. `set_attr` needs
+//! every result received too, and leaves the asynchronous mode on (the next sends go on). Each call
 //! checks everything before it changes anything: a bad call is an error that changes nothing.
 //!
 //! Entering the asynchronous mode moves each sub-env into a box of its own (allocated then); a
@@ -128,11 +129,7 @@ fn worker(shared: Arc<Shared>, pool: Arc<rayon::ThreadPool>, mode: AutoresetMode
             batch.extend(q.pending.drain(..));
         }
         let stepped = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            pool.install(|| {
-                batch
-                    .par_iter_mut()
-                    .for_each(|(_, cell)| cell.step(mode))
-            });
+            pool.install(|| batch.par_iter_mut().for_each(|(_, cell)| cell.step(mode)));
         }));
         let mut q = lock(&shared.queues);
         if stepped.is_ok() {
@@ -171,6 +168,11 @@ impl AsyncParts {
     /// Whether the asynchronous API holds the sub-envs.
     pub(crate) fn is_active(&self) -> bool {
         self.active
+    }
+
+    /// Every sub-env not in flight.
+    pub(crate) fn envs_mut(&mut self) -> impl Iterator<Item = &mut Env> {
+        self.cells.iter_mut().flatten().map(|c| &mut c.env)
     }
 
     /// Sub-env `i` when it is not in flight.
@@ -291,7 +293,10 @@ impl VecEnv {
             ));
         }
         if env_ids.is_empty() {
-            return Err(CoreError::input("env_ids", "is empty: send at least one sub-env"));
+            return Err(CoreError::input(
+                "env_ids",
+                "is empty: send at least one sub-env",
+            ));
         }
         if actions.len() != env_ids.len() * NUM_WHEELS {
             return Err(CoreError::input(

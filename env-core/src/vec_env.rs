@@ -652,10 +652,7 @@ impl VecEnv {
                 .zip(errors.par_iter_mut())
                 .zip(actions.par_chunks(NUM_WHEELS))
                 .for_each(
-                    |(
-                        (((((((env, obs), finals), slot), reward), term), trunc), err),
-                        action,
-                    )| {
+                    |((((((((env, obs), finals), slot), reward), term), trunc), err), action)| {
                         step_sub_env(
                             mode,
                             env,

@@ -22,7 +22,11 @@ fn action(i: usize, t: usize) -> [f64; 3] {
 /// The bits of one result: observation, reward and flags.
 fn record(obs: &[f32], reward: f64, terminated: bool, truncated: bool) -> Vec<u64> {
     let mut out: Vec<u64> = obs.iter().map(|x| u64::from(x.to_bits())).collect();
-    out.extend([reward.to_bits(), u64::from(terminated), u64::from(truncated)]);
+    out.extend([
+        reward.to_bits(),
+        u64::from(terminated),
+        u64::from(truncated),
+    ]);
     out
 }
 
@@ -38,7 +42,14 @@ fn sync_run(
     v.reset(Some(seed), None).unwrap();
     let d = v.observation_spec().len();
     let mut out: Vec<Vec<Vec<u64>>> = (0..n)
-        .map(|i| vec![record(&v.observations()[i * d..(i + 1) * d], 0.0, false, false)])
+        .map(|i| {
+            vec![record(
+                &v.observations()[i * d..(i + 1) * d],
+                0.0,
+                false,
+                false,
+            )]
+        })
         .collect();
     for t in 0..steps {
         let actions: Vec<f64> = (0..n).flat_map(|i| action(i, t)).collect();
@@ -195,7 +206,12 @@ fn bad_async_calls_are_errors_that_change_nothing() {
     // Too few outstanding for the batch; synchronous calls while results are out.
     assert!(v.recv(3).unwrap_err().to_string().contains("outstanding"));
     assert!(v.step(&[0.0; 12]).unwrap_err().to_string().contains("recv"));
-    assert!(v.reset(None, None).unwrap_err().to_string().contains("recv"));
+    assert!(
+        v.reset(None, None)
+            .unwrap_err()
+            .to_string()
+            .contains("recv")
+    );
     assert!(v.full_state().is_err());
     assert!(v.state(0).is_err() && v.state(1).is_ok());
     assert!(v.env(0).is_none() && v.env(1).is_some());
@@ -246,6 +262,6 @@ fn dropping_a_vector_env_with_sends_in_flight_stops_its_worker() {
     let mut v = VecEnv::new(sc, 8, 2, AutoresetMode::NextStep).unwrap();
     v.async_reset(Some(0)).unwrap();
     let ids: Vec<usize> = v.recv(8).unwrap().env_ids.to_vec();
-    v.send(&vec![0.5; 24], &ids).unwrap();
+    v.send(&[0.5; 24], &ids).unwrap();
     drop(v); // joins the worker after its batch: the test would hang otherwise
 }

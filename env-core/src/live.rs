@@ -1,0 +1,356 @@
+//! Scenario fields that may change on a live env (curriculum: the commanded speed, the terrain's
+//! difficulty, the randomisation ranges, the reward weights), named by their dotted paths and
+//! applied at the env's next reset ([`Env::set_next_scenario`](crate::env::Env::set_next_scenario)).
+//!
+//! A live field is one that neither sizes the env's buffers nor shapes its observation or action
+//! spaces, which are fixed when the env is built: the rover, the control timing, the observation's
+//! contents and normalisation, the tip-over pitch (the pitch's bounds) and the immobilised window
+//! cannot change. The commanded speed can, within the bounds its observation component got at
+//! construction (so that it is never clipped: build with the widest range a curriculum will use,
+//! e.g. a `randomization.ranges` entry for it).
+
+use std::sync::Arc;
+
+use serde_json::Value;
+
+use crate::env::{Env, estimated_env_bytes};
+use crate::error::{CoreError, Result};
+use crate::observation::VectorSpec;
+use crate::scenario::{RANDOMISABLE_CONTROL, ScenarioConfig};
+use crate::terrain::Terrain;
+use crate::vec_env::{MAX_VEC_ENV_BYTES, VecEnv};
+
+/// The scenario paths that may change on a live env: each names a field or a section (every
+/// field under it). `randomization.ranges.<key>` sets one range (`[lo, hi]`, or `null` to remove
+/// it); the key is any the scenario's randomisation accepts.
+pub const LIVE_FIELDS: [&str; 9] = [
+    "control.commanded_speed_m_s",
+    "terrain",
+    "reward",
+    "episode.goal_distance_m",
+    "episode.time_limit_s",
+    "episode.immobile_distance_m",
+    "observation.noise",
+    "randomization",
+    "start_x_m",
+];
+
+/// Whether `path` is, or lies under, one of the [`LIVE_FIELDS`].
+pub fn is_live(path: &str) -> bool {
+    LIVE_FIELDS
+        .iter()
+        .any(|p| path == *p || path.strip_prefix(p).is_some_and(|r| r.starts_with('.')))
+}
+
+const RANGES: &str = "randomization.ranges.";
+
+fn to_value(scenario: &ScenarioConfig) -> Result<Value> {
+    serde_json::to_value(scenario)
+        .map_err(|e| CoreError::ConfigParse(format!("cannot serialise the scenario: {e}")))
+}
+
+/// The value at dotted `path` of `scenario` (`""` or `"scenario"`: the whole scenario; a
+/// `randomization.ranges.<key>` path: that range, or null).
+pub fn get(scenario: &ScenarioConfig, path: &str) -> Result<Value> {
+    let value = to_value(scenario)?;
+    if path.is_empty() || path == "scenario" {
+        return Ok(value);
+    }
+    if let Some(key) = path.strip_prefix(RANGES) {
+        return Ok(scenario
+            .randomization
+            .ranges
+            .get(key)
+            .map_or(Value::Null, |r| serde_json::json!(r)));
+    }
+    path.split('.')
+        .try_fold(&value, |v, key| v.as_object()?.get(key))
+        .cloned()
+        .ok_or_else(|| {
+            CoreError::input(
+                "name",
+                format!(
+                    "`{path}` is not a field of the scenario (its sections: name, rover, terrain, \
+                     start_x_m, control, observation, reward, episode, randomization)"
+                ),
+            )
+        })
+}
+
+/// `current` with the field at `path` set to `value`, parsed and validated as a whole scenario
+/// (bad values are [`CoreError::InvalidConfig`] / [`CoreError::ConfigParse`] naming the field),
+/// refused unless `path` is live ([`LIVE_FIELDS`]) and the result fits `obs_spec`, the env's
+/// observation layout ([`check_compatible`]).
+pub fn with_field(
+    current: &ScenarioConfig,
+    path: &str,
+    value: &Value,
+    obs_spec: &VectorSpec,
+) -> Result<ScenarioConfig> {
+    if !is_live(path) {
+        return Err(CoreError::config(
+            path,
+            format!(
+                "cannot change on a live env (it sizes the env's buffers or shapes its spaces, \
+                 fixed when the env is built: rebuild the env to change it); the fields that \
+                 can change, at the next reset: {}",
+                LIVE_FIELDS.join(", ")
+            ),
+        ));
+    }
+    let mut doc = to_value(current)?;
+    if let Some(key) = path.strip_prefix(RANGES) {
+        let ranges = doc
+            .pointer_mut("/randomization/ranges")
+            .and_then(Value::as_object_mut)
+            .ok_or_else(|| CoreError::ConfigParse("the scenario has no ranges".into()))?;
+        if value.is_null() {
+            ranges.remove(key);
+        } else {
+            ranges.insert(key.to_string(), value.clone());
+        }
+    } else {
+        let slot = path
+            .split('.')
+            .try_fold(&mut doc, |v, key| v.as_object_mut()?.get_mut(key))
+            .ok_or_else(|| {
+                CoreError::config(path, "is not a field of this scenario (check the spelling)")
+            })?;
+        *slot = value.clone();
+    }
+    let next = ScenarioConfig::from_json(&doc.to_string())?;
+    check_compatible(current, &next, obs_spec)?;
+    Ok(next)
+}
+
+/// `next` may replace `current` on a live env whose observation layout is `obs_spec`: they differ
+/// only in [`LIVE_FIELDS`] (else a [`CoreError::InvalidConfig`] naming the first field that
+/// differs), and the commanded speed's range over episodes lies within the bounds of its
+/// observation component.
+pub fn check_compatible(
+    current: &ScenarioConfig,
+    next: &ScenarioConfig,
+    obs_spec: &VectorSpec,
+) -> Result<()> {
+    if let Some(path) = first_difference(&to_value(current)?, &to_value(next)?, "")
+        && !is_live(&path)
+    {
+        return Err(CoreError::config(
+            path,
+            format!(
+                "differs from the env's scenario but cannot change on a live env; the fields \
+                 that can: {}",
+                LIVE_FIELDS.join(", ")
+            ),
+        ));
+    }
+    let (lo, hi) = next.commanded_speed_range();
+    if let Some(i) = obs_spec
+        .components
+        .iter()
+        .position(|c| c.name == "commanded_speed")
+    {
+        let c = &obs_spec.components[i];
+        let (b_lo, b_hi) = (obs_spec.physical(i, c.low), obs_spec.physical(i, c.high));
+        let tol = 1e-12 * b_hi.abs();
+        if lo < b_lo - tol || hi > b_hi + tol {
+            return Err(CoreError::config(
+                RANDOMISABLE_CONTROL,
+                format!(
+                    "[{lo}, {hi}] m/s over episodes is outside the bounds of the observation's \
+                     commanded_speed, [{b_lo}, {b_hi}] m/s, fixed when the env was built (build \
+                     it with the widest range a curriculum uses: randomization.ranges.\
+                     \"{RANDOMISABLE_CONTROL}\")"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The dotted path of the first field where `a` and `b` differ outside the live fields (None
+/// when they agree there). A differing live section is not descended into.
+fn first_difference(a: &Value, b: &Value, at: &str) -> Option<String> {
+    if a == b || (!at.is_empty() && is_live(at)) {
+        return None;
+    }
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            let keys = x.keys().chain(y.keys().filter(|k| !x.contains_key(*k)));
+            for k in keys {
+                let path = if at.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{at}.{k}")
+                };
+                let (va, vb) = (
+                    x.get(k).unwrap_or(&Value::Null),
+                    y.get(k).unwrap_or(&Value::Null),
+                );
+                if let Some(p) = first_difference(va, vb, &path) {
+                    return Some(p);
+                }
+            }
+            None
+        }
+        _ => Some(at.to_string()),
+    }
+}
+
+/// One distinct change of a [`VecEnv::set_attr`].
+struct Change<'a> {
+    from: Arc<ScenarioConfig>,
+    value: &'a Value,
+    next: Arc<ScenarioConfig>,
+    terrain: Option<Arc<Terrain>>,
+    bytes: usize,
+}
+
+impl VecEnv {
+    /// Each sub-env's value of the scenario field at dotted `path` ([`get`]), from the scenario
+    /// its next reset starts from (a pending [`VecEnv::set_attr`] change, else its current one).
+    /// An error for a path that is not a field, or a sub-env in flight ([`VecEnv::send`]).
+    pub fn get_attr(&self, path: &str) -> Result<Vec<Value>> {
+        (0..self.num_envs())
+            .map(|i| {
+                let env = self.env(i).ok_or_else(|| {
+                    CoreError::input(
+                        "get_attr",
+                        format!("sub-env {i} is in flight (sent, not yet received): recv it first"),
+                    )
+                })?;
+                get(env.next_scenario(), path)
+            })
+            .collect()
+    }
+
+    /// Sets the scenario field at dotted `path` ([`LIVE_FIELDS`]) of each sub-env i to
+    /// `values[i]`, applied at its next reset (the running episode is unchanged; NEXT_STEP and
+    /// SAME_STEP autoresets apply it, DISABLED at the next masked reset). Each distinct change is
+    /// parsed and validated once as a whole scenario, with the construction's checks; the
+    /// sub-envs' memory is checked against [`MAX_VEC_ENV_BYTES`] as at construction.
+    ///
+    /// Errors, changing nothing: a path that is not live (listing those that are), a bad value
+    /// (a [`CoreError::InvalidConfig`] or [`CoreError::ConfigParse`] naming the field), a wrong
+    /// number of values, asynchronous results outstanding (in the asynchronous mode, receive
+    /// every result first; the mode stays on).
+    pub fn set_attr(&mut self, path: &str, values: &[Value]) -> Result<()> {
+        let n = self.num_envs();
+        if values.len() != n {
+            return Err(CoreError::input(
+                "values",
+                format!("has {} entries, expected num_envs = {n}", values.len()),
+            ));
+        }
+        // Every result received (the asynchronous mode then stays on: the next sends go on).
+        self.check_no_outstanding("set_attr")?;
+        let spec = self.observation_spec().clone();
+        let mut envs: Vec<&mut Env> = if self.asynchronous.is_active() {
+            self.asynchronous.envs_mut().collect()
+        } else {
+            self.envs.iter_mut().collect()
+        };
+        // One change per distinct (scenario, value): sub-envs sharing both share the result.
+        let mut distinct: Vec<Change<'_>> = Vec::new();
+        let mut chosen = Vec::with_capacity(n);
+        let mut bytes = 0.0;
+        for (env, value) in envs.iter().zip(values) {
+            let from = env.next_scenario_arc();
+            let k = match distinct
+                .iter()
+                .position(|c| Arc::ptr_eq(&c.from, from) && c.value == value)
+            {
+                Some(k) => k,
+                None => {
+                    let next = Arc::new(with_field(from, path, value, &spec)?);
+                    // A new fixed terrain is built once here for every sub-env that takes it.
+                    let terrain = if next.terrain != from.terrain && !next.terrain_per_episode() {
+                        Some(Arc::new(next.terrain.build(0)?))
+                    } else {
+                        None
+                    };
+                    let bytes = estimated_env_bytes(&next)?;
+                    distinct.push(Change {
+                        from: from.clone(),
+                        value,
+                        next,
+                        terrain,
+                        bytes,
+                    });
+                    distinct.len() - 1
+                }
+            };
+            bytes += distinct[k].bytes as f64;
+            chosen.push((distinct[k].next.clone(), distinct[k].terrain.clone()));
+        }
+        if bytes > MAX_VEC_ENV_BYTES as f64 {
+            return Err(CoreError::config(
+                path,
+                format!(
+                    "the sub-envs would need ≈ {:.2} GiB (each building its own terrain); at most \
+                     {} GiB are allowed",
+                    bytes / f64::from(1u32 << 30),
+                    MAX_VEC_ENV_BYTES >> 30
+                ),
+            ));
+        }
+        for (env, (next, terrain)) in envs.iter_mut().zip(chosen) {
+            env.set_next_scenario_checked(next, terrain);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observation::observation_spec;
+
+    #[test]
+    fn live_paths_and_their_prefixes() {
+        assert!(is_live("control.commanded_speed_m_s"));
+        assert!(is_live("terrain.profile.amplitude_m"));
+        assert!(is_live("randomization.ranges.terrain.soil.cohesion_pa"));
+        assert!(!is_live("control.physics_dt_s"));
+        assert!(!is_live("terrainx"));
+        assert!(!is_live("episode.tipover_pitch_deg"));
+    }
+
+    #[test]
+    fn a_fixed_field_is_refused_naming_the_live_ones() {
+        let sc = ScenarioConfig::builtin("flat").unwrap();
+        let spec = observation_spec(&sc);
+        let err = with_field(&sc, "control.substeps", &serde_json::json!(5), &spec)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("control.substeps") && err.contains("reward"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn the_command_stays_within_its_observation_bounds() {
+        // flat: a fixed command v gets the bounds [0.75 v, 1.25 v] (observation module docs).
+        let sc = ScenarioConfig::builtin("flat").unwrap();
+        let spec = observation_spec(&sc);
+        let v = sc.control.commanded_speed_m_s;
+        let ok = with_field(
+            &sc,
+            "control.commanded_speed_m_s",
+            &serde_json::json!(1.2 * v),
+            &spec,
+        )
+        .unwrap();
+        assert_eq!(ok.control.commanded_speed_m_s, 1.2 * v);
+        let err = with_field(
+            &sc,
+            "control.commanded_speed_m_s",
+            &serde_json::json!(1.3 * v),
+            &spec,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("commanded_speed"), "{err}");
+    }
+}
