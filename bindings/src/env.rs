@@ -38,6 +38,12 @@ fn builtin_scenarios() -> Vec<&'static str> {
     BUILTIN_SCENARIOS.to_vec()
 }
 
+/// The scenario fields that may change on a live env (the core's `live::LIVE_FIELDS`).
+#[pyfunction]
+fn live_fields() -> Vec<&'static str> {
+    bekker_env_core::live::LIVE_FIELDS.to_vec()
+}
+
 fn spec_list<'py>(py: Python<'py>, spec: &VectorSpec) -> PyResult<Bound<'py, PyList>> {
     let list = PyList::empty(py);
     for c in &spec.components {
@@ -468,6 +474,8 @@ pub struct PyVecEnv {
     pub(crate) inner: VecEnv,
     actions: Vec<f64>,
     mask: Vec<bool>,
+    /// The ids of a send (kept allocated).
+    send_ids: Vec<usize>,
 }
 
 impl PyVecEnv {
@@ -497,6 +505,57 @@ impl PyVecEnv {
             })?
             .map_err(to_py)
         }
+    }
+
+    /// Infos of the sub-envs `ids` (row k: sub-env ids[k]) as a dict of arrays, as `infos`.
+    fn infos_for<'py>(&self, py: Python<'py>, ids: &[usize]) -> PyResult<Bound<'py, PyDict>> {
+        let rows: Vec<StepInfo> = ids
+            .iter()
+            .filter_map(|&i| self.inner.info(i).copied())
+            .collect();
+        let d = infos_of(py, &rows)?;
+        let failed: Vec<bool> = ids.iter().map(|&i| self.inner.error(i).is_some()).collect();
+        if failed.iter().any(|&f| f) {
+            let messages = PyList::new(
+                py,
+                ids.iter()
+                    .map(|&i| self.inner.error(i).map_or(String::new(), |e| e.to_string())),
+            )?;
+            let np = py.import("numpy")?;
+            d.set_item("error", np.call_method1("array", (messages,))?)?;
+            d.set_item("_error", PyArray1::from_slice(py, &failed))?;
+        }
+        if ids.iter().any(|&i| self.inner.has_final(i)) {
+            let obs_dim = self.inner.observation_spec().len();
+            let final_obs = PyList::empty(py);
+            let mask: Vec<bool> = ids.iter().map(|&i| self.inner.has_final(i)).collect();
+            let final_rows: Vec<StepInfo> = ids
+                .iter()
+                .filter_map(|&i| self.inner.final_info(i).copied())
+                .collect();
+            let all = self.inner.final_observations();
+            for (has, &i) in mask.iter().zip(ids) {
+                if *has {
+                    let row = &all[i * obs_dim..(i + 1) * obs_dim];
+                    final_obs.append(PyArray1::from_slice(py, row))?;
+                } else {
+                    final_obs.append(py.None())?;
+                }
+            }
+            d.set_item("final_obs", final_obs)?;
+            d.set_item("_final_obs", PyArray1::from_slice(py, &mask))?;
+            let fi = infos_of(py, &final_rows)?;
+            // Mask every final-info key to the sub-envs that have one.
+            let keys: Vec<String> = fi.keys().extract()?;
+            for k in keys {
+                if !k.starts_with('_') {
+                    fi.set_item(format!("_{k}"), PyArray1::from_slice(py, &mask))?;
+                }
+            }
+            d.set_item("final_info", fi)?;
+            d.set_item("_final_info", PyArray1::from_slice(py, &mask))?;
+        }
+        Ok(d)
     }
 
     /// Copies a reset mask into the kept buffer; whether one was given.
@@ -547,6 +606,7 @@ impl PyVecEnv {
         Ok(Self {
             actions: vec![0.0; num_envs * 3],
             mask: vec![true; num_envs],
+            send_ids: Vec::with_capacity(num_envs),
             inner,
         })
     }
@@ -635,49 +695,8 @@ impl PyVecEnv {
     /// for every sub-env). With SAME_STEP autoreset, sub-envs that ended this step also have
     /// `final_obs` and `final_info` (with their `_final_obs` / `_final_info` masks).
     fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let n = self.inner.num_envs();
-        let rows: Vec<StepInfo> = (0..n).filter_map(|i| self.inner.info(i).copied()).collect();
-        let d = infos_of(py, &rows)?;
-        let failed: Vec<bool> = (0..n).map(|i| self.inner.error(i).is_some()).collect();
-        if failed.iter().any(|&f| f) {
-            let messages = PyList::new(
-                py,
-                (0..n).map(|i| self.inner.error(i).map_or(String::new(), |e| e.to_string())),
-            )?;
-            let np = py.import("numpy")?;
-            d.set_item("error", np.call_method1("array", (messages,))?)?;
-            d.set_item("_error", PyArray1::from_slice(py, &failed))?;
-        }
-        let finals: Vec<usize> = (0..n).filter(|&i| self.inner.has_final(i)).collect();
-        if !finals.is_empty() {
-            let obs_dim = self.inner.observation_spec().len();
-            let final_obs = PyList::empty(py);
-            let mask: Vec<bool> = (0..n).map(|i| self.inner.has_final(i)).collect();
-            let final_rows: Vec<StepInfo> = (0..n)
-                .filter_map(|i| self.inner.final_info(i).copied())
-                .collect();
-            let rows_of = self.inner.final_observations().chunks(obs_dim);
-            for (has, row) in mask.iter().zip(rows_of) {
-                if *has {
-                    final_obs.append(PyArray1::from_slice(py, row))?;
-                } else {
-                    final_obs.append(py.None())?;
-                }
-            }
-            d.set_item("final_obs", final_obs)?;
-            d.set_item("_final_obs", PyArray1::from_slice(py, &mask))?;
-            let fi = infos_of(py, &final_rows)?;
-            // Mask every final-info key to the sub-envs that have one.
-            let keys: Vec<String> = fi.keys().extract()?;
-            for k in keys {
-                if !k.starts_with('_') {
-                    fi.set_item(format!("_{k}"), PyArray1::from_slice(py, &mask))?;
-                }
-            }
-            d.set_item("final_info", fi)?;
-            d.set_item("_final_info", PyArray1::from_slice(py, &mask))?;
-        }
-        Ok(d)
+        let ids: Vec<usize> = (0..self.inner.num_envs()).collect();
+        self.infos_for(py, &ids)
     }
 
     /// The observation components.
@@ -769,6 +788,139 @@ impl PyVecEnv {
         terrain_profile(py, env, x0, x1, n)
     }
 
+    /// Resets every sub-env (sub-env i seeded seed + i, or seeds[i]) and enters the asynchronous
+    /// mode with every reset result queued by id (the core's `VecEnv::async_reset`).
+    #[pyo3(signature = (seed = None, seeds = None))]
+    fn async_reset(
+        &mut self,
+        py: Python<'_>,
+        seed: Option<u64>,
+        seeds: Option<Vec<u64>>,
+    ) -> PyResult<()> {
+        let env = &mut self.inner;
+        crate::detach(py, || match &seeds {
+            Some(all) => env.async_reset_seeds(all),
+            None => env.async_reset(seed),
+        })?
+        .map_err(to_py)
+    }
+
+    /// Sends actions (len(env_ids) × 3 float64) to the sub-envs `env_ids` (int64) and returns at
+    /// once; the worker steps them while the caller goes on.
+    fn send(
+        &mut self,
+        actions: PyReadonlyArray2<'_, f64>,
+        env_ids: PyReadonlyArray1<'_, i64>,
+    ) -> PyResult<()> {
+        let ids = env_ids.as_array();
+        let view = actions.as_array();
+        let k = ids.len();
+        if view.shape() != [k, 3] {
+            return Err(InputError::new_err(format!(
+                "invalid argument `actions`: shape {:?}, expected (len(env_ids), 3) = ({k}, 3)",
+                view.shape()
+            )));
+        }
+        if k > self.actions.len() / 3 {
+            return Err(InputError::new_err(format!(
+                "invalid argument `env_ids`: {k} ids for {} sub-envs",
+                self.actions.len() / 3
+            )));
+        }
+        self.send_ids.clear();
+        for &id in ids.iter() {
+            let id = usize::try_from(id).map_err(|_| {
+                InputError::new_err(format!("invalid argument `env_ids`: {id} is negative"))
+            })?;
+            self.send_ids.push(id);
+        }
+        for (o, a) in self.actions.iter_mut().zip(view.iter()) {
+            *o = *a;
+        }
+        self.inner
+            .send(&self.actions[..3 * k], &self.send_ids)
+            .map_err(to_py)
+    }
+
+    /// Blocks (with the GIL released) until the first `batch_size` queued results are ready;
+    /// returns (env_ids int64, observations, rewards, terminated, truncated, infos of those
+    /// sub-envs).
+    #[allow(clippy::type_complexity)]
+    fn recv<'py>(
+        &mut self,
+        py: Python<'py>,
+        batch_size: usize,
+    ) -> PyResult<(
+        Bound<'py, PyArray1<i64>>,
+        Bound<'py, PyArray2<f32>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyArray1<bool>>,
+        Bound<'py, PyDict>,
+    )> {
+        let d = self.inner.observation_spec().len();
+        let env = &mut self.inner;
+        let batch = crate::detach(py, || env.recv(batch_size))?.map_err(to_py)?;
+        let ids: Vec<usize> = batch.env_ids.to_vec();
+        let out = (
+            PyArray1::from_iter(py, ids.iter().map(|&i| i as i64)),
+            PyArray1::from_slice(py, batch.observations).reshape([ids.len(), d])?,
+            PyArray1::from_slice(py, batch.rewards),
+            PyArray1::from_slice(py, batch.terminated),
+            PyArray1::from_slice(py, batch.truncated),
+        );
+        let infos = self.infos_for(py, &ids)?;
+        Ok((out.0, out.1, out.2, out.3, out.4, infos))
+    }
+
+    /// The current episode's scenario of sub-env `index` (randomised fields drawn), as JSON.
+    fn episode_scenario_json(&self, index: usize) -> PyResult<String> {
+        let env = self.inner.env(index).ok_or_else(|| {
+            InputError::new_err(format!(
+                "sub-env index {index} is out of range or in flight (sent, not yet received)"
+            ))
+        })?;
+        serde_json::to_string(env.episode_scenario())
+            .map_err(|e| InputError::new_err(e.to_string()))
+    }
+
+    /// Results sent (or reset by `async_reset`) and not yet received.
+    #[getter]
+    fn outstanding(&self) -> usize {
+        self.inner.outstanding()
+    }
+
+    /// Whether the vector env is in the asynchronous mode.
+    #[getter]
+    fn is_async(&self) -> bool {
+        self.inner.is_async()
+    }
+
+    /// Each sub-env's value of the scenario field at dotted `path` (JSON text each; the pending
+    /// live change's value if one is set).
+    fn get_attr(&self, path: &str) -> PyResult<Vec<String>> {
+        let values = self.inner.get_attr(path).map_err(to_py)?;
+        Ok(values.iter().map(serde_json::Value::to_string).collect())
+    }
+
+    /// Sets the live scenario field at dotted `path` of each sub-env i to `values_json[i]` (JSON
+    /// text), applied at its next reset; on error nothing changes.
+    fn set_attr(&mut self, py: Python<'_>, path: &str, values_json: Vec<String>) -> PyResult<()> {
+        let values = values_json
+            .iter()
+            .enumerate()
+            .map(|(i, text)| {
+                serde_json::from_str(text).map_err(|e| {
+                    ConfigError::new_err(format!(
+                        "could not parse config: the value for sub-env {i} of `{path}`: {e}"
+                    ))
+                })
+            })
+            .collect::<PyResult<Vec<serde_json::Value>>>()?;
+        let env = &mut self.inner;
+        crate::detach(py, || env.set_attr(path, &values))?.map_err(to_py)
+    }
+
     /// Wall time spent inside the Rust batch step (the parallel section) since construction, s.
     #[getter]
     fn step_seconds(&self) -> f64 {
@@ -807,5 +959,6 @@ pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(scenario_json, m)?)?;
     m.add_function(wrap_pyfunction!(validate_scenario_json, m)?)?;
     m.add_function(wrap_pyfunction!(builtin_scenarios, m)?)?;
+    m.add_function(wrap_pyfunction!(live_fields, m)?)?;
     Ok(())
 }

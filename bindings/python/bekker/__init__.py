@@ -25,7 +25,7 @@ import gymnasium as gym
 
 from bekker import baselines, benchmark, policies, terramechanics
 from bekker._native import __version__
-from bekker.envs import RoverEnv, RoverVectorEnv, resolve_scenario, scenario_names
+from bekker.envs import LIVE_FIELDS, RoverEnv, RoverVectorEnv, resolve_scenario, scenario_names
 from bekker.errors import (
     BekkerError,
     ConfigError,
@@ -56,6 +56,7 @@ for _scenario, _env_id in ENV_IDS.items():
 
 __all__ = [
     "ENV_IDS",
+    "LIVE_FIELDS",
     "BekkerError",
     "ConfigError",
     "ConvergenceError",

@@ -34,7 +34,7 @@ from bekker import _native
 from bekker.errors import ConfigError, InputError, ResetNeeded
 from bekker.state import EnvState, StateLike, state_text
 
-__all__ = ["RoverEnv", "RoverVectorEnv", "resolve_scenario", "scenario_names"]
+__all__ = ["LIVE_FIELDS", "RoverEnv", "RoverVectorEnv", "resolve_scenario", "scenario_names"]
 
 ScenarioLike = Union[str, "os.PathLike[str]", Mapping[str, Any]]
 _RENDER_MODES = ["human", "rgb_array"]
@@ -402,11 +402,30 @@ class RoverVectorEnv(
             sub-envs' side views, tiled into ``width`` × ``height``) or ``"human"`` (that grid in
             a pygame window).
         base_controller: as for :class:`RoverEnv` (``residual`` mode; default the SMC).
+        batch_size: how many sub-envs :meth:`recv` returns (EnvPool's ``batch_size``); default
+            ``num_envs``.
         **overrides: scenario sections to merge in.
 
     Sub-env i is seeded ``seed + i``. With SAME_STEP, ``infos["final_obs"]`` and
     ``infos["final_info"]`` (masks ``_final_obs`` / ``_final_info``) hold the ended episodes' last
     observation and info.
+
+    **Asynchronous stepping** (EnvPool's API): :meth:`async_reset`, then loop ``obs, rewards,
+    terminated, truncated, infos = env.recv()`` (``batch_size`` sub-envs, ``infos["env_id"]``
+    naming them) and ``env.send(actions, infos["env_id"])``. :meth:`send` returns at once and the
+    sub-envs step in Rust while Python computes the next actions. Results come back in the order
+    they were sent (send by send; within a send, in its ``env_ids`` order): deterministic, and
+    each sub-env's trajectory is bit-identical to the one :meth:`step` gives it. The autoreset
+    mode applies as in :meth:`step` (NEXT_STEP, EnvPool's: an ended sub-env is reset by its next
+    send, that action ignored). :meth:`step` and :meth:`reset` need every result received.
+
+    **Live scenario changes** (curriculum): :meth:`set_attr` sets a scenario field by its dotted
+    path (``"control.commanded_speed_m_s"``, ``"terrain.profile.amplitude_m"``,
+    ``"randomization.ranges.terrain.soil.cohesion_pa"``, ``"reward.energy"``, ...; the live ones
+    are :data:`LIVE_FIELDS`) for every sub-env or each its own, applied at each sub-env's next
+    reset: the running episodes are unchanged. :meth:`get_attr` reads any scenario field per
+    sub-env (a pending change's value once set). Saved states carry each sub-env's changed
+    scenario.
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012 (as in Gymnasium)
@@ -426,6 +445,7 @@ class RoverVectorEnv(
         width: int = 1280,
         height: int = 640,
         render_options: Mapping[str, Any] | None = None,
+        batch_size: int | None = None,
         **overrides: Any,
     ) -> None:
         _check_render_mode(render_mode)
@@ -434,6 +454,14 @@ class RoverVectorEnv(
                 raise InputError(f"{name} must be an integer, got {value!r}")
             if not low <= value <= 1_000_000:
                 raise InputError(f"{name} = {value} is out of range: allowed [{low}, 1000000]")
+        if batch_size is None:
+            batch_size = num_envs
+        if isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)):
+            raise InputError(f"batch_size must be an integer or None, got {batch_size!r}")
+        if not 1 <= batch_size <= num_envs:
+            raise InputError(f"batch_size = {batch_size} is out of range: allowed [1, {num_envs}]")
+        #: How many sub-envs :meth:`recv` returns.
+        self.batch_size = int(batch_size)
         mode = _autoreset_mode(autoreset_mode)
         self.scenario: dict[str, Any] = resolve_scenario(scenario, **overrides)
         self.base_controller: dict[str, Any] | None = _base_controller(
@@ -556,6 +584,37 @@ class RoverVectorEnv(
         ints gives each sub-env its own (repeats allowed: two sub-envs with one seed run the same
         episode); ``None`` or a list of Nones continues each sub-env's stream."""
         env = self._env()
+        base_seed, each = self._seeds(seed)
+        mask = None
+        unknown = set(options or {}) - {"reset_mask"}
+        if unknown:
+            raise InputError(f"unknown reset options {sorted(unknown)}; supported: reset_mask")
+        if options and "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
+                raise InputError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
+                    f"got dtype {mask.dtype} shape {mask.shape}"
+                )
+        base_seed = self._seed_generators(base_seed)
+        obs = env.reset(base_seed, mask) if each is None else env.reset_seeds(each, mask)
+        self._seeded = True
+        self._needs_reset = False
+        self._render_hook(0.0)
+        return obs, self._infos()
+
+    def _seed_generators(self, base_seed: int | None) -> int | None:
+        """Seeds ``np_random`` from ``base_seed``; draws a seed from fresh entropy for a first
+        reset without one, as Gymnasium envs do (the native default, seed 0, would repeat the
+        same episodes in every process). Returns the seed to pass on."""
+        if base_seed is not None:
+            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(base_seed)
+        elif not self._seeded:
+            base_seed = int(self.np_random.integers(0, 2**63))
+        return base_seed
+
+    def _seeds(self, seed: int | Sequence[int] | None) -> tuple[int | None, list[int] | None]:
+        """A reset's seed argument as (base seed, per-sub-env seeds or None), checked."""
         base_seed: int | None
         each: list[int] | None = None
         if isinstance(seed, np.ndarray) and seed.ndim == 1:
@@ -584,28 +643,7 @@ class RoverVectorEnv(
         if each is None and base_seed is not None and base_seed + self.num_envs - 1 >= 2**64:
             last = base_seed + self.num_envs - 1
             raise InputError(f"seed {base_seed} gives the last sub-env seed {last} >= 2**64")
-        mask = None
-        unknown = set(options or {}) - {"reset_mask"}
-        if unknown:
-            raise InputError(f"unknown reset options {sorted(unknown)}; supported: reset_mask")
-        if options and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
-                raise InputError(
-                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
-                    f"got dtype {mask.dtype} shape {mask.shape}"
-                )
-        if base_seed is not None:
-            self._np_random, self._np_random_seed = gym.utils.seeding.np_random(base_seed)
-        elif not self._seeded:
-            # A first reset without a seed draws one from fresh entropy, as Gymnasium envs do
-            # (the native default, seed 0, would repeat the same episodes in every process).
-            base_seed = int(self.np_random.integers(0, 2**63))
-        obs = env.reset(base_seed, mask) if each is None else env.reset_seeds(each, mask)
-        self._seeded = True
-        self._needs_reset = False
-        self._render_hook(0.0)
-        return obs, self._infos()
+        return base_seed, each
 
     def step(
         self, actions: npt.ArrayLike
@@ -625,20 +663,151 @@ class RoverVectorEnv(
         self._render_hook(self.control_dt)
         return obs, rewards, terminated, truncated, self._infos()
 
-    def _infos(self) -> dict[str, Any]:
-        infos: dict[str, Any] = self._env().infos()
+    def _infos(self, infos: dict[str, Any] | None = None) -> dict[str, Any]:
+        if infos is None:
+            infos = self._env().infos()
         if "final_obs" in infos:
-            objects = np.full(self.num_envs, None, dtype=object)
+            rows = len(infos["final_obs"])
+            objects = np.full(rows, None, dtype=object)
             for i, o in enumerate(infos["final_obs"]):
                 objects[i] = o
             infos["final_obs"] = objects
             # As Gymnasium's _add_info builds it: object entries are None where there is no final.
             final_info = infos["final_info"]
-            reasons = np.full(self.num_envs, None, dtype=object)
+            reasons = np.full(rows, None, dtype=object)
             mask = infos["_final_info"]
             reasons[mask] = final_info["end_reason"][mask]
             final_info["end_reason"] = reasons
         return infos
+
+    def async_reset(
+        self,
+        *,
+        seed: int | Sequence[int] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> None:
+        """Resets every sub-env (``seed`` as in :meth:`reset`) and starts the asynchronous mode:
+        the first :meth:`recv` returns sub-envs ``0 … batch_size − 1``'s reset observations (with
+        reward 0 and both flags false), the next the following ones, and so on.
+
+        Raises:
+            InputError: a bad seed, any ``options`` (masks are for :meth:`reset`), or results of
+                earlier sends not yet received; nothing is then changed.
+        """
+        env = self._env()
+        if options:
+            raise InputError(
+                f"async_reset takes no options (got {sorted(options)}); reset every sub-env"
+            )
+        base_seed, each = self._seeds(seed)
+        if each is None:
+            env.async_reset(self._seed_generators(base_seed), None)
+        else:
+            self._seed_generators(base_seed)
+            env.async_reset(None, each)
+        self._seeded = True
+        self._needs_reset = False
+
+    def send(self, actions: npt.ArrayLike, env_ids: npt.ArrayLike | None = None) -> None:
+        """Sends ``actions`` (shape ``(len(env_ids), 3)``) to the sub-envs ``env_ids`` (default
+        every sub-env, as EnvPool's) and returns at once; they step in Rust in the background.
+
+        Raises:
+            InputError: no :meth:`async_reset` since the last :meth:`reset` / :meth:`step`, an id
+                out of range, repeated or of a sub-env whose last result is not yet received, a
+                wrong shape, a NaN or inf; nothing is then sent.
+        """
+        env = self._env()
+        if env_ids is None:
+            ids = np.arange(self.num_envs, dtype=np.int64)
+        else:
+            raw = np.asarray(env_ids)
+            if raw.ndim != 1 or (raw.size and raw.dtype.kind not in "iu"):
+                raise InputError(
+                    f"env_ids must be a 1-d array of ints, got dtype {raw.dtype} shape {raw.shape}"
+                )
+            ids = raw.astype(np.int64)
+        a = _as_actions(actions, (len(ids), 3), "actions")
+        env.send(a, ids)
+
+    def recv(
+        self,
+    ) -> tuple[
+        npt.NDArray[np.float32],
+        npt.NDArray[np.float64],
+        npt.NDArray[np.bool_],
+        npt.NDArray[np.bool_],
+        dict[str, Any],
+    ]:
+        """Waits (the GIL released) for the next ``batch_size`` results, in the order they were
+        sent, and returns ``(obs, rewards, terminated, truncated, infos)`` of those sub-envs;
+        ``infos["env_id"]`` names them (row k is sub-env ``infos["env_id"][k]``).
+
+        Raises:
+            InputError: no :meth:`async_reset`, or fewer than ``batch_size`` results outstanding
+                (it would wait forever); nothing is then received.
+        """
+        ids, obs, rewards, terminated, truncated, infos = self._env().recv(self.batch_size)
+        infos = self._infos(infos)
+        infos["env_id"] = ids
+        return obs, rewards, terminated, truncated, infos
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """Each sub-env's value of the scenario field at dotted path ``name`` (e.g.
+        ``"control.commanded_speed_m_s"``; ``"scenario"`` for the whole scenario): the value a
+        pending :meth:`set_attr` set, else the current one.
+
+        Raises:
+            InputError: ``name`` is not a field of the scenario.
+        """
+        return tuple(json.loads(v) for v in self._env().get_attr(_attr_name(name)))
+
+    def set_attr(self, name: str, values: Any) -> None:
+        """Sets the scenario field at dotted path ``name`` (one of :data:`LIVE_FIELDS` or a
+        field under one) of every sub-env to ``values``, or of sub-env i to ``values[i]`` when
+        ``values`` is a list or tuple (Gymnasium's rule: a range for every sub-env is
+        ``[[lo, hi]] * num_envs``). Each sub-env's change applies at its next reset; the running
+        episodes are unchanged.
+
+        Raises:
+            ConfigError: a field that cannot change live (the message lists those that can) or a
+                bad value (naming the field and its range); nothing is then changed.
+            InputError: a list or tuple whose length is not ``num_envs``.
+        """
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise InputError(
+                f"set_attr needs one value or a list or tuple of num_envs = {self.num_envs} "
+                f"values, got {len(values)}"
+            )
+        try:
+            texts = [json.dumps(v, allow_nan=False, default=_json_scalar) for v in values]
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"`{name}` must be finite JSON values: {exc}") from None
+        self._env().set_attr(_attr_name(name), texts)
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Gymnasium's ``call``: ``"get_state"`` gives each sub-env's :class:`bekker.EnvState`,
+        ``"episode_scenario"`` each sub-env's current episode's scenario (its randomised fields
+        drawn); ``"set_attr"`` / ``"get_attr"`` forward to those methods; any other name is read as
+        :meth:`get_attr` (Gymnasium returns a non-callable attribute's value)."""
+        if name == "get_state" and not args and not kwargs:
+            return tuple(self.get_state(i) for i in range(self.num_envs))
+        if name == "episode_scenario" and not args and not kwargs:
+            env = self._env()
+            return tuple(json.loads(env.episode_scenario_json(i)) for i in range(self.num_envs))
+        if name == "set_attr":
+            self.set_attr(*args, **kwargs)
+            return (None,) * self.num_envs
+        if name == "get_attr":
+            return self.get_attr(*args, **kwargs)
+        if args or kwargs:
+            raise InputError(
+                f"call({name!r}, ...) takes no arguments: the callables are get_state, "
+                "episode_scenario, get_attr and set_attr; other names read a scenario field"
+            )
+        return self.get_attr(name)
 
     def close_extras(self, **kwargs: Any) -> None:
         """Releases the native vector env (and closes the human window)."""
@@ -709,6 +878,18 @@ def _autoreset_mode(value: AutoresetMode | str) -> AutoresetMode:
             return _AUTORESET_MODES[key]
     names = ", ".join(m.name for m in AutoresetMode)
     raise InputError(f"autoreset_mode must be an AutoresetMode or one of {names}, got {value!r}")
+
+
+#: The scenario fields (dotted paths; a section stands for every field under it) that
+#: :meth:`RoverVectorEnv.set_attr` may change on a live env, at each sub-env's next reset. The
+#: others size the env's buffers or shape its spaces, fixed when it is built.
+LIVE_FIELDS: tuple[str, ...] = tuple(_native.live_fields())
+
+
+def _attr_name(name: str) -> str:
+    if not isinstance(name, str):
+        raise InputError(f"an attribute name must be a dotted scenario path, got {name!r}")
+    return name
 
 
 def _check_index(index: int, num_envs: int) -> int:
