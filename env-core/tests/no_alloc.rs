@@ -40,6 +40,43 @@ fn main() {
     println!("test stepping_the_rover_allocates_nothing ... ok");
     a_vector_step_of_256_sub_envs_allocates_nothing();
     println!("test a_vector_step_of_256_sub_envs_allocates_nothing ... ok");
+    async_send_and_recv_allocate_nothing();
+    println!("test async_send_and_recv_allocate_nothing ... ok");
+}
+
+fn async_send_and_recv_allocate_nothing() {
+    let sc = ScenarioConfig::builtin("paper-ditch")
+        .unwrap()
+        .with_overrides(r#"{"episode": {"time_limit_s": 1.0}}"#)
+        .unwrap();
+    for mode in [AutoresetMode::NextStep, AutoresetMode::SameStep] {
+        let (n, batch) = (256, 128);
+        let mut v = VecEnv::new(sc.clone(), n, 2, mode).unwrap();
+        v.async_reset(Some(0)).unwrap();
+        let actions: Vec<f64> = (0..batch * 3).map(|k| (k % 7) as f64 / 7.0).collect();
+        let mut ids = Vec::with_capacity(batch);
+        let mut cycle = |v: &mut VecEnv, ids: &mut Vec<usize>| {
+            let got = v.recv(batch).unwrap();
+            ids.clear();
+            ids.extend_from_slice(got.env_ids);
+            v.send(&actions, ids).unwrap();
+        };
+        // Warm up: the worker's first batches, the pool's threads.
+        for _ in 0..4 {
+            cycle(&mut v, &mut ids);
+        }
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for _ in 0..80 {
+            cycle(&mut v, &mut ids);
+        }
+        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        assert_eq!(
+            after - before,
+            0,
+            "{mode:?}: {} allocations in 80 send/recv cycles",
+            after - before
+        );
+    }
 }
 
 fn stepping_the_rover_allocates_nothing() {
