@@ -55,7 +55,7 @@ fn async_send_and_recv_allocate_nothing() {
         v.async_reset(Some(0)).unwrap();
         let actions: Vec<f64> = (0..batch * 3).map(|k| (k % 7) as f64 / 7.0).collect();
         let mut ids = Vec::with_capacity(batch);
-        let mut cycle = |v: &mut VecEnv, ids: &mut Vec<usize>| {
+        let cycle = |v: &mut VecEnv, ids: &mut Vec<usize>| {
             let got = v.recv(batch).unwrap();
             ids.clear();
             ids.extend_from_slice(got.env_ids);
