@@ -1,4 +1,4 @@
-//! The single environment (SPEC.md §7): `reset(seed)` / `step(action)` over the rover simulator,
+//! The single environment (docs/environments.md): `reset(seed)` / `step(action)` over the rover simulator,
 //! with the observation, reward and episode ends of a [`ScenarioConfig`].
 //!
 //! # Observation

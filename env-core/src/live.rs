@@ -110,6 +110,23 @@ pub fn with_field(
             ranges.insert(key.to_string(), value.clone());
         }
     } else {
+        // A field drawn at every reset would silently ignore the change: refuse it, naming the
+        // range to change instead. (A change of a whole section keeps its drawn fields drawn.)
+        if let Some(key) = current
+            .randomization
+            .ranges
+            .keys()
+            .find(|key| key.as_str() == path)
+        {
+            return Err(CoreError::config(
+                path,
+                format!(
+                    "is drawn at every reset from randomization.ranges[\"{key}\"], which would \
+                     override the change: set_attr(\"{RANGES}{key}\", [lo, hi]) changes its \
+                     range (or null removes it first)"
+                ),
+            ));
+        }
         let slot = path
             .split('.')
             .try_fold(&mut doc, |v, key| v.as_object_mut()?.get_mut(key))
@@ -352,5 +369,41 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(err.contains("commanded_speed"), "{err}");
+    }
+
+    #[test]
+    fn a_field_drawn_at_every_reset_is_refused_naming_its_range() {
+        // rough draws the commanded speed per reset (scenario.rs): a fixed value would be
+        // overridden at the next reset, so the change is refused and points to the range.
+        let sc = ScenarioConfig::builtin("rough").unwrap();
+        assert!(
+            sc.randomization
+                .ranges
+                .contains_key("control.commanded_speed_m_s")
+        );
+        let spec = observation_spec(&sc);
+        let err = with_field(
+            &sc,
+            "control.commanded_speed_m_s",
+            &serde_json::json!(0.05),
+            &spec,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            err.contains("randomization.ranges.control.commanded_speed_m_s"),
+            "{err}"
+        );
+        let ok = with_field(
+            &sc,
+            "randomization.ranges.control.commanded_speed_m_s",
+            &serde_json::json!([0.05, 0.06]),
+            &spec,
+        )
+        .unwrap();
+        assert_eq!(
+            ok.randomization.ranges["control.commanded_speed_m_s"],
+            [0.05, 0.06]
+        );
     }
 }

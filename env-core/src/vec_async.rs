@@ -453,6 +453,51 @@ impl VecEnv {
 
     /// Leaves the asynchronous mode (every result must be received): the sub-envs come back
     /// from their cells.
+    /// Runs a synchronous call `f` (a reset, step or restore): it ends the asynchronous mode
+    /// ([`VecEnv::ensure_sync`]) and, if `f` fails — an error that changes nothing — puts the
+    /// sub-envs back in the asynchronous mode with nothing pending, so the failed call changes
+    /// nothing there either and sends go on as before.
+    pub(crate) fn sync_call<T>(
+        &mut self,
+        what: &'static str,
+        f: impl FnOnce(&mut Self) -> Result<T>,
+    ) -> Result<T> {
+        let was_async = self.asynchronous.active;
+        self.ensure_sync(what)?;
+        let result = f(self);
+        if result.is_err() && was_async {
+            self.resume_async_idle();
+        }
+        result
+    }
+
+    /// Back to the asynchronous mode after a failed synchronous call: every sub-env idle (not
+    /// in flight, nothing queued), its cell holding the rows of the synchronous buffers.
+    fn resume_async_idle(&mut self) {
+        let n = self.envs.len();
+        let d = self.obs_dim;
+        let same_step = self.mode == AutoresetMode::SameStep;
+        let a = &mut self.asynchronous;
+        a.cells.clear();
+        a.cells.resize_with(n, || None);
+        for (i, env) in self.envs.drain(..).enumerate() {
+            a.cells[i] = Some(Box::new(Cell {
+                env,
+                action: [0.0; NUM_WHEELS],
+                obs: self.obs[i * d..(i + 1) * d].to_vec(),
+                reward: self.rewards[i],
+                terminated: self.terminated[i],
+                truncated: self.truncated[i],
+                error: self.errors[i].clone(),
+                has_final: false,
+                final_obs: if same_step { vec![0.0; d] } else { Vec::new() },
+                final_info: StepInfo::default(),
+            }));
+        }
+        a.outstanding = 0;
+        a.active = true;
+    }
+
     pub(crate) fn ensure_sync(&mut self, what: &'static str) -> Result<()> {
         if !self.asynchronous.active {
             return Ok(());

@@ -1,4 +1,4 @@
-//! The batched vector environment (SPEC.md §7): N sub-envs of one scenario stepped in parallel on
+//! The batched vector environment (docs/environments.md): N sub-envs of one scenario stepped in parallel on
 //! the vector env's own rayon pool, writing into buffers allocated once.
 //!
 //! Autoreset follows Gymnasium 1.x (`gymnasium.vector.AutoresetMode`):
@@ -473,7 +473,15 @@ impl VecEnv {
         mask: Option<&[bool]>,
         cancel: Option<&AtomicBool>,
     ) -> Result<()> {
-        self.ensure_sync("reset")?;
+        self.sync_call("reset", |s| s.reset_sync(seeds, mask, cancel))
+    }
+
+    fn reset_sync(
+        &mut self,
+        seeds: Seeds<'_>,
+        mask: Option<&[bool]>,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<()> {
         let n = self.envs.len();
         if let Some(m) = mask
             && m.len() != n
@@ -590,7 +598,10 @@ impl VecEnv {
     /// observation and state those before the step) and autoreset like any ended episode; the
     /// others' results are returned as usual. [`VecEnv::error`] gives each sub-env's error.
     pub fn step(&mut self, actions: &[f64]) -> Result<()> {
-        self.ensure_sync("step")?;
+        self.sync_call("step", |s| s.step_sync(actions))
+    }
+
+    fn step_sync(&mut self, actions: &[f64]) -> Result<()> {
         let n = self.envs.len();
         if actions.len() != n * NUM_WHEELS {
             return Err(CoreError::input(
@@ -699,7 +710,10 @@ impl VecEnv {
     /// at the next step (except with DISABLED, where it stays frozen). On error nothing changes.
     pub fn set_state(&mut self, i: usize, state: &EnvState) -> Result<()> {
         self.check_index(i)?;
-        self.ensure_sync("set_state")?;
+        self.sync_call("set_state", |s| s.set_state_sync(i, state))
+    }
+
+    fn set_state_sync(&mut self, i: usize, state: &EnvState) -> Result<()> {
         let env = &mut self.envs[i];
         env.set_state(state)?;
         let d = self.obs_dim;
@@ -739,7 +753,10 @@ impl VecEnv {
     /// Restores a [`VecEnv::full_state`] of a vector env of the same scenario, number of sub-envs
     /// and autoreset mode. Checked in full first: on error nothing changes.
     pub fn set_full_state(&mut self, state: &VecEnvState) -> Result<()> {
-        self.ensure_sync("set_full_state")?;
+        self.sync_call("set_full_state", |s| s.set_full_state_sync(state))
+    }
+
+    fn set_full_state_sync(&mut self, state: &VecEnvState) -> Result<()> {
         let n = self.envs.len();
         if state.format != VEC_STATE_FORMAT || state.version != crate::state::STATE_VERSION {
             return Err(CoreError::input(

@@ -265,3 +265,47 @@ fn dropping_a_vector_env_with_sends_in_flight_stops_its_worker() {
     v.send(&[0.5; 24], &ids).unwrap();
     drop(v); // joins the worker after its batch: the test would hang otherwise
 }
+
+#[test]
+fn a_failed_synchronous_call_leaves_the_asynchronous_mode_on() {
+    // A bad step, reset mask or restore is an error that changes nothing: with every result
+    // received, the env stays asynchronous and its sub-envs' trajectories go on unchanged.
+    let sc = scenario("flat", "{}");
+    let n = 3;
+    let mut reference = VecEnv::new(sc.clone(), n, 1, AutoresetMode::NextStep).unwrap();
+    let mut v = VecEnv::new(sc.clone(), n, 1, AutoresetMode::NextStep).unwrap();
+    for e in [&mut reference, &mut v] {
+        e.async_reset(Some(7)).unwrap();
+        let _ = e.recv(n).unwrap();
+    }
+    let mut bad_nan = [0.0; 9];
+    bad_nan[4] = f64::NAN;
+    assert!(v.step(&bad_nan).is_err());
+    assert!(v.is_async(), "a refused step ended the asynchronous mode");
+    assert!(v.reset(None, Some(&[true])).is_err());
+    assert!(v.is_async(), "a refused reset ended the asynchronous mode");
+    let mut fresh =
+        VecEnv::new(scenario("paper-ditch", "{}"), 1, 1, AutoresetMode::NextStep).unwrap();
+    fresh.reset(Some(0), None).unwrap();
+    let foreign = fresh.state(0).unwrap();
+    assert!(v.set_state(0, &foreign).is_err());
+    assert!(
+        v.is_async(),
+        "a refused set_state ended the asynchronous mode"
+    );
+    for t in 0..5 {
+        let actions: Vec<f64> = (0..n).flat_map(|i| action(i, t)).collect();
+        let ids: Vec<usize> = (0..n).collect();
+        let mut got = Vec::new();
+        for e in [&mut reference, &mut v] {
+            e.send(&actions, &ids).unwrap();
+            let batch = e.recv(n).unwrap();
+            got.push((
+                batch.env_ids.to_vec(),
+                batch.observations.to_vec(),
+                batch.rewards.to_vec(),
+            ));
+        }
+        assert_eq!(got[0], got[1], "step {t}");
+    }
+}
