@@ -152,6 +152,8 @@ def test_rejects_bad_construction(cluster: Cluster) -> None:
         ({"num_actors": 5}, "exceeds num_envs"),
         ({"num_actors": True}, "integer"),
         ({"checkpoint_every": -1}, "checkpoint_every"),
+        # the two-node cluster has 4 CPUs: Ray would keep these actors pending for ever
+        ({"num_actors": 2, "num_cpus_per_actor": 3}, "CPUs, but the Ray cluster has 4"),
     ):
         with pytest.raises(InputError, match=message):
             RayVectorEnv("flat", 4, **kwargs)

@@ -78,18 +78,36 @@ def test_send_returns_at_once_and_the_order_is_the_send_order() -> None:
     env.async_reset(seed=0)
     _, _, _, _, infos = env.recv()
     assert infos["env_id"].tolist() == [0, 1, 2, 3]
-    started = time.perf_counter()
     env.send(np.zeros((4, 3)), [3, 2, 1, 0])
-    sent_in = time.perf_counter() - started
     _, _, _, _, infos = env.recv()  # the other half's reset results, ready already
     assert infos["env_id"].tolist() == [4, 5, 6, 7]
-    started = time.perf_counter()
     _, _, _, _, infos = env.recv()
-    waited = time.perf_counter() - started
     assert infos["env_id"].tolist() == [3, 2, 1, 0]
-    # Four rough sub-envs' step on one thread take about a millisecond; the send's return did
-    # not wait for them (a loose bound: the machine is shared).
-    assert sent_in < 0.05 + waited
+
+
+def test_send_returns_before_the_step_is_done() -> None:
+    # 512 flat sub-envs on one thread step in several milliseconds; a send only queues them.
+    # Best of five against best of five, so the shared machine's noise does not decide: a
+    # send that stepped in the caller would take at least a step's time.
+    n = 512
+    sync = bekker.RoverVectorEnv("flat", n, num_threads=1)
+    sync.reset(seed=0)
+    actions = np.full((n, 3), 0.5)
+    step_s = []
+    for _ in range(5):
+        started = time.perf_counter()
+        sync.step(actions)
+        step_s.append(time.perf_counter() - started)
+    env = bekker.RoverVectorEnv("flat", n, num_threads=1)
+    env.async_reset(seed=0)
+    env.recv()
+    send_s = []
+    for _ in range(5):
+        started = time.perf_counter()
+        env.send(actions)
+        send_s.append(time.perf_counter() - started)
+        env.recv()
+    assert min(send_s) < 0.3 * min(step_s), (send_s, step_s)
 
 
 def test_bad_async_calls_raise_and_change_nothing() -> None:

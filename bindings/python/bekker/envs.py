@@ -755,11 +755,17 @@ class RoverVectorEnv(
     def get_attr(self, name: str) -> tuple[Any, ...]:
         """Each sub-env's value of the scenario field at dotted path ``name`` (e.g.
         ``"control.commanded_speed_m_s"``; ``"scenario"`` for the whole scenario): the value a
-        pending :meth:`set_attr` set, else the current one.
+        pending :meth:`set_attr` set, else the current one. A name that is not a section of the
+        scenario but an attribute of this vector env (``"render_mode"``,
+        ``"observation_names"``, ``"spec"``, …) gives that attribute, the same for every sub-env,
+        as Gymnasium's vector envs give their sub-envs' attributes.
 
         Raises:
-            InputError: ``name`` is not a field of the scenario.
+            InputError: ``name`` is neither a field of the scenario nor an attribute.
         """
+        if "." not in name and name != "scenario" and name not in self.scenario:
+            if hasattr(self, name):
+                return (getattr(self, name),) * self.num_envs
         return tuple(json.loads(v) for v in self._env().get_attr(_attr_name(name)))
 
     def set_attr(self, name: str, values: Any) -> None:

@@ -235,6 +235,16 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
         #: The recoveries so far.
         self.failures: list[ActorFailure] = []
         init(address)
+        # Ray keeps actors that no node can place pending (with a warning), so a cluster short
+        # of CPUs would block below for ever: refuse it here instead.
+        need = self.num_actors * self._num_cpus
+        have = float(ray.cluster_resources().get("CPU", 0.0))
+        if need > have:
+            raise InputError(
+                f"num_actors × num_cpus_per_actor = {self.num_actors} × {self._num_cpus} = {need} "
+                f"CPUs, but the Ray cluster has {have:g}: use fewer actors or CPUs per actor, "
+                "or add nodes"
+            )
         self._actors: list[Any] = [self._new_actor(k) for k in range(self.num_actors)]
         self._checkpoints: list[bytes | None] = [None] * self.num_actors
         self._logs: list[list[_Op]] = [[] for _ in range(self.num_actors)]
@@ -243,8 +253,8 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
         self._steps = 0
         self._needs_reset = True
         self._seeded = False
-        # Wait for the actors here, so a cluster short of CPUs fails at construction.
-        ray.get([a.pid.remote() for a in self._actors])
+        # Wait for the actors here (they are placed: the CPUs were checked above).
+        ray.get([a.pid.remote() for a in self._actors], timeout=self.restart_timeout_s)
 
     # -- actors -----------------------------------------------------------------------------
 
