@@ -19,6 +19,7 @@ import subprocess
 import sys
 import tempfile
 import venv
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,7 +36,8 @@ from bekker import baselines, terramechanics as tm
 where = os.path.realpath(bekker.__file__)
 assert where.startswith(os.path.realpath(sys.prefix)), f"bekker imported from {where}"
 native = os.path.basename(bekker._native.__file__)
-assert ".abi3." in native, f"not the abi3 extension: {native}"
+# The limited-API extension: _native.abi3.so on Linux and macOS; Windows names it _native.pyd.
+assert ".abi3." in native or (os.name == "nt" and native == "_native.pyd"), native
 
 env = gym.make("bekker/PaperSlope-v1", episode={"time_limit_s": 2})
 obs, info = env.reset(seed=0)
@@ -55,10 +57,27 @@ assert obs.shape == (4, venv_.single_observation_space.shape[0]) and np.isfinite
 sol = tm.solve_sinkage(32.0, np.array([0.2]), radius_m=0.1, width_m=0.1)
 assert 0.0 < float(sol.sinkage_m[0]) < 0.1
 
-out = subprocess.run(
-    [sys.executable, "-m", "bekker", "--version"], capture_output=True, text=True, check=True
-).stdout
-assert out.strip().endswith(bekker.__version__), out
+asy = bekker.RoverVectorEnv("flat", 4, batch_size=2)
+asy.async_reset(seed=0)
+for _ in range(4):
+    obs, rewards, terminated, truncated, infos = asy.recv()
+    asy.send(np.zeros((2, 3)), infos["env_id"])
+assert obs.shape[0] == 2 and list(infos["env_id"]) == [2, 3], infos["env_id"]  # send order
+
+def cli(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "bekker", *args], capture_output=True, text=True, check=True
+    ).stdout
+
+assert cli("--version").strip().endswith(bekker.__version__)
+schema = json.loads(cli("config", "--schema"))
+assert "terrain" in schema["properties"], sorted(schema)
+try:  # the ray extra is not installed here: the message names it
+    import bekker.distributed
+except ImportError as exc:
+    assert "bekker[ray]" in str(exc), exc
+else:
+    raise AssertionError("bekker.distributed imported without Ray")
 print(json.dumps({"bekker": bekker.__version__, "native": native, "steps": steps}))
 """
 
@@ -70,6 +89,23 @@ def _wheel(arg: str | None) -> Path:
     if not found:
         raise SystemExit("no wheel in ./dist: run `make wheel` first")
     return found[-1]
+
+
+def _check_wheel_file(wheel: Path) -> None:
+    # The WHEEL file's tags (PEP 427), and the package's parts (an old wheel lacks them).
+    with zipfile.ZipFile(wheel) as zf:
+        names = zf.namelist()
+        meta = next(n for n in names if n.endswith(".dist-info/WHEEL"))
+        tags = [
+            line.split(":", 1)[1].strip()
+            for line in zf.read(meta).decode().splitlines()
+            if line.startswith("Tag:")
+        ]
+    if not tags or not all(tag.startswith("cp310-abi3-") for tag in tags):
+        raise SystemExit(f"{wheel.name}: WHEEL tags {tags}, expected cp310-abi3-*")
+    for part in ("bekker/distributed/__init__.py", "bekker/config.py", "bekker/py.typed"):
+        if part not in names:
+            raise SystemExit(f"{wheel.name}: {part} is missing (an old wheel? run `make wheel`)")
 
 
 def _check_tags(wheel: Path) -> None:
@@ -102,6 +138,7 @@ def main() -> int:
     args = parser.parse_args()
     wheel = _wheel(args.wheel).resolve()
     _check_tags(wheel)
+    _check_wheel_file(wheel)
     with tempfile.TemporaryDirectory(prefix="bekker-wheel-") as tmp:
         env_dir = Path(tmp) / "venv"
         venv.create(env_dir, with_pip=True, clear=True)

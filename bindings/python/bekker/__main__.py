@@ -40,8 +40,9 @@ import numpy as np
 from bekker import terramechanics as tm
 from bekker.errors import BekkerError
 
-# The reference table (bekker's specification, §3): an independent Wong–Reece integration,
-# theta2 = 0, paper soil with K = 0.018 m, a0 = 0.40, a1 = 0.15, wheel r = b = 0.1 m, W = 32 N.
+# The reference table (docs/simulator.md, “The wheel–soil model”): an independent Wong–Reece
+# integration, theta2 = 0, paper soil with K = 0.018 m, a0 = 0.40, a1 = 0.15, wheel r = b = 0.1 m,
+# W = 32 N.
 # Rows: (slip, sinkage mm, DP N, torque N·m).
 REFERENCE_RADIUS_M = REFERENCE_WIDTH_M = 0.1
 REFERENCE_LOAD_N = 32.0
