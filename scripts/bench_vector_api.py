@@ -98,7 +98,7 @@ def main() -> None:
     live = bekker.RoverVectorEnv("rough", n)
     live.reset(seed=0)
     changes: list[tuple[str, object]] = [
-        ("control.commanded_speed_m_s", 0.06),
+        ("randomization.ranges.control.commanded_speed_m_s", [[0.05, 0.06]] * n),
         ("terrain.profile.amplitude_m", 0.03),
         ("randomization.ranges.terrain.soil.cohesion_pa", [[600.0, 800.0]] * n),
         ("reward.energy", 2.0),

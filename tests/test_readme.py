@@ -36,3 +36,10 @@ def test_readme_links_stay_in_the_repository() -> None:
     for target in re.findall(r"\]\(([^)#\s]+)", text):
         assert not target.startswith(("http://", "https://")), f"README links outside: {target}"
         assert (ROOT / target).exists(), f"README links to a missing file: {target}"
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: p.name)
+def test_no_placeholder_is_left(page: pathlib.Path) -> None:
+    # A table still to be filled in from a measurement is marked by a line such as BENCH_TABLE.
+    left = re.findall(r"^[A-Z][A-Z_]{7,}$", page.read_text(encoding="utf-8"), re.M)
+    assert not left, f"{page.name}: placeholders {left}"
