@@ -21,18 +21,8 @@ import numpy as np
 import ray
 
 import bekker
+from bekker.bench import cpu_model
 from bekker.distributed import RayVectorEnv
-
-
-def _cpu() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def _seconds_per_step(env: Any, steps: int, n: int) -> float:
@@ -89,7 +79,7 @@ def main() -> None:
         base = t["local RoverVectorEnv"]
         print(
             f"\n{args.scenario}, N = {n}, best of {args.rounds} rounds of {args.steps} steps; "
-            f"{_cpu()}, {cores} cores, Python {platform.python_version()}, "
+            f"{cpu_model()}, {cores} cores, Python {platform.python_version()}, "
             f"Ray {ray.__version__}, one node\n"
         )
         print("| env | set-up | steps/s | ms/step | overhead/step µs |")

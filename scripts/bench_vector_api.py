@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 import bekker
+from bekker.bench import cpu_model
 
 Policy = Callable[[npt.NDArray[np.float32], float], npt.NDArray[np.float64]]
 W = np.random.default_rng(0).standard_normal((14, 3)) * 0.1
@@ -33,17 +34,6 @@ def policy(obs: npt.NDArray[np.float32], cost_s: float) -> npt.NDArray[np.float6
     if cost_s > 0:
         time.sleep(cost_s)  # time.sleep releases the GIL, as inference elsewhere would
     return np.tanh(obs[:, :14] @ W + 0.5)
-
-
-def cpu_name() -> str:
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
 
 
 def best(trials: int, fn: Callable[[], float]) -> float:
@@ -142,7 +132,7 @@ def main() -> None:
             )
         )
     print(
-        f"machine: {cpu_name()}, {os.cpu_count()} logical CPUs; "
+        f"machine: {cpu_model()}, {os.cpu_count()} logical CPUs; "
         f"CPython {platform.python_version()}; bekker {bekker.__version__}; best of {trials}"
     )
     print("| what | measured |\n|---|---:|")

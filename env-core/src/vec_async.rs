@@ -62,6 +62,35 @@ pub(crate) struct Cell {
 }
 
 impl Cell {
+    /// A sub-env entering the asynchronous mode with its last result (the synchronous buffers'
+    /// row), not in flight.
+    fn idle(
+        env: Env,
+        obs: &[f32],
+        reward: f64,
+        terminated: bool,
+        truncated: bool,
+        error: Option<CoreError>,
+        same_step: bool,
+    ) -> Box<Self> {
+        Box::new(Self {
+            env,
+            action: [0.0; NUM_WHEELS],
+            obs: obs.to_vec(),
+            reward,
+            terminated,
+            truncated,
+            error,
+            has_final: false,
+            final_obs: if same_step {
+                vec![0.0; obs.len()]
+            } else {
+                Vec::new()
+            },
+            final_info: StepInfo::default(),
+        })
+    }
+
     fn step(&mut self, mode: AutoresetMode) {
         let finals = (mode == AutoresetMode::SameStep)
             .then_some((self.final_obs.as_mut_slice(), &mut self.final_info));
@@ -255,19 +284,18 @@ impl VecEnv {
         a.cells.resize_with(n, || None);
         let mut q = lock(&a.shared.queues);
         for (i, env) in self.envs.drain(..).enumerate() {
-            let cell = Cell {
+            let row = &self.obs[i * d..(i + 1) * d];
+            let error = self.errors[i].take();
+            let cell = Cell::idle(
                 env,
-                action: [0.0; NUM_WHEELS],
-                obs: self.obs[i * d..(i + 1) * d].to_vec(),
-                reward: self.rewards[i],
-                terminated: self.terminated[i],
-                truncated: self.truncated[i],
-                error: self.errors[i].take(),
-                has_final: false,
-                final_obs: if same_step { vec![0.0; d] } else { Vec::new() },
-                final_info: StepInfo::default(),
-            };
-            q.done.push_back((i, Box::new(cell)));
+                row,
+                self.rewards[i],
+                self.terminated[i],
+                self.truncated[i],
+                error,
+                same_step,
+            );
+            q.done.push_back((i, cell));
         }
         drop(q);
         a.outstanding = n;
@@ -481,18 +509,17 @@ impl VecEnv {
         a.cells.clear();
         a.cells.resize_with(n, || None);
         for (i, env) in self.envs.drain(..).enumerate() {
-            a.cells[i] = Some(Box::new(Cell {
+            let row = &self.obs[i * d..(i + 1) * d];
+            let error = self.errors[i].clone();
+            a.cells[i] = Some(Cell::idle(
                 env,
-                action: [0.0; NUM_WHEELS],
-                obs: self.obs[i * d..(i + 1) * d].to_vec(),
-                reward: self.rewards[i],
-                terminated: self.terminated[i],
-                truncated: self.truncated[i],
-                error: self.errors[i].clone(),
-                has_final: false,
-                final_obs: if same_step { vec![0.0; d] } else { Vec::new() },
-                final_info: StepInfo::default(),
-            }));
+                row,
+                self.rewards[i],
+                self.terminated[i],
+                self.truncated[i],
+                error,
+                same_step,
+            ));
         }
         a.outstanding = 0;
         a.active = true;

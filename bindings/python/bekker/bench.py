@@ -365,7 +365,7 @@ def _ratio(a: float | None, b: float | None) -> float:
 
 def markdown(res: Results) -> str:
     """The results as the README's Markdown tables."""
-    cpu = _cpu_model()
+    cpu = cpu_model()
     peers = "".join(
         f", {name} {importlib.metadata.version(name)}"
         for name, present in (("mujoco", _has_mujoco()), ("envpool", _has_envpool()))
@@ -498,7 +498,9 @@ def markdown(res: Results) -> str:
     return "\n".join(lines)
 
 
-def _cpu_model() -> str:
+def cpu_model() -> str:
+    """The CPU's model name (Linux's /proc/cpuinfo; elsewhere what platform knows), for the
+    machine line of a benchmark's output."""
     try:
         with open("/proc/cpuinfo", encoding="utf-8") as f:
             for line in f:
