@@ -585,17 +585,7 @@ class RoverVectorEnv(
         episode); ``None`` or a list of Nones continues each sub-env's stream."""
         env = self._env()
         base_seed, each = self._seeds(seed)
-        mask = None
-        unknown = set(options or {}) - {"reset_mask"}
-        if unknown:
-            raise InputError(f"unknown reset options {sorted(unknown)}; supported: reset_mask")
-        if options and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
-                raise InputError(
-                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
-                    f"got dtype {mask.dtype} shape {mask.shape}"
-                )
+        mask = _reset_mask(options, self.num_envs)
         base_seed = self._seed_generators(base_seed)
         obs = env.reset(base_seed, mask) if each is None else env.reset_seeds(each, mask)
         self._seeded = True
@@ -896,6 +886,23 @@ def _attr_name(name: str) -> str:
     if not isinstance(name, str):
         raise InputError(f"an attribute name must be a dotted scenario path, got {name!r}")
     return name
+
+
+def _reset_mask(options: Mapping[str, Any] | None, num_envs: int) -> npt.NDArray[np.bool_] | None:
+    """A vector reset's ``options["reset_mask"]`` (a bool array of length ``num_envs``), or None
+    for every sub-env; any other option is an :class:`InputError`."""
+    unknown = set(options or {}) - {"reset_mask"}
+    if unknown:
+        raise InputError(f"unknown reset options {sorted(unknown)}; supported: reset_mask")
+    if not options or "reset_mask" not in options:
+        return None
+    mask = np.asarray(options["reset_mask"])
+    if mask.dtype != np.bool_ or mask.shape != (num_envs,):
+        raise InputError(
+            f"options['reset_mask'] must be a bool array of shape ({num_envs},), "
+            f"got dtype {mask.dtype} shape {mask.shape}"
+        )
+    return mask
 
 
 def _check_index(index: int, num_envs: int) -> int:

@@ -25,6 +25,7 @@ from bekker.envs import (
     _autoreset_mode,
     _check_index,
     _check_seed,
+    _reset_mask,
 )
 from bekker.errors import InputError, ResetNeeded
 from bekker.state import EnvState, StateLike, state_text
@@ -380,17 +381,7 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
         resets only the masked sub-envs."""
         self._check_idle()
         base_seed, each = self._parse_seed(seed)
-        mask = None
-        unknown = set(options or {}) - {"reset_mask"}
-        if unknown:
-            raise InputError(f"unknown reset options {sorted(unknown)}; supported: reset_mask")
-        if options and "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.dtype != np.bool_ or mask.shape != (self.num_envs,):
-                raise InputError(
-                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), "
-                    f"got dtype {mask.dtype} shape {mask.shape}"
-                )
+        mask = _reset_mask(options, self.num_envs)
         if base_seed is not None:
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(base_seed)
         elif not self._seeded:
