@@ -61,8 +61,10 @@ fn async_send_and_recv_allocate_nothing() {
             ids.extend_from_slice(got.env_ids);
             v.send(&actions, ids).unwrap();
         };
-        // Warm up: the worker's first batches, the pool's threads.
-        for _ in 0..4 {
+        // Warm up: the worker's first batches, the pool's threads, and two autoresets of every
+        // sub-env (an episode is 20 steps, two cycles a step), so that the one-off growth of the
+        // pool's work queues under this load pattern is behind us.
+        for _ in 0..80 {
             cycle(&mut v, &mut ids);
         }
         let before = ALLOCATIONS.load(Ordering::SeqCst);
@@ -70,11 +72,16 @@ fn async_send_and_recv_allocate_nothing() {
             cycle(&mut v, &mut ids);
         }
         let after = ALLOCATIONS.load(Ordering::SeqCst);
-        assert_eq!(
+        // The worker thread is not one of the pool's, so each batch it steps enters the pool as
+        // one job pushed on rayon's injector queue (crossbeam's `Injector`), a list of blocks of
+        // 63 slots: one 1.5 KB block is allocated every 63 batches (traced with a backtrace in
+        // the allocator). Nothing else may allocate: at most one block per 63 cycles, rounded up.
+        let injector_blocks = 80_usize.div_ceil(63);
+        assert!(
+            after - before <= injector_blocks,
+            "{mode:?}: {} allocations in 80 send/recv cycles (rayon's injector: at most {})",
             after - before,
-            0,
-            "{mode:?}: {} allocations in 80 send/recv cycles",
-            after - before
+            injector_blocks
         );
     }
 }
