@@ -397,7 +397,7 @@ impl WongReece {
         // sums, Σ w (h_f g_f + h_r g_r) and Σ w (∂h_f g_f + h_f ∂g_f + ∂h_r g_r + h_r ∂g_r): nine
         // accumulators, few enough to stay in registers.
         let halves = [(0.5 * front_span).max(0.0), (0.5 * rear_span).max(0.0)];
-        let d_halves = [0, 1].map(|p| {
+        let d_half = |p: usize| {
             let front = if halves[0] > 0.0 {
                 0.5 * (d_theta1[p] - d_theta_m[p])
             } else {
@@ -409,7 +409,8 @@ impl WongReece {
                 0.0
             };
             [front, rear]
-        });
+        };
+        let d_halves = [d_half(0), d_half(1)];
         let zero = F64x8::splat(0.0);
         let mut sums = [zero; 3];
         let mut d_sums = [[zero; 3]; 2];
@@ -445,14 +446,18 @@ impl WongReece {
                 (sin_f, cos_f, shear.at(theta_f, sin_f)),
                 (sin_r, cos_r, shear.at(theta_r, sin_r)),
             ];
-            // The integrands g_W = σ cos θ + τ sin θ, g_DP = τ cos θ − σ sin θ, g_T = τ.
-            let g = sides.map(|(sin_t, cos_t, (_, _, tau))| {
-                [
-                    sigma * cos_t + tau * sin_t,
-                    tau * cos_t - sigma * sin_t,
-                    tau,
-                ]
-            });
+            // The integrands g_W = σ cos θ + τ sin θ, g_DP = τ cos θ − σ sin θ, g_T = τ. (Written
+            // out rather than with `array::map`, whose closure the compiler may leave out of line,
+            // compiled without the pass's vector instructions.)
+            let integrands =
+                |(sin_t, cos_t, (_, _, tau)): (F64x8, F64x8, (F64x8, F64x8, F64x8))| {
+                    [
+                        sigma * cos_t + tau * sin_t,
+                        tau * cos_t - sigma * sin_t,
+                        tau,
+                    ]
+                };
+            let g = [integrands(sides[0]), integrands(sides[1])];
             let wh = [w * halves[0], w * halves[1]];
             for (q, acc) in sums.iter_mut().enumerate() {
                 *acc += wh[0] * g[0][q] + wh[1] * g[1][q];
@@ -498,7 +503,7 @@ impl WongReece {
                 }
             }
         }
-        let value = sums.map(F64x8::sum);
+        let value = [sums[0].sum(), sums[1].sum(), sums[2].sum()];
         let rb = r * self.wheel.width_m;
         let scale = [rb, rb, r * rb];
         let forces = ContactForces {
@@ -512,7 +517,8 @@ impl WongReece {
         if !PARTIALS {
             return (forces, ForcePartials::default());
         }
-        let d_value = d_sums.map(|d| d.map(F64x8::sum));
+        let d_sum = |p: usize| [d_sums[p][0].sum(), d_sums[p][1].sum(), d_sums[p][2].sum()];
+        let d_value = [d_sum(0), d_sum(1)];
         // Beyond the clamps the forces no longer change.
         let (kz, ks) = (
             if in_range { 1.0 } else { 0.0 },
