@@ -544,6 +544,25 @@ impl PointKin {
     }
 }
 
+/// The coordinates a rank-one update of wheel `wheel`'s contact touches: the body's x, z, θ, β
+/// and the wheel's own spin.
+fn wheel_support(wheel: usize) -> [usize; 5] {
+    [IX, IZ, ITHETA, IBETA, IOMEGA + wheel]
+}
+
+/// m += α x yᵀ on the rows and columns in `support` only, where x and y are zero elsewhere: the
+/// same products and sums as nalgebra's `ger(α, x, y, 1)` (m_ij + (α y_j) x_i), so the same bits,
+/// without the updates that would add zeros.
+#[inline(always)]
+fn ger_sparse<const S: usize>(m: &mut Mat7, alpha: f64, x: &Vec7, y: &Vec7, support: &[usize; S]) {
+    for &j in support {
+        let val = alpha * y[j];
+        for &i in support {
+            m[(i, j)] += val * x[i];
+        }
+    }
+}
+
 fn rot(angle: f64, p: Vec2) -> Vec2 {
     let (s, c) = angle.sin_cos();
     Vec2::new(c * p.x - s * p.y, s * p.x + c * p.y)
@@ -1100,11 +1119,7 @@ impl Rover {
                 torques_nm[i].clamp(lo, hi)
             };
         }
-        let (new_state, outputs, jacobian) = self.integrate(&u, dt_s)?;
-        self.state = new_state;
-        self.outputs = outputs;
-        self.jacobian = Some(jacobian);
-        Ok(())
+        self.integrate(&u, dt_s)
     }
 
     /// The motor torque envelope [lo, hi] of wheel `wheel` (0 front, 1 middle, 2 rear; `None`
@@ -1422,12 +1437,13 @@ impl Rover {
                     let dt_dv = pt[1] * row_t + pt[2] * r * spin_row + dtan_dvn * row_n;
                     let dtq_dv = pq[1] * row_t + pq[2] * r * spin_row + dtq_dvn * row_n;
                     // D += Jᵀn ∂N/∂v + Jᵀt ∂DP/∂v − spin_row ∂T/∂v (rank-one updates in place).
-                    d.ger(1.0, &row_n, &dn_dv, 1.0);
-                    d.ger(1.0, &row_t, &dt_dv, 1.0);
-                    d.ger(-1.0, &spin_row, &dtq_dv, 1.0);
+                    let support = wheel_support(i);
+                    ger_sparse(d, 1.0, &row_n, &dn_dv, &support);
+                    ger_sparse(d, 1.0, &row_t, &dt_dv, &support);
+                    ger_sparse(d, -1.0, &spin_row, &dtq_dv, &support);
                     // Penetration falls as the axle moves along n: ∂z/∂q = −nᵀJ.
                     let dq_dz = row_n * pn[0] + row_t * pt[0] - spin_row * pq[0];
-                    kq.ger(-1.0, &dq_dz, &row_n, 1.0);
+                    ger_sparse(kq, -1.0, &dq_dz, &row_n, &support);
                 }
             }
         }
@@ -1444,8 +1460,9 @@ impl Rover {
         let mut add_point = |p: &PointKin, mass: f64| {
             let rx = p.row(Vec2::new(1.0, 0.0));
             let rz = p.row(Vec2::new(0.0, 1.0));
-            m.ger(mass, &rx, &rx, 1.0);
-            m.ger(mass, &rz, &rz, 1.0);
+            let support = [IX, IZ, ITHETA, IBETA];
+            ger_sparse(&mut m, mass, &rx, &rx, &support);
+            ger_sparse(&mut m, mass, &rz, &rz, &support);
         };
         add_point(&kin.main_com, geo.main_mass);
         add_point(&kin.bogie_com, geo.bogie_mass);
@@ -1462,11 +1479,11 @@ impl Rover {
         m
     }
 
-    fn integrate(
-        &self,
-        u: &[f64; NUM_WHEELS],
-        h: f64,
-    ) -> Result<(RoverState, RoverOutputs, JacobianCache)> {
+    /// One step of the linearly implicit Euler scheme (see the module docs) from the current
+    /// state under the clamped torques `u`; on success it stores the new state, its outputs and
+    /// the partials used, on an error it changes nothing. (It writes them in place at the end
+    /// rather than returning them: they are ≈ 1.8 KB, and their copies cost ≈ 5% of a step.)
+    fn integrate(&mut self, u: &[f64; NUM_WHEELS], h: f64) -> Result<()> {
         let s = &self.state;
         let v = Vec7::from_column_slice(&s.velocity);
         let kin = self.kinematics(&s.pose, &v);
@@ -1484,26 +1501,29 @@ impl Rover {
             };
             (q, outputs, cache)
         };
-        let reusable = self
+        // The last evaluation's partials while they may be reused and its contacts still hold,
+        // else fresh ones (returned, so `step` stores them; a reuse only ages the stored ones).
+        let mut reused = None;
+        if let Some(c) = self
             .jacobian
-            .filter(|c| c.age < self.config.jacobian_interval);
-        let (q, wheel_outputs, cache) = match reusable {
-            Some(c) => {
-                let (q, outputs, _, contacts) =
-                    self.forces(&kin, &s.pose, &v, u, None, Some(&c.normal_stiffness));
-                if contacts.matches(&c.contacts) {
-                    let aged = JacobianCache {
-                        age: c.age + 1,
-                        ..c
-                    };
-                    (q, outputs, aged)
-                } else {
-                    fresh()
-                }
+            .as_ref()
+            .filter(|c| c.age < self.config.jacobian_interval)
+        {
+            let (q, outputs, _, contacts) =
+                self.forces(&kin, &s.pose, &v, u, None, Some(&c.normal_stiffness));
+            if contacts.matches(&c.contacts) {
+                reused = Some((q, outputs, c));
             }
-            None => fresh(),
+        }
+        let mut fresh_cache = None;
+        let (q, wheel_outputs, cache) = match reused {
+            Some(r) => r,
+            None => {
+                let (q, outputs, cache) = fresh();
+                (q, outputs, &*fresh_cache.insert(cache))
+            }
         };
-        let (d, k) = (cache.damping, cache.stiffness);
+        let (d, k) = (&cache.damping, &cache.stiffness);
         let mass = self.mass_matrix(&kin);
         let mut system = mass - h * d - (h * h) * k;
         let mut rhs = h * (q + h * (k * v));
@@ -1576,7 +1596,15 @@ impl Rover {
             time_s: s.time_s + h,
             energy,
         };
-        Ok((state, self.body_outputs(&state, wheel_outputs), cache))
+        self.outputs = self.body_outputs(&state, wheel_outputs);
+        self.state = state;
+        match (fresh_cache, &mut self.jacobian) {
+            (Some(fresh), jacobian) => *jacobian = Some(fresh),
+            (None, Some(reused)) => reused.age += 1,
+            // Only stored partials are reused: there is nothing to age.
+            (None, None) => {}
+        }
+        Ok(())
     }
 
     fn body_outputs(&self, state: &RoverState, wheels: [WheelOutput; NUM_WHEELS]) -> RoverOutputs {
@@ -1706,6 +1734,38 @@ mod tests {
                 let scale = d.column(j).norm().max(col.norm()).max(1e-3);
                 let err = (d.column(j) - col).norm() / scale;
                 assert!(err < 1e-3, "state {k}, column {j}: relative error {err}");
+            }
+        }
+    }
+
+    /// The sparse rank-one update gives nalgebra's `ger` bit for bit when x and y vanish outside
+    /// the support (the same products and sums; the skipped ones would add zeros).
+    #[test]
+    fn sparse_rank_one_update_matches_nalgebra_bit_for_bit() {
+        let mut seed = 0x2545_F491_4F6C_DD1D_u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64 * 200.0 - 100.0
+        };
+        for wheel in 0..NUM_WHEELS {
+            let support = wheel_support(wheel);
+            for _ in 0..200 {
+                let mut base = Mat7::zeros();
+                base.iter_mut().for_each(|m| *m = next());
+                let (mut x, mut y) = (Vec7::zeros(), Vec7::zeros());
+                for &i in &support {
+                    x[i] = next();
+                    y[i] = next();
+                }
+                let alpha = next();
+                let mut dense = base;
+                dense.ger(alpha, &x, &y, 1.0);
+                let mut sparse = base;
+                ger_sparse(&mut sparse, alpha, &x, &y, &support);
+                let bits = |m: &Mat7| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&dense), bits(&sparse), "wheel {wheel}");
             }
         }
     }
