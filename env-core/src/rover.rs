@@ -544,22 +544,32 @@ impl PointKin {
     }
 }
 
-/// The coordinates a rank-one update of wheel `wheel`'s contact touches: the body's x, z, θ, β
-/// and the wheel's own spin.
-fn wheel_support(wheel: usize) -> [usize; 5] {
-    [IX, IZ, ITHETA, IBETA, IOMEGA + wheel]
-}
+/// The body's coordinates x, z, θ, β: the first four, on which every point's Jacobian row lives.
+const BODY: usize = 4;
+const _: () = assert!(IX == 0 && IZ == 1 && ITHETA == 2 && IBETA == BODY - 1 && IOMEGA == BODY);
 
-/// m += α x yᵀ on the rows and columns in `support` only, where x and y are zero elsewhere: the
-/// same products and sums as nalgebra's `ger(α, x, y, 1)` (m_ij + (α y_j) x_i), so the same bits,
-/// without the updates that would add zeros.
+/// m += α x yᵀ where x and y vanish outside the body's coordinates and, if given, the spin
+/// coordinate `spin`: the same products and sums as nalgebra's `ger(α, x, y, 1)` (m_ij + (α y_j)
+/// x_i), so the same bits, without the updates that would add zeros (a contact's rows touch the
+/// body and its own wheel's spin, a mass point's the body only).
 #[inline(always)]
-fn ger_sparse<const S: usize>(m: &mut Mat7, alpha: f64, x: &Vec7, y: &Vec7, support: &[usize; S]) {
-    for &j in support {
+fn ger_sparse(m: &mut Mat7, alpha: f64, x: &Vec7, y: &Vec7, spin: Option<usize>) {
+    let columns = m.as_mut_slice();
+    let mut update = |j: usize| {
         let val = alpha * y[j];
-        for &i in support {
-            m[(i, j)] += val * x[i];
+        let column = &mut columns[j * NUM_DOF..(j + 1) * NUM_DOF];
+        for i in 0..BODY {
+            column[i] += val * x[i];
         }
+        if let Some(s) = spin {
+            column[s] += val * x[s];
+        }
+    };
+    for j in 0..BODY {
+        update(j);
+    }
+    if let Some(s) = spin {
+        update(s);
     }
 }
 
@@ -1437,13 +1447,13 @@ impl Rover {
                     let dt_dv = pt[1] * row_t + pt[2] * r * spin_row + dtan_dvn * row_n;
                     let dtq_dv = pq[1] * row_t + pq[2] * r * spin_row + dtq_dvn * row_n;
                     // D += Jᵀn ∂N/∂v + Jᵀt ∂DP/∂v − spin_row ∂T/∂v (rank-one updates in place).
-                    let support = wheel_support(i);
-                    ger_sparse(d, 1.0, &row_n, &dn_dv, &support);
-                    ger_sparse(d, 1.0, &row_t, &dt_dv, &support);
-                    ger_sparse(d, -1.0, &spin_row, &dtq_dv, &support);
+                    let spin = Some(IOMEGA + i);
+                    ger_sparse(d, 1.0, &row_n, &dn_dv, spin);
+                    ger_sparse(d, 1.0, &row_t, &dt_dv, spin);
+                    ger_sparse(d, -1.0, &spin_row, &dtq_dv, spin);
                     // Penetration falls as the axle moves along n: ∂z/∂q = −nᵀJ.
                     let dq_dz = row_n * pn[0] + row_t * pt[0] - spin_row * pq[0];
-                    ger_sparse(kq, -1.0, &dq_dz, &row_n, &support);
+                    ger_sparse(kq, -1.0, &dq_dz, &row_n, spin);
                 }
             }
         }
@@ -1460,9 +1470,8 @@ impl Rover {
         let mut add_point = |p: &PointKin, mass: f64| {
             let rx = p.row(Vec2::new(1.0, 0.0));
             let rz = p.row(Vec2::new(0.0, 1.0));
-            let support = [IX, IZ, ITHETA, IBETA];
-            ger_sparse(&mut m, mass, &rx, &rx, &support);
-            ger_sparse(&mut m, mass, &rz, &rz, &support);
+            ger_sparse(&mut m, mass, &rx, &rx, None);
+            ger_sparse(&mut m, mass, &rz, &rz, None);
         };
         add_point(&kin.main_com, geo.main_mass);
         add_point(&kin.bogie_com, geo.bogie_mass);
@@ -1749,8 +1758,10 @@ mod tests {
             seed ^= seed << 17;
             (seed >> 11) as f64 / (1u64 << 53) as f64 * 200.0 - 100.0
         };
-        for wheel in 0..NUM_WHEELS {
-            let support = wheel_support(wheel);
+        for wheel in 0..=NUM_WHEELS {
+            // A contact of each wheel, then a mass point (no spin).
+            let spin = (wheel < NUM_WHEELS).then_some(IOMEGA + wheel);
+            let support: Vec<usize> = (0..BODY).chain(spin).collect();
             for _ in 0..200 {
                 let mut base = Mat7::zeros();
                 base.iter_mut().for_each(|m| *m = next());
@@ -1763,7 +1774,7 @@ mod tests {
                 let mut dense = base;
                 dense.ger(alpha, &x, &y, 1.0);
                 let mut sparse = base;
-                ger_sparse(&mut sparse, alpha, &x, &y, &support);
+                ger_sparse(&mut sparse, alpha, &x, &y, spin);
                 let bits = |m: &Mat7| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(&dense), bits(&sparse), "wheel {wheel}");
             }
