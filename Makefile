@@ -9,7 +9,9 @@ PY := $(VENV)/bin/python
 RUNTIME_STAMP := $(VENV)/.runtime-stamp
 DEV_STAMP := $(VENV)/.dev-stamp
 DOCS_STAMP := $(VENV)/.docs-stamp
-CARGO_TEST := cargo test --workspace --exclude bekker-bindings --release
+# The tests run optimised but without LTO and with parallel codegen (profile `citest`): the same
+# arithmetic as the release build, compiled in less than half the time.
+CARGO_TEST := cargo test --workspace --exclude bekker-bindings --profile citest
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
