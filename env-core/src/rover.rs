@@ -1491,7 +1491,8 @@ impl Rover {
     /// One step of the linearly implicit Euler scheme (see the module docs) from the current
     /// state under the clamped torques `u`; on success it stores the new state, its outputs and
     /// the partials used, on an error it changes nothing. (It writes them in place at the end
-    /// rather than returning them: they are ≈ 1.8 KB, and their copies cost ≈ 5% of a step.)
+    /// rather than returning them: they are ≈ 1.8 KB, and their copies cost a few per cent of a
+    /// step.)
     fn integrate(&mut self, u: &[f64; NUM_WHEELS], h: f64) -> Result<()> {
         let s = &self.state;
         let v = Vec7::from_column_slice(&s.velocity);
@@ -1511,7 +1512,7 @@ impl Rover {
             (q, outputs, cache)
         };
         // The last evaluation's partials while they may be reused and its contacts still hold,
-        // else fresh ones (returned, so `step` stores them; a reuse only ages the stored ones).
+        // else fresh ones (stored at the end, on success; a reuse only ages the stored ones).
         let mut reused = None;
         if let Some(c) = self
             .jacobian
