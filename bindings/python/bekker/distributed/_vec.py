@@ -30,6 +30,9 @@ from bekker.envs import (
 from bekker.errors import InputError, ResetNeeded
 from bekker.state import EnvState, StateLike, state_text
 
+#: How long a failed actor is given to come back restarted by Ray before it is replaced, s.
+RESTART_WAIT_S = 10.0
+
 __all__ = ["ActorFailure", "RayVectorEnv"]
 
 #: One call an actor has run since its last checkpoint: (method name, arguments).
@@ -330,7 +333,17 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
         replayed; then ``op`` run on it. Raises RuntimeError if no actor comes back."""
         ops = [*self._logs[k], op]
         last: BaseException = error
-        for attempt, recovery in enumerate(("restarted", "restarted", "replaced", "replaced")):
+        # Ray restarts the actor in the background (a new worker process that imports bekker:
+        # seconds on a loaded machine), so it is asked again for up to RESTART_WAIT_S before a
+        # new actor replaces it; without restarts left (max_restarts = 0) it is replaced at once.
+        wait_until = time.monotonic() + (RESTART_WAIT_S if self._max_restarts > 0 else 0.0)
+        recoveries = itertools.chain(
+            itertools.takewhile(
+                lambda _: time.monotonic() < wait_until, itertools.repeat("restarted")
+            ),
+            ("replaced", "replaced"),
+        )
+        for recovery in recoveries:
             if recovery == "replaced":
                 try:
                     ray.kill(self._actors[k], no_restart=True)
@@ -343,8 +356,7 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
                 result = ray.get(self._call(k, op), timeout=self.restart_timeout_s)
             except (ray.exceptions.RayActorError, ray.exceptions.GetTimeoutError) as exc:
                 last = exc
-                if attempt == 0 or recovery == "replaced":
-                    time.sleep(0.5)
+                time.sleep(0.5)
                 continue
             except ray.exceptions.RayTaskError as exc:
                 if not isinstance(exc.cause, _NeedsRestore):
