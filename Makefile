@@ -15,7 +15,7 @@ CARGO_TEST := cargo test --workspace --exclude bekker-bindings --profile citest
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: help setup dev build wheel test test-rust test-python test-wheel lint docs demo leaderboard train tune bench bench-ray soak clean
+.PHONY: help setup dev build wheel test test-steps wheel-background test-rust test-python test-wheel lint docs demo leaderboard train tune bench bench-ray soak clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -35,13 +35,29 @@ setup: $(RUNTIME_STAMP) ## create .venv and install what bekker needs to build a
 dev: $(DEV_STAMP) ## add the test and lint tools (pytest, hypothesis, ruff, mypy, pygame) to .venv
 
 build: setup ## build the native extension (release, with cargo's progress) and install bekker into .venv
-	$(IN_VENV) maturin develop --release
+	$(if $(BUILT),@true,$(IN_VENV) maturin develop --release)
 
 wheel: setup ## the release wheel → ./dist (abi3: one file for CPython ≥ 3.10; manylinux2014 on Linux, linked with zig from PyPI)
 	$(PY) -m pip install --quiet -r requirements-wheel.txt
 	$(IN_VENV) maturin build --release --zig --compatibility manylinux2014 --out dist
 
-test: dev build test-rust test-python lint docs test-wheel ## build, then every Rust and Python test, the lints, the docs build and the wheel (what CI runs)
+test: dev build ## build, then every Rust and Python test, the lints, the docs build and the wheel (what CI runs)
+	@# The wheel's release build (its own target dir: zig links it) runs at the lowest priority
+	@# beside the tests, which leave most of a core idle (pytest): 3 minutes less on 2 cores.
+	@mkdir -p target
+	$(MAKE) --no-print-directory -j2 BUILT=1 test-steps wheel-background
+	$(PY) scripts/check_wheel.py
+
+# The checks of `make test`, one after another (MAKEFLAGS cleared: no jobs in parallel; BUILT=1:
+# the extension is already built and installed).
+test-steps:
+	MAKEFLAGS= $(MAKE) --no-print-directory BUILT=1 test-rust test-python lint docs
+
+wheel-background:
+	@echo "building the release wheel at low priority beside the tests (log: target/wheel.log)"
+	@nice -n 19 $(MAKE) --no-print-directory wheel > target/wheel.log 2>&1 \
+	  || { cat target/wheel.log; echo "the wheel build failed (target/wheel.log)"; exit 1; }
+	@tail -n 1 target/wheel.log
 
 test-rust: ## cargo test over the pure-Rust crates (the pyo3 crate needs Python and has no Rust tests)
 	$(CARGO_TEST)
