@@ -43,7 +43,8 @@ wheel: setup ## the release wheel → ./dist (abi3: one file for CPython ≥ 3.1
 
 test: dev build ## build, then every Rust and Python test, the lints, the docs build and the wheel (what CI runs)
 	@# The wheel's release build (its own target dir: zig links it) runs at the lowest priority
-	@# beside the tests, which leave most of a core idle (pytest): 3 minutes less on 2 cores.
+	@# beside the tests instead of after them: on the 2-core VM it (3.5 minutes alone) ends before pytest
+	@# does, which it slows by about a minute.
 	@mkdir -p target
 	$(MAKE) --no-print-directory -j2 BUILT=1 test-steps wheel-background
 	$(PY) scripts/check_wheel.py
