@@ -3,7 +3,7 @@
 //! These are not the paper's controllers (those, with their documented gains, are in the
 //! `bekker-baselines` crate); they exist so the simulator can be exercised without an env.
 
-use crate::rover::{NUM_WHEELS, RoverOutputs};
+use crate::physics::rover::{NUM_WHEELS, RoverOutputs};
 
 /// A PI loop on body speed giving the same torque to every wheel, with the integrator clamped
 /// (anti-windup) to the torque limit.

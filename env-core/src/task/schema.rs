@@ -7,7 +7,7 @@
 //! whose unit is not in their name's suffix carry it under `x-unit`. The docs' configuration
 //! reference (`docs/configuration.md`) is rendered from this schema.
 
-use crate::scenario::ScenarioConfig;
+use crate::task::scenario::ScenarioConfig;
 
 /// The scenario config's JSON Schema (draft 2020-12) as a JSON value.
 pub fn scenario_schema() -> serde_json::Value {

@@ -4,7 +4,7 @@
 //! - return: the sum of the rewards, and of each of its terms;
 //! - furthest distance x⁺ (m), energy E⁺ (J), energy per metre E⁺/x⁺ (J/m);
 //! - slip excess: the mean, over the rims' travel, of max(|λ| − |λ_need|, 0) (the slip beyond what
-//!   the terrain needs, see [`crate::traction`]): Σ excess slide / Σ rim travel;
+//!   the terrain needs, see [`crate::physics::traction`]): Σ excess slide / Σ rim travel;
 //! - slip spread: the time mean of the wheels' mean |λᵢ − λ̄| (all three wheels);
 //! - mean slip per wheel (time mean), peak slip per wheel after the start-up ([`STARTUP_S`]; over
 //!   the whole episode when it is shorter);
@@ -15,8 +15,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::reward::{RewardTerms, Slides};
-use crate::rover::NUM_WHEELS;
+use crate::physics::rover::NUM_WHEELS;
+use crate::task::reward::{RewardTerms, Slides};
 
 /// The start-up excluded from the peak slip, s: every controller here starts with a velocity
 /// PID's spin-up from rest, whose transient would otherwise be every wheel's peak.
@@ -196,7 +196,7 @@ impl EpisodeStats {
 mod unset_as_null {
     use serde::{Deserialize, Deserializer, Serialize, Serializer};
 
-    use crate::rover::NUM_WHEELS;
+    use crate::physics::rover::NUM_WHEELS;
 
     pub(super) fn serialize<S: Serializer>(v: &[f64; NUM_WHEELS], s: S) -> Result<S::Ok, S::Error> {
         v.map(|x| x.is_finite().then_some(x)).serialize(s)

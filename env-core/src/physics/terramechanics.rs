@@ -32,10 +32,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result, check_range};
-use crate::fastmath::{self, F64x8};
-use crate::quadrature::GaussLegendre;
-use crate::soil::SoilParams;
-use crate::wheel::Wheel;
+use crate::physics::fastmath::{self, F64x8};
+use crate::physics::quadrature::GaussLegendre;
+use crate::physics::soil::SoilParams;
+use crate::physics::wheel::Wheel;
 
 /// Gauss–Legendre points per segment of the fast path used by the simulator.
 pub const FAST_POINTS: usize = 8;
@@ -308,7 +308,7 @@ impl WongReece {
     ///
     /// The rear σ needs no cosine of its own: the rear node at fraction 1 − a_k maps to the angle
     /// θm + a_k(θ1 − θm), the front node k's, so both share cos θ_k. The sines and cosines are
-    /// the polynomials of [`crate::fastmath`] (error below 1e-13 on [−π/2, π/2]).
+    /// the polynomials of [`crate::physics::fastmath`] (error below 1e-13 on [−π/2, π/2]).
     pub fn forces_and_partials_unchecked(
         &self,
         sinkage_m: f64,
@@ -318,7 +318,7 @@ impl WongReece {
     }
 
     /// The quadrature pass, compiled for the widest vector instructions the CPU has (checked once,
-    /// at construction). Every variant gives the same bits (see [`crate::fastmath`]).
+    /// at construction). Every variant gives the same bits (see [`crate::physics::fastmath`]).
     #[inline]
     fn evaluate<const PARTIALS: bool>(
         &self,
@@ -888,7 +888,7 @@ mod tests {
 
     fn any_model() -> impl Strategy<Value = WongReece> {
         (
-            prop::sample::select(crate::SoilPreset::ALL.to_vec()),
+            prop::sample::select(crate::physics::soil::SoilPreset::ALL.to_vec()),
             prop::bool::ANY,
             0.05f64..=0.5,
             0.05f64..=0.5,
@@ -911,7 +911,7 @@ mod tests {
         if !std::arch::is_x86_feature_detected!("avx2") {
             return;
         }
-        for preset in crate::SoilPreset::ALL {
+        for preset in crate::physics::soil::SoilPreset::ALL {
             let mut soil = preset.params();
             soil.rebound_ratio = 0.9;
             let m = WongReece::fast(Wheel::default(), soil).unwrap();
@@ -929,7 +929,7 @@ mod tests {
 
     #[test]
     fn zero_slip_stiffness_table_matches_the_direct_partial() {
-        for preset in crate::SoilPreset::ALL {
+        for preset in crate::physics::soil::SoilPreset::ALL {
             for n in [1.0, 0.8, 1.3] {
                 for rebound in [0.0, 0.9] {
                     let mut soil = preset.params();

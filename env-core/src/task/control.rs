@@ -12,12 +12,10 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result};
-use crate::observation::VectorSpec;
-use crate::rover::{NUM_WHEELS, RoverConfig, RoverOutputs};
-use crate::terramechanics::WongReece;
-
-/// Number of always-present observation components (the measured part of the observation).
-pub const MEASURED_OBS: usize = 14;
+use crate::physics::rover::{NUM_WHEELS, RoverConfig, RoverOutputs};
+use crate::physics::terramechanics::WongReece;
+pub use crate::task::observation::MEASURED_OBS;
+use crate::task::observation::VectorSpec;
 
 /// The measured part of the env's observation (its first [`MEASURED_OBS`] components), in SI
 /// units, as the observation carries them (sensor noise included, clipped to the spec's bounds).

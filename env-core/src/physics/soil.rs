@@ -17,7 +17,7 @@ use crate::error::{CoreError, Result, check_range};
 /// torques reversed at every 50 ms step the linearly implicit scheme chatters (wheel spins beyond
 /// the motor's no-load speed) from about 12 kPa at a 5 ms step and 4.3 kPa at 20 ms, and with
 /// φ = 55° from 5 kPa at 2.5 ms (measured on flat ground); 3 kPa with φ = 50° runs clean at every
-/// step the soil-grip check ([`crate::rover::RoverConfig::check_soil_spin_stability`]) accepts
+/// step the soil-grip check ([`crate::physics::rover::RoverConfig::check_soil_spin_stability`]) accepts
 /// (1, 1.5, 2.5, 3 and 4 ms measured on the flat, slope, ditch and rough scenarios).
 pub const MAX_COHESION_PA: f64 = 3000.0;
 

@@ -12,7 +12,7 @@
 //! | `arrival` (5) | w_a D / s, once, at the goal | reaching the goal is worth five times its distance's progress: it ranks first |
 //! | `failure` (2) | −w_f (D − x⁺)/s, once, at a tip-over or immobilisation | costs (at w_f ≥ w_p) at least the progress it forfeits, here twice: getting stuck early never pays |
 //! | `energy` (1) | −w_E ΔE⁺ / (m₀ g s) | the step's motor energy per metre at v*, in units of the weight (a cost of transport): the episode's sum is w_E E⁺/(m₀ g s), so at the goal it is the energy per metre of the task |
-//! | `slip_excess` (0.5) | −w_x Σᵢ max(\|λᵢ\| − \|λ_need\|, 0) \|r ω_abs,i\| Δt / (3 s) | the rim's sliding beyond what the terrain needs (metres slid per metre at v*); λ_need from [`crate::traction`] |
+//! | `slip_excess` (0.5) | −w_x Σᵢ max(\|λᵢ\| − \|λ_need\|, 0) \|r ω_abs,i\| Δt / (3 s) | the rim's sliding beyond what the terrain needs (metres slid per metre at v*); λ_need from [`crate::physics::traction`] |
 //! | `slip_spread` (0.5) | −w_s Σᵢ \|λᵢ − λ̄\| \|r ω_abs,i\| Δt / (3 s) | the wheels' disagreement, likewise per rim travel |
 //!
 //! Nothing depends on time itself: reaching the goal sooner is never worse, and driving faster than
@@ -24,9 +24,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::env::EndReason;
-use crate::rover::{NUM_WHEELS, WheelOutput};
-use crate::scenario::RewardConfig;
+use crate::physics::rover::{NUM_WHEELS, WheelOutput};
+use crate::task::episode::EndReason;
+use crate::task::scenario::RewardConfig;
 
 /// The reward's terms; they add up to the reward.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

@@ -10,8 +10,8 @@ use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{CoreError, Result, check_range};
-use crate::rover::{MAX_PHYSICS_DT_S, RoverConfig};
-use crate::terrain::{Terrain, TerrainConfig, TerrainFamily};
+use crate::physics::rover::{MAX_PHYSICS_DT_S, RoverConfig};
+use crate::physics::terrain::{Terrain, TerrainConfig, TerrainFamily};
 
 /// The paper's commanded speed, 200 m/h, in m/s.
 pub const PAPER_SPEED_M_S: f64 = 200.0 / 3600.0;
@@ -431,14 +431,14 @@ impl ScenarioConfig {
             soils.push(patch.soil.resolve(&format!("terrain.patches[{i}].soil"))?);
         }
         // The base soil must carry the rover at rest before its grip is weighed.
-        let model = crate::terramechanics::WongReece::new(
+        let model = crate::physics::terramechanics::WongReece::new(
             self.rover.wheel,
             soils[0],
             self.rover.quadrature_points,
         )?;
-        let load_n =
-            self.rover.side_mass_kg() * self.rover.gravity_m_s2 / crate::rover::NUM_WHEELS as f64;
-        crate::rover::static_sinkage(&model, load_n)?;
+        let load_n = self.rover.side_mass_kg() * self.rover.gravity_m_s2
+            / crate::physics::rover::NUM_WHEELS as f64;
+        crate::physics::rover::static_sinkage(&model, load_n)?;
         self.rover
             .check_soil_spin_stability("rover", &soils, c.physics_dt_s)?;
         self.check_reward_scale()?;
@@ -598,7 +598,8 @@ impl ScenarioConfig {
     /// Builds one drawn scenario the way a reset does: its terrain and the rover placed at rest on
     /// it. (The reset's traction tables only fail on a load the rover build has already refused.)
     fn build_draw(cfg: &Self, terrain: Terrain) -> Result<()> {
-        crate::rover::Rover::new(cfg.rover, std::sync::Arc::new(terrain), cfg.start_x_m).map(|_| ())
+        crate::physics::rover::Rover::new(cfg.rover, std::sync::Arc::new(terrain), cfg.start_x_m)
+            .map(|_| ())
     }
 
     /// The randomisation box is feasible: its lower and upper ends (every range at its lower, then

@@ -42,8 +42,8 @@ use rayon::prelude::*;
 
 use crate::env::{Env, StepInfo};
 use crate::error::{CoreError, Result};
-use crate::rover::NUM_WHEELS;
-use crate::vec_env::{AutoresetMode, SubEnvOut, VecEnv, step_sub_env};
+use crate::physics::rover::NUM_WHEELS;
+use crate::vec::{AutoresetMode, SubEnvOut, VecEnv, step_sub_env};
 
 /// A sub-env with its action and the buffers its asynchronous step writes into.
 #[derive(Debug)]

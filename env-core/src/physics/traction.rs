@@ -34,8 +34,8 @@
 //! the slip grid (well under a microsecond) and allocates nothing.
 
 use crate::error::{CoreError, Result};
-use crate::rover::{NUM_WHEELS, WheelOutput};
-use crate::terramechanics::WongReece;
+use crate::physics::rover::{NUM_WHEELS, WheelOutput};
+use crate::physics::terramechanics::WongReece;
 
 /// Number of slips in a [`TractionTable`].
 pub const TABLE_SLIPS: usize = 38;
@@ -198,8 +198,8 @@ pub fn needed_slip(tables: &[TractionTable], wheels: &[WheelOutput; NUM_WHEELS])
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::soil::SoilPreset;
-    use crate::wheel::Wheel;
+    use crate::physics::soil::SoilPreset;
+    use crate::physics::wheel::Wheel;
 
     fn model() -> WongReece {
         WongReece::fast(Wheel::default(), SoilPreset::LunarNominal.params()).unwrap()

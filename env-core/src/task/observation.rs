@@ -31,8 +31,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::MEASURED_OBS;
-use crate::scenario::{ActionMode, ScenarioConfig};
+use crate::task::scenario::{ActionMode, ScenarioConfig};
+
+/// Number of always-present observation components (the measured part of the observation, which
+/// [`crate::task::control::Measurements`] parses).
+pub const MEASURED_OBS: usize = 14;
 
 /// The largest observation: the measured part plus every privileged term.
 pub const MAX_OBS: usize = MEASURED_OBS + 4 * 3 + 3;
@@ -366,7 +369,7 @@ mod tests {
         assert!((c.low - lo).abs() < 1e-12 && (c.high - hi).abs() < 1e-12);
         // A fixed command gets ±25% about its value.
         let flat = observation_spec(&ScenarioConfig::builtin("flat").unwrap());
-        let v = crate::scenario::PAPER_SPEED_M_S;
+        let v = crate::task::scenario::PAPER_SPEED_M_S;
         let c = &flat.components[13];
         assert!((c.low - 0.75 * v).abs() < 1e-12 && (c.high - 1.25 * v).abs() < 1e-12);
     }

@@ -1,0 +1,321 @@
+//! The wheel–soil contact law of one contact (Wong–Reece forward/backward blend, normal damping,
+//! unloading, wall extension) and its partials, and the generalised forces of every contact.
+
+use super::kinematics::{Kinematics, ger_sparse};
+use super::state::{ContactKey, Pose, Stiffnesses, WheelOutput};
+use super::{
+    BOGIE_LIMIT_DAMPING_NMS_RAD, BOGIE_LIMIT_STIFFNESS_NM_RAD, IBETA, IOMEGA, ITHETA, Mat7,
+    NUM_WHEELS, Rover, Vec2, Vec7,
+};
+use crate::physics::terrain::{MAX_CONTACTS, WheelContact};
+use crate::physics::terramechanics::WongReece;
+
+/// Contact wrench in the contact frame and its partials, for one contact.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct ContactWrench {
+    pub(super) normal_n: f64,
+    pub(super) tangential_n: f64,
+    /// Soil torque, positive opposing forward spin.
+    pub(super) torque_nm: f64,
+    pub(super) slip: f64,
+    pub(super) entry_angle_rad: f64,
+    /// The damping is unloading the contact (0 < N < W): DP and T scale with N.
+    pub(super) unloading: bool,
+    /// The normal damping coefficient c = 2ζ√(k m_eff) of this contact, N·s/m.
+    pub(super) damping_ns_m: f64,
+}
+
+/// Partial derivatives of a [`ContactWrench`]'s normal force, tangential force and torque with
+/// respect to [penetration z, axle speed along the tangent v_t, rim speed r ω_abs].
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct WrenchPartials {
+    pub(super) normal: [f64; 3],
+    pub(super) tangential: [f64; 3],
+    pub(super) torque: [f64; 3],
+}
+
+impl Rover {
+    /// The contact law of one contact: the wrench at penetration `z`, axle speed along the tangent
+    /// `v_t`, rim speed `r ω_abs` and normal speed `v_n` (see the module docs), and, if
+    /// `PARTIALS`, its partial derivatives with respect to z, v_t and r ω_abs (at fixed v_n and
+    /// fixed damping coefficient), from the analytic partials of the Wong–Reece quadrature by the
+    /// chain rule through the slip, the forward/backward blend and the unloading. Also returns the
+    /// contact stiffness k = ∂W/∂z at zero slip
+    /// ([`WongReece::zero_slip_stiffness`]) that the damping and the wall extension used: the
+    /// given `stiffness`, or if `None` this penetration's.
+    pub(super) fn contact_law<const PARTIALS: bool>(
+        &self,
+        model: &WongReece,
+        z: f64,
+        v_t: f64,
+        rim_speed: f64,
+        v_n: f64,
+        stiffness: Option<f64>,
+    ) -> (ContactWrench, WrenchPartials, f64) {
+        let eps = self.config.slip_velocity_epsilon_m_s;
+        let r = self.config.wheel.radius_m;
+        let den = rim_speed.abs().max(v_t.abs()).max(eps);
+        let raw_slip = (rim_speed - v_t) / den;
+        let slip_fwd = raw_slip.clamp(-1.0, 1.0);
+        // ∂λ/∂(r ω) and ∂λ/∂v_t of λ = (rω − v_t)/max(|rω|, |v_t|, ε), zero where clamped.
+        let (dslip_drim, dslip_dvt) = if !PARTIALS || raw_slip.abs() > 1.0 {
+            (0.0, 0.0)
+        } else if den == rim_speed.abs() && den > eps {
+            ((1.0 - raw_slip * rim_speed.signum()) / den, -1.0 / den)
+        } else if den == v_t.abs() && den > eps {
+            (1.0 / den, (-1.0 - raw_slip * v_t.signum()) / den)
+        } else {
+            (1.0 / den, -1.0 / den)
+        };
+        let z_eval = z.min(r);
+        // Each Wong–Reece evaluation as (W, DP, T) and its (∂/∂z, ∂/∂λ) pairs.
+        let eval = |slip: f64| {
+            if PARTIALS {
+                let (f, p) = model.forces_and_partials_unchecked(z_eval, slip);
+                (
+                    [f.normal_force_n, f.drawbar_pull_n, f.soil_torque_nm],
+                    [
+                        [p.normal_force_dz, p.normal_force_dslip],
+                        [p.drawbar_pull_dz, p.drawbar_pull_dslip],
+                        [p.soil_torque_dz, p.soil_torque_dslip],
+                    ],
+                    f.entry_angle_rad,
+                )
+            } else {
+                let f = model.forces_unchecked(z_eval, slip);
+                (
+                    [f.normal_force_n, f.drawbar_pull_n, f.soil_torque_nm],
+                    [[0.0; 2]; 3],
+                    f.entry_angle_rad,
+                )
+            }
+        };
+        // The wrench (W, DP, T) and its partials per [z, v_t, rim].
+        let mut wrench = [0.0; 3];
+        let mut d = [[0.0; 3]; 3];
+        let fwd_entry;
+        // Adds `weight` × the forward contact at λ (sign +1) or the mirrored one at −λ, whose DP
+        // and T are negated (sign −1), and the same share of its partials.
+        let add = |wrench: &mut [f64; 3],
+                   d: &mut [[f64; 3]; 3],
+                   (f, p, _): &([f64; 3], [[f64; 2]; 3], f64),
+                   sign: f64,
+                   weight: f64| {
+            for q in 0..3 {
+                let k = weight * if q == 0 { 1.0 } else { sign };
+                wrench[q] += k * f[q];
+                let dslip = k * sign * p[q][1];
+                d[q][0] += k * p[q][0];
+                d[q][1] += dslip * dslip_dvt;
+                d[q][2] += dslip * dslip_drim;
+            }
+        };
+        if v_t.abs() < eps {
+            // Blend with the mirrored (backward-rolling) contact: at rest the average is symmetric.
+            let weight = 0.5 + 0.5 * v_t / eps;
+            let fwd = eval(slip_fwd);
+            let bwd = eval(-slip_fwd);
+            fwd_entry = fwd.2;
+            add(&mut wrench, &mut d, &fwd, 1.0, weight);
+            add(&mut wrench, &mut d, &bwd, -1.0, 1.0 - weight);
+            // ∂weight/∂v_t = 1/(2ε) times (forward − mirrored).
+            for (q, dq) in d.iter_mut().enumerate() {
+                let flip = if q == 0 { 1.0 } else { -1.0 };
+                dq[1] += 0.5 / eps * (fwd.0[q] - flip * bwd.0[q]);
+            }
+        } else if v_t < 0.0 {
+            let bwd = eval(-slip_fwd);
+            fwd_entry = bwd.2;
+            add(&mut wrench, &mut d, &bwd, -1.0, 1.0);
+        } else {
+            let fwd = eval(slip_fwd);
+            fwd_entry = fwd.2;
+            add(&mut wrench, &mut d, &fwd, 1.0, 1.0);
+        }
+        let stiffness = stiffness.unwrap_or_else(|| model.zero_slip_stiffness(z_eval));
+        let [mut w, dp, t] = wrench;
+        if z > r {
+            // Beyond z = r the forces are those at r (no z-dependence) and W continues linearly.
+            w += stiffness * (z - r);
+            d[0][0] = stiffness;
+            d[1][0] = 0.0;
+            d[2][0] = 0.0;
+        }
+        let m_eff = self.config.side_mass_kg() / NUM_WHEELS as f64;
+        let damping = 2.0 * self.config.contact_damping_ratio * (stiffness.max(0.0) * m_eff).sqrt();
+        let normal = (w - damping * v_n).max(0.0);
+        // A wheel lifting off faster than the damping allows unloads the soil: the shear stresses
+        // (DP and T) fall with the normal force instead of acting with no load.
+        let unload = if w > 0.0 { (normal / w).min(1.0) } else { 0.0 };
+        let unloading = normal > 0.0 && unload < 1.0;
+        let mut partials = WrenchPartials::default();
+        if PARTIALS {
+            let [dw_all, dtan_all, dtq_all] = d;
+            for x in 0..3 {
+                let dw = dw_all[x];
+                let dnormal = if normal > 0.0 { dw } else { 0.0 };
+                // unload = N/W = 1 − c vₙ/W while unloading: ∂unload = c vₙ ∂W / W².
+                let dunload = if unloading {
+                    damping * v_n * dw / (w * w)
+                } else {
+                    0.0
+                };
+                partials.normal[x] = dnormal;
+                partials.tangential[x] = dtan_all[x] * unload + dp * dunload;
+                partials.torque[x] = dtq_all[x] * unload + t * dunload;
+            }
+        }
+        let wrench = ContactWrench {
+            normal_n: normal,
+            tangential_n: dp * unload,
+            torque_nm: t * unload,
+            slip: slip_fwd,
+            entry_angle_rad: fwd_entry,
+            unloading,
+            damping_ns_m: damping,
+        };
+        (wrench, partials, stiffness)
+    }
+
+    /// Generalised forces Q(q, v) and, if `jac` is given, their stiff partials D = ∂Q/∂v and
+    /// K = ∂Q/∂q. Also returns the per-wheel outputs and the contact stiffnesses ∂W/∂z used:
+    /// those of `known_stiffness` where given (a reused evaluation), else evaluated.
+    pub(super) fn forces(
+        &self,
+        kin: &Kinematics,
+        pose: &Pose,
+        v: &Vec7,
+        u: &[f64; NUM_WHEELS],
+        mut jac: Option<(&mut Mat7, &mut Mat7)>,
+        known_stiffness: Option<&Stiffnesses>,
+    ) -> (Vec7, [WheelOutput; NUM_WHEELS], Stiffnesses, ContactKey) {
+        let mut stiffnesses = [[0.0; MAX_CONTACTS]; NUM_WHEELS];
+        let mut key = ContactKey::default();
+        let c = &self.config;
+        let g = c.gravity_m_s2;
+        let r = c.wheel.radius_m;
+        let mut q = Vec7::zeros();
+        // Gravity and the velocity-product terms −m Jᵀ (J̇ v) of every point mass.
+        let wheel_mass = c.wheel_mass_kg;
+        for (point, mass) in [
+            (&kin.main_com, self.geometry.main_mass),
+            (&kin.bogie_com, self.geometry.bogie_mass),
+            (&kin.axles[0], wheel_mass),
+            (&kin.axles[1], wheel_mass),
+            (&kin.axles[2], wheel_mass),
+        ] {
+            point.add_force(Vec2::new(0.0, -mass * g) - mass * point.jdot_v, &mut q);
+        }
+        // Bogie end stop.
+        let limit = c.bogie_angle_limit_deg.to_radians();
+        let excess = pose.bogie_rad - pose.bogie_rad.clamp(-limit, limit);
+        let stop =
+            -(BOGIE_LIMIT_STIFFNESS_NM_RAD * excess + BOGIE_LIMIT_DAMPING_NMS_RAD * v[IBETA]);
+        // The stop only pushes back into range; leaving it fast must not pull (no adhesion).
+        if excess != 0.0 && stop * excess < 0.0 {
+            q[IBETA] += stop;
+            if let Some((d, k)) = jac.as_mut() {
+                d[(IBETA, IBETA)] -= BOGIE_LIMIT_DAMPING_NMS_RAD;
+                k[(IBETA, IBETA)] -= BOGIE_LIMIT_STIFFNESS_NM_RAD;
+            }
+        }
+        let mut outputs = [WheelOutput::default(); NUM_WHEELS];
+        for (i, axle) in kin.axles.iter().enumerate() {
+            let omega = IOMEGA + i;
+            q[omega] += u[i];
+            // Rate of the link carrying the wheel, and its column(s).
+            let link_rate = if i == 0 {
+                v[ITHETA]
+            } else {
+                v[ITHETA] + v[IBETA]
+            };
+            let spin_abs = v[omega] - link_rate;
+            // d(spin_abs)/dv as a row.
+            let mut spin_row = Vec7::zeros();
+            spin_row[omega] = 1.0;
+            spin_row[ITHETA] = -1.0;
+            if i > 0 {
+                spin_row[IBETA] = -1.0;
+            }
+            let v_axle = axle.velocity(v);
+            let mut contacts = [WheelContact::default(); MAX_CONTACTS];
+            let n_contacts =
+                self.terrain
+                    .wheel_contacts(axle.pos_w.x, axle.pos_w.y, r, &mut contacts);
+            let out = &mut outputs[i];
+            out.contacts = n_contacts;
+            out.motor_torque_nm = u[i];
+            out.spin_rate_rad_s = v[omega];
+            out.absolute_spin_rate_rad_s = spin_abs;
+            for (k, contact) in contacts[..n_contacts].iter().enumerate() {
+                let model = &self.models[contact.soil_index.min(self.models.len() - 1)];
+                let n = Vec2::new(contact.normal_w[0], contact.normal_w[1]);
+                let t = Vec2::new(contact.tangent_w[0], contact.tangent_w[1]);
+                let z = contact.penetration_m;
+                let (v_t, v_n) = (t.dot(&v_axle), n.dot(&v_axle));
+                let rim = r * spin_abs;
+                let known = known_stiffness.map(|known| known[i][k]);
+                let (w, dw, stiffness) = if jac.is_some() {
+                    self.contact_law::<true>(model, z, v_t, rim, v_n, known)
+                } else {
+                    self.contact_law::<false>(model, z, v_t, rim, v_n, known)
+                };
+                stiffnesses[i][k] = stiffness;
+                key.soils[i][k] = contact.soil_index;
+                key.normal_x[i][k] = n.x;
+                axle.add_force(w.normal_n * n + w.tangential_n * t, &mut q);
+                // Soil torque T (opposing forward spin) acts on the wheel body, whose forward spin
+                // is spin_abs: Q += −T ∂(spin_abs)/∂v.
+                q -= w.torque_nm * spin_row;
+                if k == 0 {
+                    out.slip = w.slip;
+                    out.sinkage_m = z;
+                    out.entry_angle_rad = w.entry_angle_rad;
+                    out.contact_angle_rad = -n.x.atan2(n.y);
+                    out.tangential_speed_m_s = v_t;
+                    out.soil_index = contact.soil_index;
+                }
+                out.normal_load_n += w.normal_n;
+                out.drawbar_pull_n += w.tangential_n;
+                out.soil_torque_nm += w.torque_nm;
+                if let Some((d, kq)) = jac.as_mut() {
+                    // The damping acts on the normal force only while the contact carries load.
+                    let damping = if w.normal_n > 0.0 {
+                        w.damping_ns_m
+                    } else {
+                        0.0
+                    };
+                    let row_t = axle.row(t);
+                    let row_n = axle.row(n);
+                    // (∂/∂z, ∂/∂v_t, ∂/∂rim) of the normal force, tangential force and torque.
+                    let (pn, pt, pq) = (dw.normal, dw.tangential, dw.torque);
+                    // ∂(wrench)/∂v as rows, then Q = A·wrench with A = [Jᵀn, Jᵀt, −spin_row].
+                    let dn_dv = pn[1] * row_t + pn[2] * r * spin_row - damping * row_n;
+                    // While unloading, DP and T scale with N = W − c vₙ: ∂/∂vₙ = −(DP, T) c / N.
+                    let (dtan_dvn, dtq_dvn) = if w.unloading {
+                        (
+                            -w.tangential_n * damping / w.normal_n,
+                            -w.torque_nm * damping / w.normal_n,
+                        )
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    let dt_dv = pt[1] * row_t + pt[2] * r * spin_row + dtan_dvn * row_n;
+                    let dtq_dv = pq[1] * row_t + pq[2] * r * spin_row + dtq_dvn * row_n;
+                    // D += Jᵀn ∂N/∂v + Jᵀt ∂DP/∂v − spin_row ∂T/∂v (rank-one updates in place).
+                    let spin = Some(IOMEGA + i);
+                    ger_sparse(d, 1.0, &row_n, &dn_dv, spin);
+                    ger_sparse(d, 1.0, &row_t, &dt_dv, spin);
+                    ger_sparse(d, -1.0, &spin_row, &dtq_dv, spin);
+                    // Penetration falls as the axle moves along n: ∂z/∂q = −nᵀJ.
+                    let dq_dz = row_n * pn[0] + row_t * pt[0] - spin_row * pq[0];
+                    ger_sparse(kq, -1.0, &dq_dz, &row_n, spin);
+                }
+            }
+        }
+        for (count, out) in key.counts.iter_mut().zip(&outputs) {
+            *count = out.contacts;
+        }
+        (q, outputs, stiffnesses, key)
+    }
+}

@@ -1,0 +1,186 @@
+//! The linearly implicit Euler step (see the module docs of [`crate::physics::rover`]) and the
+//! outputs evaluated from a state.
+
+use super::state::{JacobianCache, Pose, RoverOutputs, RoverState, WheelOutput};
+use super::{
+    IBETA, IOMEGA, ITHETA, IX, IZ, Mat7, NUM_DOF, NUM_WHEELS, RUNAWAY_SPEED, Rover,
+    SPIN_RUNAWAY_FACTOR, Vec7,
+};
+use crate::error::{CoreError, Result};
+
+impl Rover {
+    /// One step of the linearly implicit Euler scheme (see the module docs) from the current
+    /// state under the clamped torques `u`; on success it stores the new state, its outputs and
+    /// the partials used, on an error it changes nothing. (It writes them in place at the end
+    /// rather than returning them: they are ≈ 1.8 KB, and their copies cost a few per cent of a
+    /// step.)
+    pub(super) fn integrate(&mut self, u: &[f64; NUM_WHEELS], h: f64) -> Result<()> {
+        let s = &self.state;
+        let v = Vec7::from_column_slice(&s.velocity);
+        let kin = self.kinematics(&s.pose, &v);
+        let fresh = || {
+            let mut d = Mat7::zeros();
+            let mut k = Mat7::zeros();
+            let (q, outputs, stiffness, contacts) =
+                self.forces(&kin, &s.pose, &v, u, Some((&mut d, &mut k)), None);
+            let cache = JacobianCache {
+                damping: d,
+                stiffness: k,
+                normal_stiffness: stiffness,
+                contacts,
+                age: 1,
+            };
+            (q, outputs, cache)
+        };
+        // The last evaluation's partials while they may be reused and its contacts still hold,
+        // else fresh ones (stored at the end, on success; a reuse only ages the stored ones).
+        let mut reused = None;
+        if let Some(c) = self
+            .jacobian
+            .as_ref()
+            .filter(|c| c.age < self.config.jacobian_interval)
+        {
+            let (q, outputs, _, contacts) =
+                self.forces(&kin, &s.pose, &v, u, None, Some(&c.normal_stiffness));
+            if contacts.matches(&c.contacts) {
+                reused = Some((q, outputs, c));
+            }
+        }
+        let mut fresh_cache = None;
+        let (q, wheel_outputs, cache) = match reused {
+            Some(r) => r,
+            None => {
+                let (q, outputs, cache) = fresh();
+                (q, outputs, &*fresh_cache.insert(cache))
+            }
+        };
+        let (d, k) = (&cache.damping, &cache.stiffness);
+        let mass = self.mass_matrix(&kin);
+        let mut system = mass - h * d - (h * h) * k;
+        let mut rhs = h * (q + h * (k * v));
+        for i in 0..NUM_WHEELS {
+            if self.brakes[i] {
+                let row = IOMEGA + i;
+                system.row_mut(row).fill(0.0);
+                system[(row, row)] = 1.0;
+                rhs[row] = -v[row];
+            }
+        }
+        let diverged = |reason: String| CoreError::Diverged {
+            time_s: s.time_s,
+            reason,
+        };
+        let dv = system
+            .lu()
+            .solve(&rhs)
+            .ok_or_else(|| diverged("singular implicit system".into()))?;
+        let v_new = v + dv;
+        if let Some(i) = v_new
+            .iter()
+            .position(|x| !x.is_finite() || x.abs() > RUNAWAY_SPEED)
+        {
+            return Err(diverged(format!("velocity component {i} = {}", v_new[i])));
+        }
+        // No motor spins a wheel beyond its no-load speed ω0, and the soil rolls it at most at the
+        // speed of its axle over the ground (plus the turning of the link that carries it); a
+        // wheel spinning SPIN_RUNAWAY_FACTOR times faster than both is the integrator making
+        // energy (wheels chattering, then flinging the rover), not a motion of the rover.
+        let w0 = self.config.motor_no_load_speed_rad_s;
+        let r = self.config.wheel.radius_m;
+        for (i, axle) in kin.axles.iter().enumerate() {
+            let link_rate = if i == 0 {
+                v_new[ITHETA]
+            } else {
+                v_new[ITHETA] + v_new[IBETA]
+            };
+            let spin = v_new[IOMEGA + i];
+            let bound =
+                SPIN_RUNAWAY_FACTOR * (w0 + axle.velocity(&v_new).norm() / r + link_rate.abs());
+            if spin.abs() > bound {
+                return Err(diverged(format!(
+                    "wheel {i} spins at {spin:.4} rad/s, more than {SPIN_RUNAWAY_FACTOR} × \
+                     (the motor's no-load speed {w0} rad/s + its axle's rolling rate + its \
+                     link's rate) = {bound:.4} rad/s: the step is unstable for this \
+                     configuration (a shorter control.physics_dt_s, a larger \
+                     rover.wheel_spin_inertia_kg_m2 or a less cohesive soil may help)"
+                )));
+            }
+        }
+        let pose = Pose {
+            x_m: s.pose.x_m + h * v_new[IX],
+            z_m: s.pose.z_m + h * v_new[IZ],
+            pitch_rad: s.pose.pitch_rad + h * v_new[ITHETA],
+            bogie_rad: s.pose.bogie_rad + h * v_new[IBETA],
+        };
+        let mut energy = s.energy;
+        for i in 0..NUM_WHEELS {
+            let power = u[i] * v_new[IOMEGA + i];
+            energy.positive_j += h * power.max(0.0);
+            energy.absolute_j += h * power.abs();
+            energy.net_j += h * power;
+        }
+        let mut velocity = [0.0; NUM_DOF];
+        velocity.copy_from_slice(v_new.as_slice());
+        let state = RoverState {
+            pose,
+            velocity,
+            time_s: s.time_s + h,
+            energy,
+        };
+        self.outputs = self.body_outputs(&state, wheel_outputs);
+        self.state = state;
+        match (fresh_cache, &mut self.jacobian) {
+            (Some(fresh), jacobian) => *jacobian = Some(fresh),
+            (None, Some(reused)) => reused.age += 1,
+            // Only stored partials are reused: there is nothing to age.
+            (None, None) => {}
+        }
+        Ok(())
+    }
+
+    pub(super) fn body_outputs(
+        &self,
+        state: &RoverState,
+        wheels: [WheelOutput; NUM_WHEELS],
+    ) -> RoverOutputs {
+        let v = &state.velocity;
+        let pitch = state.pose.pitch_rad;
+        RoverOutputs {
+            wheels,
+            body_speed_m_s: v[IX] * pitch.cos() + v[IZ] * pitch.sin(),
+            body_velocity_w: [v[IX], v[IZ]],
+            pitch_rad: pitch,
+            pitch_rate_rad_s: v[ITHETA],
+            bogie_rad: state.pose.bogie_rad,
+        }
+    }
+
+    /// Outputs at the current state with zero torque (used after a reset or a state change).
+    pub(super) fn evaluate_outputs(&self) -> RoverOutputs {
+        self.evaluate_outputs_with(&[0.0; NUM_WHEELS])
+    }
+
+    pub(super) fn evaluate_outputs_with(&self, u: &[f64; NUM_WHEELS]) -> RoverOutputs {
+        let v = Vec7::from_column_slice(&self.state.velocity);
+        let kin = self.kinematics(&self.state.pose, &v);
+        // With the last step's stiffnesses while its contact sets still hold (they only set the
+        // contact damping); if a wheel's contacts have changed, evaluate them.
+        let known = self.jacobian.map(|c| c.normal_stiffness);
+        let (_, mut wheels, _, contacts) =
+            self.forces(&kin, &self.state.pose, &v, u, None, known.as_ref());
+        if let Some(c) = self.jacobian
+            && !contacts.matches(&c.contacts)
+        {
+            wheels = self.forces(&kin, &self.state.pose, &v, u, None, None).1;
+        }
+        self.body_outputs(&self.state, wheels)
+    }
+
+    /// Re-evaluates the outputs at the current state (one force evaluation, no partials), keeping
+    /// the last step's motor torques, so every output describes the same instant. The env calls
+    /// it once per env step, after the substeps.
+    pub fn refresh_outputs(&mut self) {
+        let u = self.outputs.wheels.map(|w| w.motor_torque_nm);
+        self.outputs = self.evaluate_outputs_with(&u);
+    }
+}

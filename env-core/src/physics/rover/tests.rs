@@ -1,0 +1,180 @@
+//! Unit tests of the module (they reach its private items).
+
+use super::kinematics::{BODY, ger_sparse};
+use super::*;
+use crate::physics::terrain::TerrainConfig;
+
+fn rover_on(json: &str) -> Rover {
+    let cfg: TerrainConfig = serde_json::from_str(json).unwrap();
+    Rover::new(RoverConfig::default(), Arc::new(cfg.build(0).unwrap()), 0.0).unwrap()
+}
+
+/// D = ∂Q/∂v of the implicit system against a central finite difference of Q in v, at states
+/// that exercise driving, braking, the |v_t| < v_eps blend, backward rolling and two contacts.
+#[test]
+fn velocity_jacobian_matches_finite_differences() {
+    let flat = r#"{"profile": {"family": "flat"}}"#;
+    let ditch = r#"{"profile": {"family": "ditch", "start_m": 0.3, "depth_m": 0.1,
+        "top_width_m": 0.6, "wall_angle_deg": 60}}"#;
+    let states: [(&str, [f64; 7]); 5] = [
+        // (vₙ = 0 is the kink of the no-adhesion unloading: the states press in or lift off.)
+        (flat, [0.05, -0.001, 0.0, 0.0, 0.6, 0.6, 0.6]), // driving, slip ≈ 0.3
+        (flat, [0.05, 0.0005, 0.0, 0.0, 0.2, 0.2, 0.2]), // braking, lifting off
+        (flat, [0.0004, -0.001, 0.0, 0.0, 0.0, 0.0, 0.0]), // inside the blend
+        (flat, [-0.05, -0.001, 0.01, 0.0, -0.6, -0.5, -0.6]), // backward
+        (ditch, [0.03, -0.001, 0.0, 0.0, 1.0, 0.5, 0.5]), // front wheel against a wall
+    ];
+    for (k, (terrain, vel)) in states.iter().enumerate() {
+        let mut rover = rover_on(terrain);
+        if k == 4 {
+            // Put the front wheel into the ditch corner.
+            let mut s = *rover.state();
+            s.pose.x_m = 0.3 + 0.6 - 0.5 - 0.1;
+            s.pose.z_m -= 0.09;
+            rover.set_state(s).unwrap();
+        }
+        let pose = rover.state().pose;
+        let v = Vec7::from_column_slice(vel);
+        let u = [1.0, 1.0, 1.0];
+        let kin = rover.kinematics(&pose, &v);
+        let (mut d, mut kq) = (Mat7::zeros(), Mat7::zeros());
+        let (_, _, stiffness, _) = rover.forces(&kin, &pose, &v, &u, Some((&mut d, &mut kq)), None);
+        // D holds the contact damping coefficient 2ζ√(k m_eff) fixed (k = ∂W/∂z of the base
+        // evaluation), so the differences do too.
+        let q_at = |v: &Vec7| {
+            let kin = rover.kinematics(&pose, v);
+            rover.forces(&kin, &pose, v, &u, None, Some(&stiffness)).0
+        };
+        // The velocity-product terms are not part of D (they are explicit): remove them by
+        // differencing with the J̇v part evaluated at the base velocity.
+        for j in 0..NUM_DOF {
+            let h = 1e-7;
+            let mut vp = v;
+            let mut vm = v;
+            vp[j] += h;
+            vm[j] -= h;
+            let col = (q_at(&vp) - q_at(&vm)) / (2.0 * h);
+            // Subtract ∂(−m Jᵀ J̇ v)/∂v, which D leaves out on purpose (not stiff).
+            let gyro = |v: &Vec7| {
+                let kin = rover.kinematics(&pose, v);
+                let mut g = Vec7::zeros();
+                let c = &rover.config;
+                for (point, mass) in [
+                    (&kin.main_com, rover.geometry.main_mass),
+                    (&kin.bogie_com, rover.geometry.bogie_mass),
+                    (&kin.axles[0], c.wheel_mass_kg),
+                    (&kin.axles[1], c.wheel_mass_kg),
+                    (&kin.axles[2], c.wheel_mass_kg),
+                ] {
+                    point.add_force(-mass * point.jdot_v, &mut g);
+                }
+                g
+            };
+            let col = col - (gyro(&vp) - gyro(&vm)) / (2.0 * h);
+            let scale = d.column(j).norm().max(col.norm()).max(1e-3);
+            let err = (d.column(j) - col).norm() / scale;
+            assert!(err < 1e-3, "state {k}, column {j}: relative error {err}");
+        }
+    }
+}
+
+/// The sparse rank-one update gives nalgebra's `ger` bit for bit when x and y vanish outside
+/// the support (the same products and sums; the skipped ones would add zeros).
+#[test]
+fn sparse_rank_one_update_matches_nalgebra_bit_for_bit() {
+    let mut seed = 0x2545_F491_4F6C_DD1D_u64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 200.0 - 100.0
+    };
+    for wheel in 0..=NUM_WHEELS {
+        // A contact of each wheel, then a mass point (no spin).
+        let spin = (wheel < NUM_WHEELS).then_some(IOMEGA + wheel);
+        let support: Vec<usize> = (0..BODY).chain(spin).collect();
+        for _ in 0..200 {
+            let mut base = Mat7::zeros();
+            base.iter_mut().for_each(|m| *m = next());
+            let (mut x, mut y) = (Vec7::zeros(), Vec7::zeros());
+            for &i in &support {
+                x[i] = next();
+                y[i] = next();
+            }
+            let alpha = next();
+            let mut dense = base;
+            dense.ger(alpha, &x, &y, 1.0);
+            let mut sparse = base;
+            ger_sparse(&mut sparse, alpha, &x, &y, spin);
+            let bits = |m: &Mat7| m.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&dense), bits(&sparse), "wheel {wheel}");
+        }
+    }
+}
+
+/// The contact law's analytic partials in z, v_t and r ω against central differences of the
+/// law itself (damping coefficient fixed), in each of its regimes, away from their kinks.
+#[test]
+fn contact_partials_match_central_differences() {
+    let rover = rover_on(r#"{"profile": {"family": "flat"}}"#);
+    let model = &rover.models[0];
+    let r = rover.config.wheel.radius_m;
+    let eps = rover.config.slip_velocity_epsilon_m_s;
+    let k = model.zero_slip_stiffness(0.01);
+    // (z, v_t, r ω, v_n)
+    let states = [
+        (0.010, 0.05, 0.07, 0.0),       // driving
+        (0.010, 0.05, 0.03, 0.0),       // braking
+        (0.010, 0.0004, 0.0002, 0.0),   // inside the blend, at rest
+        (0.010, -0.0003, 0.03, 0.0),    // inside the blend, spinning
+        (0.010, -0.05, -0.06, 0.0),     // backwards
+        (0.012, 0.05, 0.07, 0.004),     // lifting off: unloading
+        (1.05 * r, 0.05, 0.07, -0.001), // beyond z = r (a wall)
+        (0.008, 0.02, -0.01, 0.0),      // spinning against the motion (slip clamped)
+    ];
+    for (n, &(z, vt, rim, vn)) in states.iter().enumerate() {
+        let (w, p, _) = rover.contact_law::<true>(model, z, vt, rim, vn, Some(k));
+        let at = |z: f64, vt: f64, rim: f64| {
+            let (w, _, _) = rover.contact_law::<false>(model, z, vt, rim, vn, Some(k));
+            [w.normal_n, w.tangential_n, w.torque_nm / r]
+        };
+        let size = w.normal_n.abs() + w.tangential_n.abs() + w.torque_nm.abs() / r;
+        let speed = vt.abs().max(rim.abs()).max(eps);
+        let (hz, hv) = (1e-7 * r, 1e-6 * speed);
+        for (x, (h, scale)) in [
+            (hz, size / z.min(r)),
+            (hv, size / speed),
+            (hv, size / speed),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let shift = |d: f64| match x {
+                0 => at(z + d, vt, rim),
+                1 => at(z, vt + d, rim),
+                _ => at(z, vt, rim + d),
+            };
+            let (plus, minus) = (shift(h), shift(-h));
+            let analytic = [p.normal[x], p.tangential[x], p.torque[x] / r];
+            for q in 0..3 {
+                let numeric = (plus[q] - minus[q]) / (2.0 * h);
+                assert!(
+                    (analytic[q] - numeric).abs() <= 1e-5 * scale + 1e-5 * numeric.abs(),
+                    "state {n}, variable {x}, output {q}: {} vs {numeric}",
+                    analytic[q]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn set_state_rejects_a_non_finite_energy_and_torque_bounds_reject_a_bad_wheel() {
+    let mut rover = rover_on(r#"{"profile": {"family": "flat"}}"#);
+    let mut s = *rover.state();
+    s.energy.positive_j = f64::NAN;
+    assert!(rover.set_state(s).is_err());
+    assert!(rover.torque_bounds(3).is_none());
+    assert_eq!(rover.torque_bounds(0), Some((-5.0, 5.0)));
+    assert!(rover.reset(1e300).is_err());
+}
