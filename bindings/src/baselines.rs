@@ -16,8 +16,10 @@ use numpy::{
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::env::{PyEnv, PyVecEnv, parse_scenario};
+use crate::env::PyEnv;
 use crate::errors::{InputError, to_py};
+use crate::scenario::parse_scenario;
+use crate::vec_env::PyVecEnv;
 
 /// The array's elements in row-major order: borrowed in place when it is contiguous (the Python
 /// side makes it so, so no call copies), else copied.

@@ -14,8 +14,13 @@ mod baselines;
 mod bench;
 mod env;
 mod errors;
+mod info;
+mod render;
+mod scenario;
 mod schema;
+mod spaces;
 mod terramechanics;
+mod vec_env;
 
 /// Runs `f` with the GIL released: the one helper every long native call goes through.
 ///
@@ -88,7 +93,10 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let _ = numpy::PyArray1::<f64>::zeros(m.py(), 0, false);
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     terramechanics::register(m)?;
+    scenario::register(m)?;
+    info::register(m)?;
     env::register(m)?;
+    vec_env::register(m)?;
     baselines::register(m)?;
     bench::register(m)?;
     schema::register(m)?;
