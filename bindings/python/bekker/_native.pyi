@@ -17,6 +17,7 @@ __all__ = [
     "controller_json",
     "controller_names",
     "evaluate",
+    "info_fields",
     "kernel_timings",
     "live_fields",
     "rollout",
