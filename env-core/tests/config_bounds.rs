@@ -254,7 +254,7 @@ fn unstable_inertias_and_soils_are_refused() {
 /// vertical step: at −0.64 m and −0.49 m it is placed (measured), but from −0.635 m to −0.495 m,
 /// with its front wheel against the wall, it has no rest pose (measured: 93% of the box). The box is refused at
 /// construction, naming the ranges; a box whose fields clash only in part (the ditch's depth
-/// and width of `env.rs`'s redraw test) is kept.
+/// and width of the env's redraw test in `tests/env.rs`) is kept.
 #[test]
 fn a_randomisation_box_that_mostly_fails_is_refused_at_construction() {
     let wall = r#"{"terrain": {"profile": {"family": "step", "start_m": 0, "height_m": 1,

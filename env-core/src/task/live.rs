@@ -266,7 +266,7 @@ mod tests {
 
     #[test]
     fn a_field_drawn_at_every_reset_is_refused_naming_its_range() {
-        // rough draws the commanded speed per reset (scenario.rs): a fixed value would be
+        // rough draws the commanded speed per reset (task/scenario.rs): a fixed value would be
         // overridden at the next reset, so the change is refused and points to the range.
         let sc = ScenarioConfig::builtin("rough").unwrap();
         assert!(
