@@ -229,13 +229,13 @@ def test_the_command_line_writes_the_leaderboard(tmp_path: pathlib.Path) -> None
 
 def test_a_held_out_soil_replaces_every_tasks_soil_and_its_ranges() -> None:
     for task in benchmark.TRACTION_V1.tasks:
-        sc = bekker.resolve_scenario(benchmark._with_soil(task.scenario, "regolith-simulant"))
+        sc = bekker.resolve_scenario(benchmark.with_soil(task.scenario, "regolith-simulant"))
         assert sc["terrain"]["soil"]["preset"] == "regolith-simulant"
         ranges = sc["randomization"]["ranges"]
         assert not any(k.startswith("terrain.soil.") for k in ranges)
         assert "control.commanded_speed_m_s" in ranges
     assert bekker.resolve_scenario(
-        benchmark._with_soil(benchmark.TRACTION_V1.task("soft-patch").scenario, "lunar-nominal")
+        benchmark.with_soil(benchmark.TRACTION_V1.task("soft-patch").scenario, "lunar-nominal")
     )["terrain"]["patches"], "the soft patch stays"
     held_out = benchmark.evaluate(
         "smc", split="validation", tasks=["slope-8"], soil="regolith-simulant", progress=False

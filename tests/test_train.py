@@ -66,7 +66,7 @@ def test_runs_are_deterministic_whatever_the_thread_count() -> None:
 
 def test_training_draws_only_train_seeds() -> None:
     cfg = train.TrainConfig(**SMALL)
-    trainer = train._Trainer(cfg, candidates=2)
+    trainer = train.Trainer(cfg, candidates=2)
     held_out = {
         s
         for t in benchmark.TRACTION_V1.tasks
@@ -174,7 +174,7 @@ def test_the_exported_ppo_actor_is_sb3s_deterministic_action() -> None:
     from bekker.sb3 import make_sb3_suite_vec_env
 
     cfg = train.TrainConfig(algo="ppo", tasks=("flat",), policy="mlp", hidden=(8,))
-    trainer = train._Trainer(cfg, 1)
+    trainer = train.Trainer(cfg, 1)
     venv = make_sb3_suite_vec_env(
         tasks=["flat"],
         envs_per_task=2,
@@ -191,7 +191,7 @@ def test_the_exported_ppo_actor_is_sb3s_deterministic_action() -> None:
         batch_size=64,
     )
     model.learn(256)
-    actor = train._numpy_actor(model, trainer)
+    actor = train.numpy_actor(model, trainer)
     obs = np.random.default_rng(0).normal(size=(50, 14)) * 5
     expected, _ = model.predict(obs, deterministic=True)
     np.testing.assert_allclose(actor(obs), expected, atol=1e-6)
@@ -200,7 +200,7 @@ def test_the_exported_ppo_actor_is_sb3s_deterministic_action() -> None:
 
     with torch.no_grad():
         model.policy.action_net.weight.mul_(100.0)
-    actor = train._numpy_actor(model, trainer)
+    actor = train.numpy_actor(model, trainer)
     expected, _ = model.predict(obs, deterministic=True)
     assert np.mean(np.abs(expected) == 1.0) > 0.3
     np.testing.assert_allclose(actor(obs), expected, atol=1e-6)

@@ -59,14 +59,8 @@ import numpy as np
 import numpy.typing as npt
 
 from bekker import _native
-from bekker.envs import (
-    RoverEnv,
-    RoverVectorEnv,
-    ScenarioLike,
-    _check_seed,
-    _resolve_controller,
-    resolve_scenario,
-)
+from bekker._common import check_seed, resolve_controller
+from bekker.envs import RoverEnv, RoverVectorEnv, ScenarioLike, resolve_scenario
 from bekker.errors import InputError
 
 __all__ = [
@@ -105,7 +99,7 @@ def controller_config(controller: ControllerLike = "smc", **config: Any) -> dict
     else:
         raise InputError(f"controller must be a name or a mapping, got {type(controller).__name__}")
     spec.update(config)
-    return _resolve_controller(spec, "controller options")
+    return resolve_controller(spec, "controller options")
 
 
 class Policy:
@@ -221,7 +215,7 @@ def rollout(
     """
     sc = resolve_scenario(scenario, **overrides)
     cfg = json.dumps(controller_config(controller))
-    series, metrics = _native.rollout(json.dumps(sc), cfg, _check_seed(seed))
+    series, metrics = _native.rollout(json.dumps(sc), cfg, check_seed(seed))
     return series, metrics
 
 
@@ -241,7 +235,7 @@ def evaluate(
         raise InputError(f"num_threads = {num_threads} is out of range: allowed [0, 1024]")
     sc = resolve_scenario(scenario, **overrides)
     cfg = json.dumps(controller_config(controller))
-    seed_list = [_check_seed(s) for s in seeds]
+    seed_list = [check_seed(s) for s in seeds]
     result: list[dict[str, Any]] = _native.evaluate(
         json.dumps(sc), cfg, seed_list, int(num_threads)
     )

@@ -44,10 +44,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import bekker
 from bekker import _native
+from bekker.envs import RoverVectorEnv
 
-__all__ = ["Results", "main", "run"]
+__all__ = ["Results", "run"]
 
 BEKKER_ID = "bekker/PaperSlope-v1"
 PEERS = ("HalfCheetah-v5", "Pendulum-v1")
@@ -195,7 +195,7 @@ def envpool_rate(task_id: str, num_envs: int, num_threads: int, steps: int, tria
 
 def outside_rust_fraction(num_envs: int = 256, steps: int = 20, trials: int = 5) -> float:
     """Share of ``make_vec`` step wall time spent outside the Rust batch step (median)."""
-    env = bekker.RoverVectorEnv("paper-slope", num_envs)
+    env = RoverVectorEnv("paper-slope", num_envs)
     env.reset(seed=0)
     native = env._env()
     actions = _actions(env.action_space, 16)
@@ -374,7 +374,7 @@ def markdown(res: Results) -> str:
     lines = [
         f"Measured {datetime.date.today().isoformat()} with `make bench` (`python -m bekker bench`)"
         f" on {os.cpu_count()} cores ({cpu}), Python {platform.python_version()}, numpy "
-        f"{np.__version__}, gymnasium {gym.__version__}, bekker {bekker.__version__}"
+        f"{np.__version__}, gymnasium {gym.__version__}, bekker {_native.__version__}"
         + peers
         + f". Medians of {res.trials} trials after a warm-up.",
         "",
@@ -509,12 +509,3 @@ def cpu_model() -> str:
     except OSError:
         pass
     return platform.processor() or platform.machine()
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Runs the benchmark and prints the tables."""
-    quick = bool(argv) and "--quick" in (argv or [])
-    res = run(quick=quick)
-    print()
-    print(markdown(res))
-    return 0

@@ -19,7 +19,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import json
-import math
 import os
 from collections.abc import Mapping, Sequence
 from typing import Any, Union
@@ -31,6 +30,18 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from bekker import _native
+from bekker._common import (
+    ObservationSpec,
+    as_actions,
+    check_index,
+    check_seed,
+    dumps_or_none,
+    json_scalar,
+    merge_into,
+    reset_mask,
+    resolve_autoreset_mode,
+    resolve_base_controller,
+)
 from bekker.errors import ConfigError, InputError, ResetNeeded
 from bekker.state import EnvState, StateLike, state_text
 
@@ -77,8 +88,8 @@ def resolve_scenario(scenario: ScenarioLike = "flat", **overrides: Any) -> dict[
     else:
         patch, base = {}, str(scenario)
     try:
-        _merge(patch, overrides)
-        text = json.dumps(patch, allow_nan=False, default=_json_scalar)
+        merge_into(patch, overrides)
+        text = json.dumps(patch, allow_nan=False, default=json_scalar)
     except RecursionError:
         raise ConfigError("the scenario is nested too deeply to be a scenario") from None
     except (TypeError, ValueError) as exc:
@@ -91,34 +102,6 @@ def resolve_scenario(scenario: ScenarioLike = "flat", **overrides: Any) -> dict[
         resolved = _native.scenario_json(str(base), text)
     result: dict[str, Any] = json.loads(resolved)
     return result
-
-
-def _json_scalar(value: Any) -> Any:
-    """numpy scalars (np.int64, np.float32, np.bool_) as their Python values, for json.dumps."""
-    if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"{type(value).__name__} is not JSON serializable")
-
-
-def _merge(base: dict[str, Any], patch: Mapping[str, Any]) -> None:
-    for key, value in patch.items():
-        if isinstance(value, Mapping) and isinstance(base.get(key), dict):
-            _merge(base[key], value)
-        else:
-            base[key] = dict(value) if isinstance(value, Mapping) else value
-
-
-class _Spec:
-    """An observation layout from the core's spec: the Box, the names, units and normalisation."""
-
-    def __init__(self, specs: list[dict[str, Any]]) -> None:
-        low = np.array([c["low"] for c in specs], dtype=np.float32)
-        high = np.array([c["high"] for c in specs], dtype=np.float32)
-        self.box = gym.spaces.Box(low=low, high=high, dtype=np.float32)
-        self.names: tuple[str, ...] = tuple(c["name"] for c in specs)
-        self.units: tuple[str, ...] = tuple(c["unit"] for c in specs)
-        self.offset = np.array([c["offset"] for c in specs], dtype=np.float64)
-        self.scale = np.array([c["scale"] for c in specs], dtype=np.float64)
 
 
 def _check_render_mode(render_mode: str | None) -> None:
@@ -234,13 +217,13 @@ class RoverEnv(_Saved, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]
     ) -> None:
         _check_render_mode(render_mode)
         self.scenario: dict[str, Any] = resolve_scenario(scenario, **overrides)
-        self.base_controller: dict[str, Any] | None = _base_controller(
+        self.base_controller: dict[str, Any] | None = resolve_base_controller(
             self.scenario, base_controller
         )
         self._native: _native.Env | None = _native.Env(
-            json.dumps(self.scenario), _dumps_or_none(self.base_controller)
+            json.dumps(self.scenario), dumps_or_none(self.base_controller)
         )
-        spec = _Spec(self._native.observation_spec())
+        spec = ObservationSpec(self._native.observation_spec())
         self.observation_names: tuple[str, ...] = spec.names
         self.observation_units: tuple[str, ...] = spec.units
         #: The physical value of component i is ``observation_offset[i] + observation_scale[i] *
@@ -291,7 +274,7 @@ class RoverEnv(_Saved, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]
         itself, so sub-env i of a vector env seeded ``s`` matches this env seeded ``s + i``);
         ``None`` continues the stream. No ``options`` are taken (an unknown one raises)."""
         env = self._env()
-        native_seed: int | None = None if seed is None else _check_seed(seed)
+        native_seed: int | None = None if seed is None else check_seed(seed)
         unknown = set(options or {})
         if unknown:
             raise InputError(f"unknown reset options {sorted(unknown)}; RoverEnv takes none")
@@ -312,7 +295,7 @@ class RoverEnv(_Saved, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]
         env = self._env()
         if self._needs_reset:
             raise ResetNeeded("call reset() before step()")
-        a = _as_actions(action, (3,), "action")
+        a = as_actions(action, (3,), "action")
         obs, reward, terminated, truncated, info = env.step(a)
         self._render_hook(self.control_dt)
         return obs, float(reward), bool(terminated), bool(truncated), info
@@ -383,7 +366,7 @@ class RoverEnv(_Saved, gym.Env[npt.NDArray[np.float32], npt.NDArray[np.float32]]
         return new
 
     def _native_from(self, text: str) -> None:
-        native = _native.Env(json.dumps(self.scenario), _dumps_or_none(self.base_controller))
+        native = _native.Env(json.dumps(self.scenario), dumps_or_none(self.base_controller))
         native.set_state(text)
         self._native = native
 
@@ -462,9 +445,9 @@ class RoverVectorEnv(
             raise InputError(f"batch_size = {batch_size} is out of range: allowed [1, {num_envs}]")
         #: How many sub-envs :meth:`recv` returns.
         self.batch_size = int(batch_size)
-        mode = _autoreset_mode(autoreset_mode)
+        mode = resolve_autoreset_mode(autoreset_mode)
         self.scenario: dict[str, Any] = resolve_scenario(scenario, **overrides)
-        self.base_controller: dict[str, Any] | None = _base_controller(
+        self.base_controller: dict[str, Any] | None = resolve_base_controller(
             self.scenario, base_controller
         )
         self._native: _native.VecEnv | None = _native.VecEnv(
@@ -472,10 +455,10 @@ class RoverVectorEnv(
             int(num_envs),
             int(num_threads),
             mode.value.replace("_", "-"),
-            _dumps_or_none(self.base_controller),
+            dumps_or_none(self.base_controller),
         )
         self.num_envs = int(num_envs)
-        spec = _Spec(self._native.observation_spec())
+        spec = ObservationSpec(self._native.observation_spec())
         self.single_observation_space = spec.box
         self.observation_names: tuple[str, ...] = spec.names
         self.observation_units: tuple[str, ...] = spec.units
@@ -529,7 +512,7 @@ class RoverVectorEnv(
     def get_state(self, index: int) -> EnvState:
         """The saved state of sub-env ``index`` (:class:`bekker.EnvState`): it restores on this
         sub-env, another sub-env or a single :class:`RoverEnv` of the same scenario."""
-        return EnvState(self._env().get_state(_check_index(index, self.num_envs)))
+        return EnvState(self._env().get_state(check_index(index, self.num_envs)))
 
     def set_state(self, index: int, state: StateLike) -> None:
         """Restores sub-env ``index`` from a saved state. Its row of the observations becomes the
@@ -541,7 +524,7 @@ class RoverVectorEnv(
                 version, or malformed; nothing is then changed.
         """
         text = state_text(state)
-        self._env().set_state(_check_index(index, self.num_envs), text)
+        self._env().set_state(check_index(index, self.num_envs), text)
         if json.loads(text).get("has_reset"):
             self._needs_reset = False
             self._seeded = True
@@ -563,7 +546,7 @@ class RoverVectorEnv(
             self.num_envs,
             self._num_threads,
             self.metadata["autoreset_mode"].value,
-            _dumps_or_none(self.base_controller),
+            dumps_or_none(self.base_controller),
         )
         native.set_full_state(text)
         self._native = native
@@ -585,7 +568,7 @@ class RoverVectorEnv(
         episode); ``None`` or a list of Nones continues each sub-env's stream."""
         env = self._env()
         base_seed, each = self._seeds(seed)
-        mask = _reset_mask(options, self.num_envs)
+        mask = reset_mask(options, self.num_envs)
         base_seed = self._seed_generators(base_seed)
         obs = env.reset(base_seed, mask) if each is None else env.reset_seeds(each, mask)
         self._seeded = True
@@ -618,7 +601,7 @@ class RoverVectorEnv(
         if seed is None:
             base_seed = None
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            base_seed = _check_seed(int(seed))
+            base_seed = check_seed(int(seed))
         elif isinstance(seed, Sequence) and not isinstance(seed, str):
             if len(seed) != self.num_envs or any(s is None for s in seed):
                 raise InputError(
@@ -626,7 +609,7 @@ class RoverVectorEnv(
                     f"got {len(seed)} entries"
                     + (" with some None" if any(s is None for s in seed) else "")
                 )
-            each = [_check_seed(s) for s in seed]
+            each = [check_seed(s) for s in seed]
             base_seed = each[0]
         else:
             raise InputError(f"seed must be an int, a list of ints or None, got {seed!r}")
@@ -648,7 +631,7 @@ class RoverVectorEnv(
         env = self._env()
         if self._needs_reset:
             raise ResetNeeded("call reset() before step()")
-        a = _as_actions(actions, (self.num_envs, 3), "actions")
+        a = as_actions(actions, (self.num_envs, 3), "actions")
         obs, rewards, terminated, truncated = env.step(a)
         self._render_hook(self.control_dt)
         return obs, rewards, terminated, truncated, self._infos()
@@ -717,7 +700,7 @@ class RoverVectorEnv(
                     f"env_ids must be a 1-d array of ints, got dtype {raw.dtype} shape {raw.shape}"
                 )
             ids = raw.astype(np.int64)
-        a = _as_actions(actions, (len(ids), 3), "actions")
+        a = as_actions(actions, (len(ids), 3), "actions")
         env.send(a, ids)
 
     def recv(
@@ -778,7 +761,7 @@ class RoverVectorEnv(
                 f"values, got {len(values)}"
             )
         try:
-            texts = [json.dumps(v, allow_nan=False, default=_json_scalar) for v in values]
+            texts = [json.dumps(v, allow_nan=False, default=json_scalar) for v in values]
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"`{name}` must be finite JSON values: {exc}") from None
         self._env().set_attr(_attr_name(name), texts)
@@ -827,55 +810,6 @@ class _SubEnv:
         return self.env.terrain_profile(self.k, x0, x1, n)
 
 
-def _base_controller(
-    scenario: Mapping[str, Any], controller: str | Mapping[str, Any] | None
-) -> dict[str, Any] | None:
-    """The resolved base controller of a residual scenario (default the SMC); None in torque
-    mode, where giving one is a ConfigError."""
-    if scenario["control"]["action_mode"] != "residual":
-        if controller is not None:
-            raise ConfigError(
-                'base_controller is only used in "residual" mode (control.action_mode)'
-            )
-        return None
-    return _resolve_controller("smc" if controller is None else controller, "base_controller")
-
-
-def _resolve_controller(controller: str | Mapping[str, Any], what: str) -> dict[str, Any]:
-    """A controller's full config from its name or a config mapping, every default filled in.
-    ``what`` names the argument in the errors (ConfigError for a bad config, InputError for a
-    value that is neither)."""
-    if isinstance(controller, str):
-        text = controller
-    elif isinstance(controller, Mapping):
-        try:
-            text = json.dumps(dict(controller), allow_nan=False, default=_json_scalar)
-        except RecursionError:
-            raise ConfigError(f"{what} is nested too deeply") from None
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{what} must hold finite JSON values: {exc}") from None
-    else:
-        raise InputError(f"{what} must be a name or a mapping, got {type(controller).__name__}")
-    result: dict[str, Any] = json.loads(_native.controller_json(text))
-    return result
-
-
-_AUTORESET_MODES = {m.name.replace("_", "").lower(): m for m in AutoresetMode}
-
-
-def _autoreset_mode(value: AutoresetMode | str) -> AutoresetMode:
-    """An autoreset mode from the enum or any spelling of its name or value ("SAME_STEP",
-    "same_step", "same-step", "SameStep")."""
-    if isinstance(value, AutoresetMode):
-        return value
-    if isinstance(value, str):
-        key = value.replace("_", "").replace("-", "").lower()
-        if key in _AUTORESET_MODES:
-            return _AUTORESET_MODES[key]
-    names = ", ".join(m.name for m in AutoresetMode)
-    raise InputError(f"autoreset_mode must be an AutoresetMode or one of {names}, got {value!r}")
-
-
 #: The scenario fields (dotted paths; a section stands for every field under it) that
 #: :meth:`RoverVectorEnv.set_attr` may change on a live env, at each sub-env's next reset. The
 #: others size the env's buffers or shape its spaces, fixed when it is built.
@@ -888,31 +822,6 @@ def _attr_name(name: str) -> str:
     return name
 
 
-def _reset_mask(options: Mapping[str, Any] | None, num_envs: int) -> npt.NDArray[np.bool_] | None:
-    """A vector reset's ``options["reset_mask"]`` (a bool array of length ``num_envs``), or None
-    for every sub-env; any other option is an :class:`InputError`."""
-    unknown = set(options or {}) - {"reset_mask"}
-    if unknown:
-        raise InputError(f"unknown reset options {sorted(unknown)}; supported: reset_mask")
-    if not options or "reset_mask" not in options:
-        return None
-    mask = np.asarray(options["reset_mask"])
-    if mask.dtype != np.bool_ or mask.shape != (num_envs,):
-        raise InputError(
-            f"options['reset_mask'] must be a bool array of shape ({num_envs},), "
-            f"got dtype {mask.dtype} shape {mask.shape}"
-        )
-    return mask
-
-
-def _check_index(index: int, num_envs: int) -> int:
-    if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
-        raise InputError(f"a sub-env index must be an integer, got {index!r}")
-    if not 0 <= index < num_envs:
-        raise InputError(f"sub-env index {index} is out of range [0, {num_envs})")
-    return int(index)
-
-
 def _fps(control_dt: float) -> int | float:
     """Frames per second of one frame per control step: an int when it is one (20 for 0.05 s),
     else the exact float (0.25 for 4 s)."""
@@ -920,87 +829,10 @@ def _fps(control_dt: float) -> int | float:
     return round(fps) if abs(fps - round(fps)) < 1e-9 and fps >= 1 else fps
 
 
-def _dumps_or_none(value: dict[str, Any] | None) -> str | None:
-    return None if value is None else json.dumps(value)
-
-
-def _check_seed(seed: int) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
-        raise InputError(f"seed must be an integer in [0, 2**64) or None, got {seed!r}")
-    return int(seed)
-
-
-def _as_actions(value: npt.ArrayLike, shape: tuple[int, ...], name: str) -> npt.NDArray[np.float64]:
-    # The common case first (a float array of the right shape, e.g. `action_space.sample()` or a
-    # policy's output): a few numpy calls cost more than the rest of the Python step.
-    if (
-        type(value) is np.ndarray
-        and value.shape == shape
-        and value.dtype.kind == "f"
-        and value.dtype.itemsize <= 8
-    ):
-        array = value.astype(np.float64, copy=False)
-        if value.size <= 8:
-            finite = all(map(math.isfinite, array.reshape(-1).tolist()))
-        else:
-            finite = bool(np.isfinite(array).all())
-        if finite:
-            return np.ascontiguousarray(array)
-    if np.iscomplexobj(value):
-        raise InputError(f"`{name}` must be real, got a complex value")
-    kind = np.asarray(value).dtype.kind
-    if kind not in "iuf":
-        raise InputError(f"`{name}` must be real numbers (int or float), got dtype kind {kind!r}")
-    try:
-        array = np.asarray(value, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"`{name}` must be numbers convertible to float64: {exc}") from None
-    if array.shape != shape:
-        raise InputError(f"`{name}` must have shape {shape}, got {array.shape}")
-    if not np.isfinite(array).all():
-        bad = np.argwhere(~np.isfinite(array))[0].tolist()
-        raise InputError(f"`{name}` must be finite: element {bad} is {array[tuple(bad)]}")
-    return np.ascontiguousarray(array)
-
-
 #: What each info key holds (the single env's info; the vector env's has one array per key, with
-#: its ``_key`` mask). A test checks that these are exactly the keys the core returns.
-INFO_KEYS: dict[str, str] = {
-    "reward_progress": "progress on new ground this step (+1 per step at the commanded speed)",
-    "reward_arrival": "the arrival bonus, at the step that reaches the goal",
-    "reward_failure": "the failure penalty, at a tip-over or immobilisation",
-    "reward_energy": "minus the step's cost of transport",
-    "reward_slip_excess": "minus the rims' slide beyond the needed slip, per metre at v*",
-    "reward_slip_spread": "minus the rims' slide at the wheels' slip spread, per metre at v*",
-    "needed_slip": "the slip the terrain needs now (the slip-excess reference)",
-    "slips": "true slip ratio of each wheel (front, middle, rear)",
-    "normal_loads_n": "true normal load of each wheel, N",
-    "torques_nm": "motor torque applied to each wheel over the step, N·m",
-    "energy_j": "positive motor energy E⁺ since reset, J",
-    "energy_absolute_j": "∫ Σ |T ω| dt since reset, J",
-    "distance_m": "distance along x since reset, m",
-    "time_s": "simulated time since reset, s",
-    "body_speed_m_s": "true body speed, m/s",
-    "obs_clipped": "components of this observation clipped to their bounds",
-    "end_reason": "running, goal, tip-over, immobilised or time-limit",
-    "episode_return": "the episode's return so far",
-    "episode_reward_progress": "the episode's sum of reward_progress (likewise for each term)",
-    "episode_reward_arrival": "the episode's sum of reward_arrival",
-    "episode_reward_failure": "the episode's sum of reward_failure",
-    "episode_reward_energy": "the episode's sum of reward_energy",
-    "episode_reward_slip_excess": "the episode's sum of reward_slip_excess",
-    "episode_reward_slip_spread": "the episode's sum of reward_slip_spread",
-    "episode_furthest_m": "furthest distance reached, m",
-    "episode_energy_j": "E⁺ over the episode, J (energy per metre: this over episode_furthest_m)",
-    "episode_slip_excess": "mean slip beyond the needed slip over the rims' travel",
-    "episode_slip_spread": "time mean of the wheels' mean |λᵢ − λ̄|",
-    "episode_mean_needed_slip": "time mean of the needed slip",
-    "episode_max_torque_per_load_m": "time mean of max(Tᵢ/Nᵢ) over the wheels in contact, m",
-    "episode_peak_slip": "each wheel's peak slip after the first 10 s",
-    "episode_mean_slip": "each wheel's time-mean slip",
-    "episode_steps": "env steps so far",
-    "episode_obs_clipped": "clipped observation components, summed over the episode",
-}
+#: its ``_key`` mask), in the order the info holds them: read from the core's one table of the
+#: keys (``bekker_env_core::env::info::INFO_FIELDS``), from which the info dicts are built too.
+INFO_KEYS: dict[str, str] = {f["name"]: f["doc"] for f in _native.info_fields()}
 
 
 def _table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
@@ -1087,7 +919,7 @@ def _indent(text: str) -> str:
 
 def _merged(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = json.loads(json.dumps(a))
-    _merge(out, b)
+    merge_into(out, b)
     return out
 
 

@@ -20,14 +20,15 @@ from typing import Any
 import numpy as np
 
 from bekker import _native
-from bekker.envs import (
-    ScenarioLike,
-    _as_actions,
-    _base_controller,
-    _dumps_or_none,
-    _Spec,
-    resolve_scenario,
+from bekker._common import (
+    ObservationSpec,
+    as_actions,
+    dumps_or_none,
+    merged,
+    resolve_base_controller,
 )
+from bekker.benchmark.suite import TRAIN_LIMIT, check_train_seeds, get_suite
+from bekker.envs import ScenarioLike, resolve_scenario
 from bekker.errors import InputError
 
 __all__ = ["make_sb3_suite_vec_env", "make_sb3_vec_env"]
@@ -75,13 +76,10 @@ def make_sb3_suite_vec_env(
     every one must be below 1 000 000 (:func:`bekker.benchmark.check_train_seeds`); unseeded, it
     draws s from fresh entropy within that range.
     """
-    from bekker import benchmark
-
-    s = benchmark.get_suite(suite)
+    s = get_suite(suite)
     chosen = [s.task(t) for t in tasks] if tasks is not None else list(s.tasks)
     parts = [
-        (resolve_scenario(benchmark._merge(dict(t.scenario), overrides)), int(envs_per_task))
-        for t in chosen
+        (resolve_scenario(merged(dict(t.scenario), overrides)), int(envs_per_task)) for t in chosen
     ]
     return _make(parts, num_threads, base_controller, train_only=True)
 
@@ -95,8 +93,6 @@ def _make(
 ) -> Any:
     """The adapter over one Rust batch per (scenario, sub-envs) part; ``train_only`` confines its
     seeds to the benchmark's train split."""
-    from bekker import benchmark
-
     try:
         from stable_baselines3.common.vec_env.base_vec_env import (  # type: ignore[import-not-found]
             VecEnv,
@@ -111,7 +107,7 @@ def _make(
         def __init__(self) -> None:
             self.scenarios = [sc for sc, _ in parts]
             self.scenario = self.scenarios[0]
-            self.base_controller = _base_controller(self.scenario, base_controller)
+            self.base_controller = resolve_base_controller(self.scenario, base_controller)
             self._sizes = [n for _, n in parts]
             self._natives: list[_native.VecEnv] | None = [
                 _native.VecEnv(
@@ -119,11 +115,11 @@ def _make(
                     n,
                     int(num_threads),
                     "same-step",
-                    _dumps_or_none(_base_controller(sc, base_controller)),
+                    dumps_or_none(resolve_base_controller(sc, base_controller)),
                 )
                 for sc, n in parts
             ]
-            spec = _Spec(self._envs()[0].observation_spec())
+            spec = ObservationSpec(self._envs()[0].observation_spec())
             for other in self._envs()[1:]:
                 if len(other.observation_spec()) != len(spec.names):
                     raise InputError("every scenario must have the same observation layout")
@@ -142,7 +138,7 @@ def _make(
 
         def seed(self, seed: int | None = None) -> Sequence[int | None]:
             if seed is not None and train_only:
-                benchmark.check_train_seeds(seed, self.num_envs)
+                check_train_seeds(seed, self.num_envs)
             self._base_seed = seed
             return [None if seed is None else seed + i for i in range(self.num_envs)]
 
@@ -152,7 +148,7 @@ def _make(
                 # Unseeded: fresh entropy, so separate runs and processes differ (within the
                 # train split when there is one).
                 draw = int(np.random.SeedSequence().generate_state(1, np.uint64)[0] >> 1)
-                seed = draw % (benchmark.TRAIN_LIMIT - self.num_envs) if train_only else draw
+                seed = draw % (TRAIN_LIMIT - self.num_envs) if train_only else draw
             offset, obs = 0, []
             for env, n in zip(self._envs(), self._sizes, strict=True):
                 obs.append(env.reset(None if seed is None else seed + offset))
@@ -163,7 +159,7 @@ def _make(
             return np.concatenate(obs)
 
         def step_async(self, actions: np.ndarray) -> None:
-            self._actions = _as_actions(actions, (self.num_envs, 3), "actions")
+            self._actions = as_actions(actions, (self.num_envs, 3), "actions")
 
         def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
             offset = 0

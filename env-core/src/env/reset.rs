@@ -17,6 +17,10 @@ use crate::task::metrics::EpisodeStats;
 use crate::task::reward::RewardTerms;
 use crate::task::scenario::ScenarioConfig;
 
+// Named only by the docs' links.
+#[cfg(doc)]
+use crate::task::observation::VectorSpec;
+
 impl Env {
     /// The pending live change, else the current scenario (shared).
     pub(crate) fn next_scenario_arc(&self) -> &Arc<ScenarioConfig> {
@@ -49,7 +53,7 @@ impl Env {
     /// Starts an episode. With `Some(seed)` the env's generator is re-seeded (Gymnasium
     /// semantics); with `None` it continues its stream. Draws the randomised scenario fields and
     /// the terrain seed, places the rover at rest and writes the first observation into `obs`
-    /// (length [`VectorSpec::len`](crate::task::observation::VectorSpec::len) of the observation spec).
+    /// (length [`VectorSpec::len`] of the observation spec).
     pub fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<()> {
         self.check_obs_len(obs)?;
         let mut rng = match seed {

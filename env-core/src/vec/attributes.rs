@@ -13,6 +13,10 @@ use crate::task::live::{get, with_field};
 use crate::task::scenario::ScenarioConfig;
 use crate::vec::{MAX_VEC_ENV_BYTES, VecEnv};
 
+// Named only by the docs' links.
+#[cfg(doc)]
+use crate::task::live::LIVE_FIELDS;
+
 /// One distinct change of a [`VecEnv::set_attr`].
 struct Change<'a> {
     from: Arc<ScenarioConfig>,
@@ -40,7 +44,7 @@ impl VecEnv {
             .collect()
     }
 
-    /// Sets the scenario field at dotted `path` ([`LIVE_FIELDS`](crate::task::live::LIVE_FIELDS)) of each sub-env i to
+    /// Sets the scenario field at dotted `path` ([`LIVE_FIELDS`]) of each sub-env i to
     /// `values[i]`, applied at its next reset (the running episode is unchanged; NEXT_STEP and
     /// SAME_STEP autoresets apply it, DISABLED at the next masked reset). Each distinct change is
     /// parsed and validated once as a whole scenario, with the construction's checks; the

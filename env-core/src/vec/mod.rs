@@ -15,7 +15,7 @@
 //!   [`VecEnv::reset`] with a mask. (An evaluation steps every sub-env until all have ended.)
 //!
 //! Errors are per sub-env: a sub-env whose step diverges (a [`CoreError::Diverged`]) is ended
-//! at that step as truncated, with [`EndReason::Error`](crate::task::episode::EndReason::Error) and its error kept
+//! at that step as truncated, with [`EndReason::Error`] and its error kept
 //! ([`VecEnv::error`]); the batch carries on.
 //!
 //! Sub-env i is seeded with `seed + i`, so its trajectory does not depend on N or on the number of
@@ -37,6 +37,10 @@ use crate::env::{Env, StepInfo, VectorSpec, action_spec, estimated_env_bytes, ob
 use crate::error::{CoreError, Result};
 use crate::task::control::Controller;
 use crate::task::scenario::ScenarioConfig;
+
+// Named only by the docs' links.
+#[cfg(doc)]
+use crate::task::episode::EndReason;
 
 /// The largest memory a vector env's sub-envs may hold together, bytes (2 GiB): `num_envs`
 /// times [`estimated_env_bytes`] is checked against it before
@@ -287,7 +291,7 @@ impl VecEnv {
     }
 
     /// The error of sub-env `i` in the last [`VecEnv::step`], if it had one: its step diverged
-    /// (it was ended there, [`EndReason::Error`](crate::task::episode::EndReason::Error), truncated, reward 0, its observation the one
+    /// (it was ended there, [`EndReason::Error`], truncated, reward 0, its observation the one
     /// before the step) or its autoreset failed (it stays ended and is reset again at the next
     /// step).
     pub fn error(&self, i: usize) -> Option<&CoreError> {

@@ -11,19 +11,10 @@ from typing import Any
 import ray
 
 from bekker import baselines, reproduce
-from bekker.benchmark import (
-    SPLITS,
-    TRACTION_V1,
-    EpisodeResult,
-    PolicySpec,
-    Result,
-    Suite,
-    Task,
-    check_train_seeds,
-    get_suite,
-    resolve_policy,
-    run_episodes,
-)
+from bekker.benchmark.policies import PolicySpec, resolve_policy
+from bekker.benchmark.results import EpisodeResult, Result
+from bekker.benchmark.run import run_episodes
+from bekker.benchmark.suite import SPLITS, TRACTION_V1, Suite, Task, check_train_seeds, get_suite
 from bekker.distributed._cluster import init
 from bekker.errors import InputError
 

@@ -14,16 +14,11 @@ from typing import Any
 from ray import tune as ray_tune
 
 from bekker.baselines import controller_config
-from bekker.benchmark import (
-    TRACTION_V1,
-    Result,
-    Suite,
-    get_suite,
-    leaderboard_markdown,
-    resolve_policy,
-    run_episodes,
-    write_leaderboard,
-)
+from bekker.benchmark.leaderboard import leaderboard_markdown, write_leaderboard
+from bekker.benchmark.policies import resolve_policy
+from bekker.benchmark.results import Result
+from bekker.benchmark.run import run_episodes
+from bekker.benchmark.suite import TRACTION_V1, Suite, get_suite
 from bekker.distributed._cluster import cluster_cpus, init
 from bekker.distributed._evaluate import evaluate, split_seeds
 from bekker.errors import InputError
@@ -279,53 +274,3 @@ def _write(
     paths.append(trials)
     paths += write_leaderboard([result.default_test, result.tuned_test], out, plot=False)
     return paths
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m bekker tune``: tune a baseline's gains and write its controller config."""
-    import argparse
-
-    parser = argparse.ArgumentParser(
-        prog="bekker tune",
-        description="Tune a baseline's gains with Ray Tune and Optuna on a benchmark suite's "
-        "train split; evaluate the best config beside the default on the test split and write "
-        "it as a controller JSON file (controller.json) that `bekker evaluate` takes.",
-    )
-    parser.add_argument("--baseline", default="smc", choices=sorted(SEARCH_SPACES))
-    parser.add_argument("--samples", type=int, default=32, help="trials (default 32)")
-    parser.add_argument("--seed", type=int, default=0, help="the Optuna sampler's seed (0)")
-    parser.add_argument(
-        "--concurrent",
-        type=int,
-        help="trials at once (default: the cluster's CPUs; 1 is reproducible)",
-    )
-    parser.add_argument(
-        "--train-seeds", type=int, default=4, help="train seeds per task and trial (default 4)"
-    )
-    parser.add_argument("--tasks", help="comma-separated subset of the suite's tasks")
-    parser.add_argument("--suite", default=TRACTION_V1.name)
-    parser.add_argument("--minutes", type=float, help="stop starting trials after this long")
-    parser.add_argument("--out", default="results/tune", help="output folder (results/tune)")
-    parser.add_argument(
-        "--ray",
-        metavar="ADDRESS",
-        default="local",
-        help="'auto' (the cluster this machine joined), HOST:PORT of its head, or 'local' (the "
-        "default: a cluster of this machine)",
-    )
-    args = parser.parse_args(argv)
-    init(None if args.ray == "local" else args.ray)
-    result = tune(
-        args.baseline,
-        num_samples=args.samples,
-        max_concurrent=args.concurrent,
-        seed=args.seed,
-        suite=args.suite,
-        tasks=args.tasks.split(",") if args.tasks else None,
-        train_seeds=args.train_seeds,
-        out_dir=args.out,
-        time_budget_s=None if args.minutes is None else 60.0 * args.minutes,
-    )
-    print(result.markdown())
-    print(f"\nwrote {', '.join(os.path.basename(p) for p in result.paths)} into {args.out}/")
-    return 0

@@ -17,16 +17,15 @@ import numpy.typing as npt
 import ray
 from gymnasium.vector import AutoresetMode, VectorEnv
 
-from bekker.distributed._cluster import init
-from bekker.envs import (
-    RoverVectorEnv,
-    ScenarioLike,
-    _as_actions,
-    _autoreset_mode,
-    _check_index,
-    _check_seed,
-    _reset_mask,
+from bekker._common import (
+    as_actions,
+    check_index,
+    check_seed,
+    reset_mask,
+    resolve_autoreset_mode,
 )
+from bekker.distributed._cluster import init
+from bekker.envs import RoverVectorEnv, ScenarioLike
 from bekker.errors import InputError, ResetNeeded
 from bekker.state import EnvState, StateLike, state_text
 
@@ -198,7 +197,7 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
             raise InputError(
                 f"restart_timeout_s must be a positive number, got {restart_timeout_s}"
             )
-        mode = _autoreset_mode(autoreset_mode)
+        mode = resolve_autoreset_mode(autoreset_mode)
         # A one-sub-env template on the driver validates the scenario (raising the local env's
         # errors here, not in an actor) and gives the spaces and specs.
         template = RoverVectorEnv(
@@ -393,7 +392,7 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
         resets only the masked sub-envs."""
         self._check_idle()
         base_seed, each = self._parse_seed(seed)
-        mask = _reset_mask(options, self.num_envs)
+        mask = reset_mask(options, self.num_envs)
         if base_seed is not None:
             self._np_random, self._np_random_seed = gym.utils.seeding.np_random(base_seed)
         elif not self._seeded:
@@ -433,7 +432,7 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
         if seed is None:
             return None, None
         if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            base = _check_seed(int(seed))
+            base = check_seed(int(seed))
             if base + self.num_envs - 1 >= 2**64:
                 last = base + self.num_envs - 1
                 raise InputError(f"seed {base} gives the last sub-env seed {last} >= 2**64")
@@ -445,7 +444,7 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
                     f"got {len(seed)} entries"
                     + (" with some None" if any(s is None for s in seed) else "")
                 )
-            each = [_check_seed(s) for s in seed]
+            each = [check_seed(s) for s in seed]
             return each[0], each
         raise InputError(f"seed must be an int, a list of ints or None, got {seed!r}")
 
@@ -455,7 +454,7 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
         self._check_idle()
         if self._needs_reset:
             raise ResetNeeded("call reset() before step()")
-        a = _as_actions(actions, (self.num_envs, 3), "actions")
+        a = as_actions(actions, (self.num_envs, 3), "actions")
         self._steps += 1
         checkpoint = self.checkpoint_every > 0 and self._steps % self.checkpoint_every == 0
         ops: list[_Op] = [
@@ -517,7 +516,7 @@ class RayVectorEnv(VectorEnv[npt.NDArray[np.float32], npt.NDArray[np.float32], n
             raise InputError(f"a {self._pending_kind} is pending: call recv() first")
 
     def _locate(self, index: int) -> tuple[int, int]:
-        i = _check_index(index, self.num_envs)
+        i = check_index(index, self.num_envs)
         for k, shard in enumerate(self.shards):
             if i in shard:
                 return k, i - shard.start

@@ -9,6 +9,10 @@ use crate::error::{CoreError, Result, check_range};
 use crate::physics::terramechanics::{FAST_POINTS, WongReece};
 use crate::physics::wheel::Wheel;
 
+// Named only by the docs' links.
+#[cfg(doc)]
+use super::Rover;
+
 /// Geometry, masses and contact options of one side of the rover (`docs/physics.md`). Positions
 /// are given for the rover at rest on flat ground, with x from the rocker pivot and heights above
 /// the ground.
@@ -300,7 +304,7 @@ impl RoverConfig {
     /// overshoots ω0 and rings down beyond h = τ_m and oscillates with a growing amplitude
     /// beyond h = 2 τ_m, its stability limit, which is the bound (the torque clamp caps the
     /// swing at about T_s h / Iw = (h/τ_m) ω0 per step, so beyond the bound the wheels chatter
-    /// and trip the spin check of [`Rover::step`](super::Rover::step); measured on flat ground at full and
+    /// and trip the spin check of [`Rover::step`]; measured on flat ground at full and
     /// alternating torque, h/τ_m = 3.7 chatters at once, and beyond h/τ_m ≈ 40 the spin runs
     /// away). The defaults sit at h/τ_m = 0.1 (5 ms step, τ_m = 50 ms), the largest accepted
     /// step at 0.2, twenty and ten times inside. The error names both fields.

@@ -23,7 +23,7 @@
 //! stiff, damped bogie joint limit.
 //!
 //! # Contact
-//! Each wheel circle meets the terrain profile in up to [`MAX_CONTACTS`](crate::physics::terrain::MAX_CONTACTS) regions
+//! Each wheel circle meets the terrain profile in up to [`MAX_CONTACTS`] regions
 //! ([`Terrain::wheel_contacts`]); each carries the Wong–Reece wrench of [`WongReece`] at the
 //! penetration z along that contact's own normal n, with the tangent t (so ditch walls push along
 //! their normal): a force W n + DP t at the axle and the soil torque T about it. The slip is taken
@@ -85,6 +85,10 @@ pub use config::{
 use kinematics::Geometry;
 use state::JacobianCache;
 pub use state::{Energy, Pose, RoverOutputs, RoverSnapshot, RoverState, WheelOutput};
+
+// Named only by the docs' links.
+#[cfg(doc)]
+use crate::physics::terrain::MAX_CONTACTS;
 
 /// Number of wheels on one side.
 pub const NUM_WHEELS: usize = 3;

@@ -7,6 +7,10 @@ use super::{Mat7, NUM_DOF, NUM_WHEELS, Rover};
 use crate::error::{CoreError, Result};
 use crate::physics::terrain::MAX_CONTACTS;
 
+// Named only by the docs' links.
+#[cfg(doc)]
+use crate::physics::terrain::Terrain;
+
 /// Pose of the rover: generalised positions.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Pose {
@@ -65,7 +69,7 @@ pub struct WheelOutput {
     pub contact_angle_rad: f64,
     /// Number of contact regions (0 = airborne).
     pub contacts: usize,
-    /// Index into [`Terrain::soils`](crate::physics::terrain::Terrain::soils) of the soil under the deepest contact (0 when airborne).
+    /// Index into [`Terrain::soils`] of the soil under the deepest contact (0 when airborne).
     pub soil_index: usize,
     /// Motor torque applied, N·m (after the limit; the holding torque for a locked wheel is not
     /// modelled and reported as 0).

@@ -11,6 +11,10 @@ use super::{
 use crate::error::{CoreError, Result, check_range};
 use crate::physics::soil::{SoilParams, SoilSpec};
 
+// Named only by the docs' links.
+#[cfg(doc)]
+use super::ROUGH_COMPONENTS;
+
 const fn default_slope_run_in_m() -> f64 {
     1.0
 }
@@ -129,7 +133,7 @@ pub enum TerrainFamily {
     },
     /// Seeded procedural roughness plus rocks, flat outside [`flat_start_m`, `length_m`].
     ///
-    /// Roughness: a sum of 24 ([`ROUGH_COMPONENTS`](super::ROUGH_COMPONENTS)) sinusoids A_i sin(2π x/λ_i + φ_i). The wavelengths
+    /// Roughness: a sum of 24 ([`ROUGH_COMPONENTS`]) sinusoids A_i sin(2π x/λ_i + φ_i). The wavelengths
     /// are log-stratified over [λ/4, 4λ] (one random λ_i in each of the equal log-width strata),
     /// the phases φ_i uniform in [0, 2π), and A_i ∝ λ_i × U(0.5, 1): amplitude proportional to
     /// wavelength gives each component the same slope, the power spectral density ∝ Ω⁻² that is

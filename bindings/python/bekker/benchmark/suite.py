@@ -1,0 +1,163 @@
+"""The suites: :class:`Task`, :class:`Suite`, ``traction-v1`` (:data:`TRACTION_V1`), the seed
+splits and the guard of the train split (:func:`check_train_seeds`); the module docstring of
+:mod:`bekker.benchmark` describes them."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from bekker.errors import InputError
+
+__all__ = [
+    "SPLITS",
+    "SPLIT_BASE",
+    "SUITES",
+    "TRACTION_V1",
+    "TRAIN_LIMIT",
+    "Suite",
+    "Task",
+    "check_train_seeds",
+    "get_suite",
+]
+
+SPLITS: tuple[str, ...] = ("train", "validation", "test")
+#: First seed of each held-out split; the train split is every seed below the lowest.
+SPLIT_BASE: dict[str, int] = {"validation": 1_000_000, "test": 2_000_000}
+TRAIN_LIMIT = 1_000_000
+
+_SPEED_RANGE = [150.0 / 3600.0, 250.0 / 3600.0]
+_MILD_SOIL = {
+    "terrain.soil.cohesion_pa": [130.0, 250.0],
+    "terrain.soil.friction_angle_deg": [33.0, 37.0],
+    "terrain.soil.shear_modulus_m": [0.015, 0.022],
+}
+_EPISODE = {"goal_distance_m": 5.0, "time_limit_s": 240.0}
+
+
+@dataclass(frozen=True)
+class Task:
+    """One task of a suite: a scenario (a mapping, as :class:`~bekker.RoverEnv` takes) whose
+    resets with the split's seeds are its episodes."""
+
+    name: str
+    description: str
+    scenario: Mapping[str, Any]
+    test_seeds: int
+    validation_seeds: int
+
+    def seeds(self, split: str) -> range:
+        """The task's seeds of ``split`` (``validation`` or ``test``)."""
+        if split not in SPLIT_BASE:
+            raise InputError(f"split {split!r}: the held-out splits are validation and test")
+        n = self.test_seeds if split == "test" else self.validation_seeds
+        return range(SPLIT_BASE[split], SPLIT_BASE[split] + n)
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A named, versioned set of tasks."""
+
+    name: str
+    description: str
+    tasks: tuple[Task, ...]
+
+    def task(self, name: str) -> Task:
+        """The task called ``name``."""
+        for t in self.tasks:
+            if t.name == name:
+                return t
+        names = ", ".join(t.name for t in self.tasks)
+        raise InputError(f"suite {self.name} has no task {name!r}; its tasks: {names}")
+
+    def fingerprint(self) -> str:
+        """A short hash of the suite's definition (it keys cached results)."""
+        text = json.dumps(
+            [(t.name, dict(t.scenario), t.test_seeds, t.validation_seeds) for t in self.tasks],
+            sort_keys=True,
+        )
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
+
+
+def _task(
+    name: str, description: str, base: str, test: int = 8, val: int = 4, **sections: Any
+) -> Task:
+    ranges = {"control.commanded_speed_m_s": _SPEED_RANGE, **_MILD_SOIL}
+    ranges.update(sections.pop("extra_ranges", {}))
+    scenario = {"base": base, "episode": _EPISODE, **sections}
+    if base != "rough":
+        scenario["randomization"] = {"ranges": ranges}
+    return Task(name, description, scenario, test, val)
+
+
+#: The traction suite, version 1 (see the module docstring).
+TRACTION_V1 = Suite(
+    "traction-v1",
+    "a 5 m drive at 150–250 m/h on flat ground, 4°, 8° and 12° slopes, the paper's ditch, a step, "
+    "a soft patch and rough terrain, soil drawn per seed",
+    (
+        _task("flat", "level ground", "flat"),
+        *(
+            _task(
+                f"slope-{a}",
+                f"the whole rover on a {a}° incline",
+                "paper-slope",
+                terrain={"profile": {"family": "slope", "run_in_m": -1.0, "angle_deg": a}},
+            )
+            for a in (4, 8, 12)
+        ),
+        _task("ditch", "the paper's ditch: 0.10 m deep, 0.60 m wide, 30° walls", "paper-ditch"),
+        _task(
+            "step",
+            "a single step 1.5 m ahead, 4–7 cm high, 45° face",
+            "flat",
+            terrain={"profile": {"family": "step", "start_m": 1.5, "face_angle_deg": 45.0}},
+            extra_ranges={"terrain.profile.height_m": [0.04, 0.07]},
+        ),
+        _task(
+            "soft-patch",
+            "2 m of soft soil from 1.5 m",
+            "flat",
+            terrain={
+                "patches": [
+                    {
+                        "x_start_m": 1.5,
+                        "x_end_m": 3.5,
+                        "soil": {
+                            "cohesion_pa": 50.0,
+                            "k_phi": 300000.0,
+                            "friction_angle_deg": 30.0,
+                        },
+                    }
+                ]
+            },
+        ),
+        _task("rough", "rough terrain with rocks, wide soil ranges", "rough", test=60, val=20),
+    ),
+)
+
+#: The suites by name.
+SUITES: dict[str, Suite] = {TRACTION_V1.name: TRACTION_V1}
+
+
+def get_suite(suite: str | Suite) -> Suite:
+    """A suite by name (or the suite itself)."""
+    if isinstance(suite, Suite):
+        return suite
+    if suite not in SUITES:
+        raise InputError(f"unknown suite {suite!r}; known: {', '.join(SUITES)}")
+    return SUITES[suite]
+
+
+def check_train_seeds(first_seed: int, count: int = 1) -> None:
+    """Raises unless seeds ``first_seed`` … ``first_seed + count − 1`` are all train seeds (below
+    1 000 000, so no held-out episode is ever drawn by training code)."""
+    if first_seed < 0 or first_seed + count > TRAIN_LIMIT:
+        raise InputError(
+            f"seeds {first_seed}…{first_seed + count - 1} are not train seeds: training draws only "
+            f"seeds in [0, {TRAIN_LIMIT}); the validation and test splits start at "
+            f"{SPLIT_BASE['validation']} and {SPLIT_BASE['test']}"
+        )
