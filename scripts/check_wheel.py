@@ -26,10 +26,11 @@ ROOT = Path(__file__).resolve().parents[1]
 
 # Runs inside the fresh venv, from a directory outside the checkout.
 SMOKE = r"""
-import json, os, shutil, subprocess, sys
+import importlib.util, json, os, shutil, subprocess, sys, warnings
 assert shutil.which("cargo") is None and shutil.which("rustc") is None, "Rust is on PATH"
 import gymnasium as gym
 import numpy as np
+from gymnasium.utils.env_checker import check_env
 import bekker
 from bekker import baselines, terramechanics as tm
 
@@ -47,6 +48,17 @@ while not done:
     obs, reward, terminated, truncated, info = env.step(policy(obs))
     steps, done = steps + 1, terminated or truncated
 assert steps == 40 and np.isfinite(reward), (steps, reward)
+
+# Gymnasium's checker (render modes included) passes on the runtime dependencies alone: no pygame
+# here, so `human` is not declared.
+assert importlib.util.find_spec("pygame") is None, "pygame is installed in the smoke venv"
+for env_id in bekker.ENV_IDS.values():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        checked = gym.make(env_id)
+        assert checked.metadata["render_modes"] == ["rgb_array"], checked.metadata
+        check_env(checked.unwrapped)
+        checked.close()
 
 venv_ = gym.make_vec("bekker/Rough-v1", num_envs=4)
 obs, _ = venv_.reset(seed=1)

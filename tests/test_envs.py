@@ -8,6 +8,8 @@ import json
 import math
 import multiprocessing
 import pathlib
+import subprocess
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -26,6 +28,33 @@ def test_check_env_passes_without_warnings(env_id: str) -> None:
     env = gym.make(env_id)
     check_env(env.unwrapped)
     env.close()
+
+
+def test_check_env_passes_without_pygame_which_a_default_install_lacks() -> None:
+    # A default install has no pygame (the `human` extra): the env must not declare `human`, as
+    # Gymnasium's checker builds an env in every declared render mode. pygame is blocked here, in
+    # a fresh interpreter, as if it were not installed (scripts/check_wheel.py runs the same check
+    # in a venv with only the runtime dependencies).
+    code = (
+        "import sys, warnings; sys.modules['pygame'] = None\n"
+        "warnings.simplefilter('error')\n"
+        "import gymnasium as gym, bekker\n"
+        "from gymnasium.utils.env_checker import check_env\n"
+        "from bekker.errors import InputError\n"
+        "for env_id in bekker.ENV_IDS.values():\n"
+        "    env = gym.make(env_id)\n"
+        "    assert env.metadata['render_modes'] == ['rgb_array'], env.metadata\n"
+        "    check_env(env.unwrapped)\n"
+        "    env.close()\n"
+        "try:\n"
+        "    bekker.RoverEnv('flat', render_mode='human')\n"
+        "except InputError as exc:\n"
+        "    assert 'bekker[human]' in str(exc), exc\n"
+        "else:\n"
+        "    raise AssertionError('human mode built without pygame')\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
 
 
 def test_spaces_names_and_fresh_arrays() -> None:

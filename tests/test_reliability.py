@@ -86,6 +86,158 @@ def test_ctrl_c_during_a_long_vector_reset_raises_and_changes_nothing() -> None:
     assert float(words[3]) < 0.5
 
 
+def test_ctrl_c_during_a_long_vector_step_raises_and_changes_nothing() -> None:
+    # 400 randomised rough sub-envs that end at every step, on one thread: the second step's
+    # autoresets rebuild 400 terrains (≈ 1.5 s). A SIGINT 0.2 s in must raise KeyboardInterrupt
+    # promptly and put every sub-env back; the step then gives what an uninterrupted one gives.
+    code = textwrap.dedent(
+        """
+        import os, signal, threading, time
+        import numpy as np
+        import bekker
+        def run(interrupt):
+            env = bekker.RoverVectorEnv('rough', 400, num_threads=1,
+                                        episode={'time_limit_s': 0.05})
+            env.reset(seed=1)
+            a = np.full((400, 3), 0.5)
+            env.step(a)
+            latency, same = None, None
+            if interrupt:
+                before = [env.get_state(i) for i in (0, 199, 399)]
+                obs = env.observations.copy()
+                sent = []
+                def fire():
+                    sent.append(time.perf_counter())
+                    os.kill(os.getpid(), signal.SIGINT)
+                threading.Timer(0.2, fire).start()
+                try:
+                    env.step(a)
+                    return 'not interrupted', None, None
+                except KeyboardInterrupt:
+                    latency = time.perf_counter() - sent[0]
+                    same = ([env.get_state(i) for i in (0, 199, 399)] == before
+                            and np.array_equal(env.observations, obs))
+            out = env.step(a)
+            return out[0].tobytes() + out[1].tobytes(), latency, same
+        quiet, _, _ = run(False)
+        stepped, latency, same = run(True)
+        print('interrupted' if latency is not None else 'not', same, stepped == quiet, latency)
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False
+    )
+    words = out.stdout.split()
+    assert words[:3] == ["interrupted", "True", "True"], out.stdout + out.stderr
+    assert float(words[3]) < 0.5
+
+
+def test_ctrl_c_during_a_long_recv_raises_promptly_and_keeps_the_results_queued() -> None:
+    # 400 randomised rough sub-envs that end at every step, on one thread: the second step's
+    # autoresets rebuild 400 terrains (≈ 1.5 s) while recv waits. A SIGINT 0.2 s into that recv
+    # must raise KeyboardInterrupt promptly; the worker goes on, and the next recv returns the
+    # results, the same as an uninterrupted run's.
+    code = textwrap.dedent(
+        """
+        import os, signal, threading, time
+        import numpy as np
+        import bekker
+        def run(interrupt):
+            env = bekker.RoverVectorEnv('rough', 400, num_threads=1,
+                                        episode={'time_limit_s': 0.05})
+            env.async_reset(seed=1)
+            env.recv()
+            a = np.full((400, 3), 0.5)
+            env.send(a, np.arange(400))
+            env.recv()
+            env.send(a, np.arange(400))
+            latency = None
+            if interrupt:
+                sent = []
+                def fire():
+                    sent.append(time.perf_counter())
+                    os.kill(os.getpid(), signal.SIGINT)
+                threading.Timer(0.2, fire).start()
+                try:
+                    env.recv()
+                    return 'not interrupted', None
+                except KeyboardInterrupt:
+                    latency = time.perf_counter() - sent[0]
+            obs = env.recv()[1]
+            return obs.tobytes(), latency
+        quiet, _ = run(False)
+        interrupted, latency = run(True)
+        print('interrupted' if latency is not None else 'not', interrupted == quiet, latency)
+        """
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False
+    )
+    words = out.stdout.split()
+    assert words[:2] == ["interrupted", "True"], out.stdout + out.stderr
+    assert float(words[2]) < 0.5
+
+
+# --- Two threads, one env -----------------------------------------------------------------
+
+
+def _race(long_call: Any, other_call: Any, seconds: float = 5.0) -> list[BaseException]:
+    """Runs ``long_call`` in a loop in one thread while another makes ``other_call`` until it has
+    raised (or ``seconds`` pass); the exceptions each thread saw."""
+    import threading
+    import time
+
+    seen: list[BaseException] = []
+    done = threading.Event()
+
+    def busy() -> None:
+        while not done.is_set():
+            try:
+                long_call()
+            except BaseException as exc:
+                seen.append(exc)
+                return
+
+    worker = threading.Thread(target=busy)
+    worker.start()
+    deadline = time.perf_counter() + seconds
+    try:
+        while time.perf_counter() < deadline:
+            try:
+                other_call()
+            except BaseException as exc:
+                seen.append(exc)
+                break
+    finally:
+        done.set()
+        worker.join()
+    return seen
+
+
+def test_two_threads_on_one_env_get_a_busy_error_not_a_raw_borrow_error() -> None:
+    # The long calls release the GIL, so a second thread reaches the env while the first holds
+    # it: that call raises EnvBusyError (a RuntimeError, as pyo3's bare 'Already borrowed' was),
+    # and neither thread's env is damaged.
+    from bekker import EnvBusyError
+
+    vec = RoverVectorEnv("rough", 64, num_threads=1)  # a randomised reset rebuilds 64 terrains
+    vec.reset(seed=0)
+    seen = _race(lambda: vec.reset(seed=1), lambda: vec.step(np.zeros((64, 3))))
+    assert seen, "the second thread never met the busy env"
+    assert all(isinstance(e, EnvBusyError) for e in seen), seen
+    assert isinstance(seen[0], RuntimeError)
+    assert "another thread" in str(seen[0])
+    vec.reset(seed=2)
+    vec.step(np.zeros((64, 3)))  # both calls work again once the other thread is done
+    env = RoverEnv("rough")
+    env.reset(seed=0)
+    seen = _race(lambda: env.reset(seed=3), lambda: env.get_state())
+    assert seen, "the second thread never met the busy env"
+    assert all(isinstance(e, EnvBusyError) for e in seen), seen
+    env.reset(seed=0)
+    env.step(np.zeros(3))
+
+
 # --- Finding 5: allocations sized from user input -------------------------------------------
 
 

@@ -120,6 +120,23 @@ def test_a_state_of_another_scenario_version_or_shape_is_refused_and_changes_not
     assert env.get_state() == before
 
 
+def test_a_state_with_a_field_this_build_lacks_is_refused_naming_it() -> None:
+    # The compatibility rule (docs/usage.md, saved states): fields are added to a state version
+    # only as optional ones; a build refuses a state with a field it does not know (a newer
+    # build's feature), naming it, and the env is unchanged.
+    env = RoverEnv("paper-slope")
+    env.reset(seed=0)
+    before = env.get_state()
+    newer = {**before.to_dict(), "terrain_ruts": [0.0]}
+    with pytest.raises(InputError, match=r"`terrain_ruts`.*newer build"):
+        env.set_state(newer)
+    assert env.get_state() == before
+    vec = RoverVectorEnv("flat", 2)
+    vec.reset(seed=0)
+    with pytest.raises(InputError, match=r"`terrain_ruts`.*newer build"):
+        vec.set_state(1, {**vec.get_state(1).to_dict(), "terrain_ruts": [0.0]})
+
+
 def test_a_fresh_state_needs_a_reset_and_a_closed_env_pickles_closed() -> None:
     env = RoverEnv("flat")
     fresh = env.get_state()

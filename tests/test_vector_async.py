@@ -194,6 +194,19 @@ def test_bad_set_attr_raises_config_error_and_changes_nothing() -> None:
     assert set(bekker.LIVE_FIELDS) >= {"control.commanded_speed_m_s", "terrain", "reward"}
 
 
+def test_get_attr_of_a_range_that_names_no_field_raises_naming_the_ranges() -> None:
+    # A typo in a range's key used to give (None, None): a range of no field reads as unset.
+    env = bekker.RoverVectorEnv("rough", 2)
+    ranges = env.get_attr("randomization.ranges.control.commanded_speed_m_s")
+    assert ranges == ([150 / 3600, 250 / 3600],) * 2
+    assert env.get_attr("randomization.ranges.start_x_m") == (None, None)  # a field, no range
+    with pytest.raises(InputError) as err:
+        env.get_attr("randomization.ranges.no_such_key")
+    message = str(err.value)
+    assert "randomization.ranges.no_such_key" in message
+    assert "control.commanded_speed_m_s" in message  # the ranges set are named
+
+
 def test_set_attr_is_much_cheaper_than_rebuilding_and_states_carry_the_change() -> None:
     env = bekker.RoverVectorEnv("rough", 64, **SHORT)
     env.reset(seed=0)

@@ -17,7 +17,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::env::PyEnv;
-use crate::errors::{InputError, to_py};
+use crate::errors::{InputError, shared, to_py};
 use crate::scenario::parse_scenario;
 use crate::vec_env::PyVecEnv;
 
@@ -88,9 +88,10 @@ impl PyPolicy {
     fn act<'py>(
         &mut self,
         py: Python<'py>,
-        env: PyRef<'py, PyEnv>,
+        env: &Bound<'py, PyEnv>,
         observation: PyReadonlyArray1<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let env = shared(env)?;
         let action = self
             .inner
             .act(&env.inner, &in_order(&observation))
@@ -102,9 +103,10 @@ impl PyPolicy {
     fn act_batch<'py>(
         &mut self,
         py: Python<'py>,
-        env: PyRef<'py, PyVecEnv>,
+        env: &Bound<'py, PyVecEnv>,
         observations: PyReadonlyArray2<'py, f32>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let env = shared(env)?;
         let view = observations.as_array();
         let n = env.inner.num_envs();
         let d = env.inner.observation_spec().len();

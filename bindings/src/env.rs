@@ -8,7 +8,7 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::errors::{InputError, to_py};
+use crate::errors::{InputError, exclusive, shared, to_py};
 use crate::info::info_dict;
 use crate::render::{render_data, terrain_profile};
 use crate::scenario::{base_controller, parse_scenario};
@@ -53,15 +53,17 @@ impl PyEnv {
     /// Resets; returns (observation float32 array, info dict).
     #[pyo3(signature = (seed = None))]
     fn reset<'py>(
-        &mut self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         seed: Option<u64>,
     ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyDict>)> {
-        let (env, obs) = (&mut self.inner, &mut self.obs);
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let (env, obs) = (&mut this.inner, &mut this.obs);
         crate::detach(py, || env.reset(seed, obs))?.map_err(to_py)?;
         Ok((
-            PyArray1::from_slice(py, &self.obs),
-            info_dict(py, self.inner.info())?,
+            PyArray1::from_slice(py, &this.obs),
+            info_dict(py, this.inner.info())?,
         ))
     }
 
@@ -69,7 +71,7 @@ impl PyEnv {
     /// info).
     #[allow(clippy::type_complexity)]
     fn step<'py>(
-        &mut self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         action: PyReadonlyArray1<'py, f64>,
     ) -> PyResult<(
@@ -79,57 +81,70 @@ impl PyEnv {
         bool,
         Bound<'py, PyDict>,
     )> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
         let mut a = [0.0; 3];
         copy_action(&action, &mut a)?;
         drop(action);
-        let (env, obs) = (&mut self.inner, &mut self.obs);
+        let (env, obs) = (&mut this.inner, &mut this.obs);
         let (reward, terminated, truncated) =
             crate::detach(py, || env.step(&a, obs))?.map_err(to_py)?;
         Ok((
-            PyArray1::from_slice(py, &self.obs),
+            PyArray1::from_slice(py, &this.obs),
             reward,
             terminated,
             truncated,
-            info_dict(py, self.inner.info())?,
+            info_dict(py, this.inner.info())?,
         ))
     }
 
     /// The observation components (name, unit, low, high, description).
-    fn observation_spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        spec_list(py, self.inner.observation_spec())
+    fn observation_spec<'py>(
+        slf: &Bound<'py, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyList>> {
+        let this = shared(slf)?;
+        spec_list(py, this.inner.observation_spec())
     }
 
     /// The action components.
-    fn action_spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        spec_list(py, self.inner.action_spec())
+    fn action_spec<'py>(slf: &Bound<'py, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let this = shared(slf)?;
+        spec_list(py, this.inner.action_spec())
     }
 
     /// The scenario, as JSON.
-    fn scenario_json(&self) -> PyResult<String> {
-        serde_json::to_string(self.inner.scenario()).map_err(|e| InputError::new_err(e.to_string()))
+    fn scenario_json(slf: &Bound<'_, Self>) -> PyResult<String> {
+        let this = shared(slf)?;
+        serde_json::to_string(this.inner.scenario()).map_err(|e| InputError::new_err(e.to_string()))
     }
 
     /// The current episode's scenario (randomised fields drawn), as JSON.
-    fn episode_scenario_json(&self) -> PyResult<String> {
-        serde_json::to_string(self.inner.episode_scenario())
+    fn episode_scenario_json(slf: &Bound<'_, Self>) -> PyResult<String> {
+        let this = shared(slf)?;
+        serde_json::to_string(this.inner.episode_scenario())
             .map_err(|e| InputError::new_err(e.to_string()))
     }
 
     /// Control step (substeps × physics_dt), s.
     #[getter]
-    fn control_dt(&self) -> f64 {
-        self.inner.scenario().control_dt_s()
+    fn control_dt(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        let this = shared(slf)?;
+        Ok(this.inner.scenario().control_dt_s())
     }
 
     /// The saved state (JSON text of the core's `EnvState`).
-    fn get_state(&self, py: Python<'_>) -> PyResult<String> {
-        let env = &self.inner;
+    fn get_state(slf: &Bound<'_, Self>, py: Python<'_>) -> PyResult<String> {
+        let this = shared(slf)?;
+        let env = &this.inner;
         crate::detach(py, || env.state().to_json())?.map_err(to_py)
     }
 
     /// Restores a saved state (JSON text); on error the env is unchanged.
-    fn set_state(&mut self, py: Python<'_>, state_json: &str) -> PyResult<()> {
-        let env = &mut self.inner;
+    fn set_state(slf: &Bound<'_, Self>, py: Python<'_>, state_json: &str) -> PyResult<()> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let env = &mut this.inner;
         crate::detach(py, || {
             EnvState::from_json(state_json).and_then(|state| env.set_state(&state))
         })?
@@ -138,56 +153,67 @@ impl PyEnv {
 
     /// Whether the env has been reset.
     #[getter]
-    fn has_reset(&self) -> bool {
-        self.inner.has_reset()
+    fn has_reset(slf: &Bound<'_, Self>) -> PyResult<bool> {
+        let this = shared(slf)?;
+        Ok(this.inner.has_reset())
     }
 
     /// An independent copy with the same state (a native clone: no serialisation).
-    fn clone(&self) -> Self {
-        Self {
-            inner: self.inner.clone(),
-            obs: self.obs.clone(),
-        }
+    fn clone(slf: &Bound<'_, Self>) -> PyResult<Self> {
+        let this = shared(slf)?;
+        Ok(Self {
+            inner: this.inner.clone(),
+            obs: this.obs.clone(),
+        })
     }
 
     /// The last observation (float32; zeros before the first reset).
-    fn last_observation<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f32>> {
-        PyArray1::from_slice(py, self.inner.last_observation())
+    fn last_observation<'py>(
+        slf: &Bound<'py, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let this = shared(slf)?;
+        Ok(PyArray1::from_slice(py, this.inner.last_observation()))
     }
 
     /// The most env steps an episode can last (the time limit over the control step; with a
     /// randomised time limit, its range's upper end).
     #[getter]
-    fn max_episode_steps(&self) -> u64 {
-        episode::max_episode_steps(self.inner.scenario())
+    fn max_episode_steps(slf: &Bound<'_, Self>) -> PyResult<u64> {
+        let this = shared(slf)?;
+        Ok(episode::max_episode_steps(this.inner.scenario()))
     }
 
     /// What the renderer draws (see `render_data` in the bindings).
-    fn render_data<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        render_data(py, &self.inner)
+    fn render_data<'py>(slf: &Bound<'py, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let this = shared(slf)?;
+        render_data(py, &this.inner)
     }
 
     /// The terrain's heights (m) and soil indices at `n` evenly spaced x in [x0, x1].
     #[allow(clippy::type_complexity)]
     fn terrain_profile<'py>(
-        &self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         x0: f64,
         x1: f64,
         n: usize,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<u32>>)> {
-        terrain_profile(py, &self.inner, x0, x1, n)
+        let this = shared(slf)?;
+        terrain_profile(py, &this.inner, x0, x1, n)
     }
 
     /// Terrain heights h(x), m, at the given x (for rendering).
-    fn terrain_heights(&self, xs: Vec<f64>) -> Vec<f64> {
-        let terrain = self.inner.rover().terrain();
-        xs.iter().map(|&x| terrain.height(x)).collect()
+    fn terrain_heights(slf: &Bound<'_, Self>, xs: Vec<f64>) -> PyResult<Vec<f64>> {
+        let this = shared(slf)?;
+        let terrain = this.inner.rover().terrain();
+        Ok(xs.iter().map(|&x| terrain.height(x)).collect())
     }
 
     /// World positions of the front, middle and rear axles, m (for rendering).
-    fn axle_positions(&self) -> Vec<[f64; 2]> {
-        self.inner.rover().axle_positions().to_vec()
+    fn axle_positions(slf: &Bound<'_, Self>) -> PyResult<Vec<[f64; 2]>> {
+        let this = shared(slf)?;
+        Ok(this.inner.rover().axle_positions().to_vec())
     }
 }
 

@@ -35,7 +35,7 @@ const PANIC_MESSAGE: &str = "internal error: a native call panicked (please repo
 
 /// How often a long call's caller checks for signals, ms (Ctrl-C then raises within this plus
 /// one control step of the work).
-const SIGNAL_CHECK_MS: u64 = 50;
+pub(crate) const SIGNAL_CHECK_MS: u64 = 50;
 
 /// Runs a long call `f` with the GIL released, on a worker thread, while the calling thread
 /// checks for signals every [`SIGNAL_CHECK_MS`]: when a signal handler raises (Ctrl-C's

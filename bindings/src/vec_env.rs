@@ -11,7 +11,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArra
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-use crate::errors::{ConfigError, InputError, to_py};
+use crate::errors::{ConfigError, InputError, exclusive, shared, to_py};
 use crate::info::infos_of;
 use crate::render::{render_data, terrain_profile};
 use crate::scenario::{base_controller, parse_scenario};
@@ -39,9 +39,28 @@ pub struct PyVecEnv {
 }
 
 impl PyVecEnv {
-    /// Resets (see `reset` and `reset_seeds`). A reset expected to last beyond ≈ 0.25 s (a
-    /// randomised scenario rebuilds a terrain per sub-env, ≈ 4 ms each) runs interruptibly: Ctrl-C
-    /// cancels it, putting every sub-env back, and raises `KeyboardInterrupt`.
+    /// The current observations (N × D float32, a fresh array).
+    fn observations_array<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let d = self.inner.observation_spec().len();
+        let flat = PyArray1::from_slice(py, self.inner.observations());
+        flat.reshape([self.inner.num_envs(), d])
+    }
+
+    /// Whether a reset or step of every sub-env is expected to last beyond ≈ 0.25 s (a randomised
+    /// scenario rebuilds a terrain per reset, ≈ 4 ms each; a physics step is ≈ 40 µs per sub-env):
+    /// such calls run interruptibly (Ctrl-C cancels them, putting every sub-env back).
+    fn long_call(&self) -> bool {
+        let n = self.inner.num_envs();
+        if self.inner.scenario().randomization.is_active() {
+            n >= 64
+        } else {
+            n >= 8192
+        }
+    }
+
+    /// Resets (see `reset` and `reset_seeds`); a long one ([`Self::long_call`]) runs
+    /// interruptibly: Ctrl-C cancels it, putting every sub-env back, and raises
+    /// `KeyboardInterrupt`.
     fn reset_any(
         &mut self,
         py: Python<'_>,
@@ -49,9 +68,7 @@ impl PyVecEnv {
         seeds: Option<&[u64]>,
         use_mask: bool,
     ) -> PyResult<()> {
-        let n = self.inner.num_envs();
-        let randomised = self.inner.scenario().randomization.is_active();
-        let long = if randomised { n >= 64 } else { n >= 8192 };
+        let long = self.long_call();
         let (env, mask) = (&mut self.inner, &self.mask);
         let mask = use_mask.then_some(mask.as_slice());
         if long {
@@ -173,47 +190,53 @@ impl PyVecEnv {
 
     /// Number of sub-envs.
     #[getter]
-    fn num_envs(&self) -> usize {
-        self.inner.num_envs()
+    fn num_envs(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(this.inner.num_envs())
     }
 
     /// Threads of the pool.
     #[getter]
-    fn num_threads(&self) -> usize {
-        self.inner.num_threads()
+    fn num_threads(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(this.inner.num_threads())
     }
 
     /// Resets the sub-envs in `mask` (all when None), sub-env i seeded seed + i; returns the
     /// observations (N × D float32).
     #[pyo3(signature = (seed = None, mask = None))]
     fn reset<'py>(
-        &mut self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         seed: Option<u64>,
         mask: Option<PyReadonlyArray1<'py, bool>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let use_mask = self.copy_mask(mask)?;
-        self.reset_any(py, seed, None, use_mask)?;
-        self.observations(py)
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let use_mask = this.copy_mask(mask)?;
+        this.reset_any(py, seed, None, use_mask)?;
+        this.observations_array(py)
     }
 
     /// As `reset`, with sub-env i seeded `seeds[i]` (repeats allowed).
     #[pyo3(signature = (seeds, mask = None))]
     fn reset_seeds<'py>(
-        &mut self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         seeds: Vec<u64>,
         mask: Option<PyReadonlyArray1<'py, bool>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let use_mask = self.copy_mask(mask)?;
-        self.reset_any(py, None, Some(&seeds), use_mask)?;
-        self.observations(py)
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let use_mask = this.copy_mask(mask)?;
+        this.reset_any(py, None, Some(&seeds), use_mask)?;
+        this.observations_array(py)
     }
 
     /// Steps with actions of shape (N, 3) float64; returns (obs, rewards, terminated, truncated).
     #[allow(clippy::type_complexity)]
     fn step<'py>(
-        &mut self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         actions: PyReadonlyArray2<'py, f64>,
     ) -> PyResult<(
@@ -222,69 +245,92 @@ impl PyVecEnv {
         Bound<'py, PyArray1<bool>>,
         Bound<'py, PyArray1<bool>>,
     )> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
         let view = actions.as_array();
-        let n = self.inner.num_envs();
+        let n = this.inner.num_envs();
         if view.shape() != [n, 3] {
             return Err(InputError::new_err(format!(
                 "invalid argument `actions`: shape {:?}, expected ({n}, 3)",
                 view.shape()
             )));
         }
-        for (o, a) in self.actions.iter_mut().zip(view.iter()) {
+        for (o, a) in this.actions.iter_mut().zip(view.iter()) {
             *o = *a;
         }
         drop(actions);
-        let (env, a) = (&mut self.inner, &self.actions);
-        crate::detach(py, || env.step(a))?.map_err(to_py)?;
+        let long = this.long_call();
+        let (env, a) = (&mut this.inner, &this.actions);
+        if long {
+            crate::detach_interruptible(py, |cancel| env.step_cancellable(a, cancel))?;
+        } else {
+            crate::detach(py, || env.step(a))?.map_err(to_py)?;
+        }
         Ok((
-            self.observations(py)?,
-            PyArray1::from_slice(py, self.inner.rewards()),
-            PyArray1::from_slice(py, self.inner.terminated()),
-            PyArray1::from_slice(py, self.inner.truncated()),
+            this.observations_array(py)?,
+            PyArray1::from_slice(py, this.inner.rewards()),
+            PyArray1::from_slice(py, this.inner.terminated()),
+            PyArray1::from_slice(py, this.inner.truncated()),
         ))
     }
 
     /// The current observations (N × D float32, a fresh array).
-    fn observations<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let d = self.inner.observation_spec().len();
-        let flat = PyArray1::from_slice(py, self.inner.observations());
-        flat.reshape([self.inner.num_envs(), d])
+    fn observations<'py>(
+        slf: &Bound<'py, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        shared(slf)?.observations_array(py)
     }
 
     /// Per-sub-env infos as a dict of arrays (Gymnasium's vector convention, every key present
     /// for every sub-env). With SAME_STEP autoreset, sub-envs that ended this step also have
     /// `final_obs` and `final_info` (with their `_final_obs` / `_final_info` masks).
-    fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let ids: Vec<usize> = (0..self.inner.num_envs()).collect();
-        self.infos_for(py, &ids)
+    fn infos<'py>(slf: &Bound<'py, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let this = shared(slf)?;
+        let ids: Vec<usize> = (0..this.inner.num_envs()).collect();
+        this.infos_for(py, &ids)
     }
 
     /// The observation components.
-    fn observation_spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        spec_list(py, self.inner.observation_spec())
+    fn observation_spec<'py>(
+        slf: &Bound<'py, Self>,
+        py: Python<'py>,
+    ) -> PyResult<Bound<'py, PyList>> {
+        let this = shared(slf)?;
+        spec_list(py, this.inner.observation_spec())
     }
 
     /// The action components.
-    fn action_spec<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        spec_list(py, self.inner.action_spec())
+    fn action_spec<'py>(slf: &Bound<'py, Self>, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let this = shared(slf)?;
+        spec_list(py, this.inner.action_spec())
     }
 
     /// Control step, s.
     #[getter]
-    fn control_dt(&self) -> f64 {
-        self.inner.scenario().control_dt_s()
+    fn control_dt(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        let this = shared(slf)?;
+        Ok(this.inner.scenario().control_dt_s())
     }
 
     /// The saved state of sub-env `index` (JSON text of the core's `EnvState`).
-    fn get_state(&self, py: Python<'_>, index: usize) -> PyResult<String> {
-        let env = &self.inner;
+    fn get_state(slf: &Bound<'_, Self>, py: Python<'_>, index: usize) -> PyResult<String> {
+        let this = shared(slf)?;
+        let env = &this.inner;
         crate::detach(py, || env.state(index).and_then(|s| s.to_json()))?.map_err(to_py)
     }
 
     /// Restores sub-env `index` from a saved state (of a sub-env or a single env of this
     /// scenario); on error nothing changes.
-    fn set_state(&mut self, py: Python<'_>, index: usize, state_json: &str) -> PyResult<()> {
-        let env = &mut self.inner;
+    fn set_state(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        index: usize,
+        state_json: &str,
+    ) -> PyResult<()> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let env = &mut this.inner;
         crate::detach(py, || {
             EnvState::from_json(state_json).and_then(|state| env.set_state(index, &state))
         })?
@@ -292,8 +338,9 @@ impl PyVecEnv {
     }
 
     /// The saved state of the whole vector env (JSON text of the core's `VecEnvState`).
-    fn get_full_state(&self, py: Python<'_>) -> PyResult<String> {
-        let env = &self.inner;
+    fn get_full_state(slf: &Bound<'_, Self>, py: Python<'_>) -> PyResult<String> {
+        let this = shared(slf)?;
+        let env = &this.inner;
         crate::detach(py, || {
             env.full_state().and_then(|state| {
                 serde_json::to_string(&state).map_err(|e| {
@@ -305,12 +352,12 @@ impl PyVecEnv {
     }
 
     /// Restores a whole vector env's saved state; on error nothing changes.
-    fn set_full_state(&mut self, py: Python<'_>, state_json: &str) -> PyResult<()> {
-        let env = &mut self.inner;
+    fn set_full_state(slf: &Bound<'_, Self>, py: Python<'_>, state_json: &str) -> PyResult<()> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let env = &mut this.inner;
         crate::detach(py, || {
-            let state: VecEnvState = serde_json::from_str(state_json).map_err(|e| {
-                CoreError::input("state", format!("not a saved vector env state: {e}"))
-            })?;
+            let state = VecEnvState::from_json(state_json)?;
             env.set_full_state(&state)
         })?
         .map_err(to_py)
@@ -318,13 +365,19 @@ impl PyVecEnv {
 
     /// The most env steps an episode can last.
     #[getter]
-    fn max_episode_steps(&self) -> u64 {
-        episode::max_episode_steps(self.inner.scenario())
+    fn max_episode_steps(slf: &Bound<'_, Self>) -> PyResult<u64> {
+        let this = shared(slf)?;
+        Ok(episode::max_episode_steps(this.inner.scenario()))
     }
 
     /// What the renderer draws of sub-env `index`.
-    fn render_data<'py>(&self, py: Python<'py>, index: usize) -> PyResult<Bound<'py, PyDict>> {
-        let env = self
+    fn render_data<'py>(
+        slf: &Bound<'py, Self>,
+        py: Python<'py>,
+        index: usize,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let this = shared(slf)?;
+        let env = this
             .inner
             .env(index)
             .ok_or_else(|| InputError::new_err(format!("sub-env index {index} is out of range")))?;
@@ -334,14 +387,15 @@ impl PyVecEnv {
     /// The terrain profile of sub-env `index` (as `Env.terrain_profile`).
     #[allow(clippy::type_complexity)]
     fn terrain_profile<'py>(
-        &self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         index: usize,
         x0: f64,
         x1: f64,
         n: usize,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<u32>>)> {
-        let env = self
+        let this = shared(slf)?;
+        let env = this
             .inner
             .env(index)
             .ok_or_else(|| InputError::new_err(format!("sub-env index {index} is out of range")))?;
@@ -352,12 +406,14 @@ impl PyVecEnv {
     /// mode with every reset result queued by id (the core's `VecEnv::async_reset`).
     #[pyo3(signature = (seed = None, seeds = None))]
     fn async_reset(
-        &mut self,
+        slf: &Bound<'_, Self>,
         py: Python<'_>,
         seed: Option<u64>,
         seeds: Option<Vec<u64>>,
     ) -> PyResult<()> {
-        let env = &mut self.inner;
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let env = &mut this.inner;
         crate::detach(py, || match &seeds {
             Some(all) => env.async_reset_seeds(all),
             None => env.async_reset(seed),
@@ -368,10 +424,12 @@ impl PyVecEnv {
     /// Sends actions (len(env_ids) × 3 float64) to the sub-envs `env_ids` (int64) and returns at
     /// once; the worker steps them while the caller goes on.
     fn send(
-        &mut self,
+        slf: &Bound<'_, Self>,
         actions: PyReadonlyArray2<'_, f64>,
         env_ids: PyReadonlyArray1<'_, i64>,
     ) -> PyResult<()> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
         let ids = env_ids.as_array();
         let view = actions.as_array();
         let k = ids.len();
@@ -381,24 +439,24 @@ impl PyVecEnv {
                 view.shape()
             )));
         }
-        if k > self.actions.len() / 3 {
+        if k > this.actions.len() / 3 {
             return Err(InputError::new_err(format!(
                 "invalid argument `env_ids`: {k} ids for {} sub-envs",
-                self.actions.len() / 3
+                this.actions.len() / 3
             )));
         }
-        self.send_ids.clear();
+        this.send_ids.clear();
         for &id in ids.iter() {
             let id = usize::try_from(id).map_err(|_| {
                 InputError::new_err(format!("invalid argument `env_ids`: {id} is negative"))
             })?;
-            self.send_ids.push(id);
+            this.send_ids.push(id);
         }
-        for (o, a) in self.actions.iter_mut().zip(view.iter()) {
+        for (o, a) in this.actions.iter_mut().zip(view.iter()) {
             *o = *a;
         }
-        self.inner
-            .send(&self.actions[..3 * k], &self.send_ids)
+        this.inner
+            .send(&this.actions[..3 * k], &this.send_ids)
             .map_err(to_py)
     }
 
@@ -407,7 +465,7 @@ impl PyVecEnv {
     /// sub-envs).
     #[allow(clippy::type_complexity)]
     fn recv<'py>(
-        &mut self,
+        slf: &Bound<'py, Self>,
         py: Python<'py>,
         batch_size: usize,
     ) -> PyResult<(
@@ -418,9 +476,17 @@ impl PyVecEnv {
         Bound<'py, PyArray1<bool>>,
         Bound<'py, PyDict>,
     )> {
-        let d = self.inner.observation_spec().len();
-        let env = &mut self.inner;
-        let batch = crate::detach(py, || env.recv(batch_size))?.map_err(to_py)?;
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
+        let d = this.inner.observation_spec().len();
+        let env = &mut this.inner;
+        // Wait in slices, checking for signals between them (Ctrl-C raises while the worker goes
+        // on; the results stay queued for the next recv), then take the ready batch.
+        let slice = std::time::Duration::from_millis(crate::SIGNAL_CHECK_MS);
+        while !crate::detach(py, || env.wait_ready(batch_size, slice))?.map_err(to_py)? {
+            py.check_signals()?;
+        }
+        let batch = env.recv(batch_size).map_err(to_py)?;
         let ids: Vec<usize> = batch.env_ids.to_vec();
         let out = (
             PyArray1::from_iter(py, ids.iter().map(|&i| i as i64)),
@@ -429,13 +495,14 @@ impl PyVecEnv {
             PyArray1::from_slice(py, batch.terminated),
             PyArray1::from_slice(py, batch.truncated),
         );
-        let infos = self.infos_for(py, &ids)?;
+        let infos = this.infos_for(py, &ids)?;
         Ok((out.0, out.1, out.2, out.3, out.4, infos))
     }
 
     /// The current episode's scenario of sub-env `index` (randomised fields drawn), as JSON.
-    fn episode_scenario_json(&self, index: usize) -> PyResult<String> {
-        let env = self.inner.env(index).ok_or_else(|| {
+    fn episode_scenario_json(slf: &Bound<'_, Self>, index: usize) -> PyResult<String> {
+        let this = shared(slf)?;
+        let env = this.inner.env(index).ok_or_else(|| {
             InputError::new_err(format!(
                 "sub-env index {index} is out of range or in flight (sent, not yet received)"
             ))
@@ -446,26 +513,36 @@ impl PyVecEnv {
 
     /// Results sent (or reset by `async_reset`) and not yet received.
     #[getter]
-    fn outstanding(&self) -> usize {
-        self.inner.outstanding()
+    fn outstanding(slf: &Bound<'_, Self>) -> PyResult<usize> {
+        let this = shared(slf)?;
+        Ok(this.inner.outstanding())
     }
 
     /// Whether the vector env is in the asynchronous mode.
     #[getter]
-    fn is_async(&self) -> bool {
-        self.inner.is_async()
+    fn is_async(slf: &Bound<'_, Self>) -> PyResult<bool> {
+        let this = shared(slf)?;
+        Ok(this.inner.is_async())
     }
 
     /// Each sub-env's value of the scenario field at dotted `path` (JSON text each; the pending
     /// live change's value if one is set).
-    fn get_attr(&self, path: &str) -> PyResult<Vec<String>> {
-        let values = self.inner.get_attr(path).map_err(to_py)?;
+    fn get_attr(slf: &Bound<'_, Self>, path: &str) -> PyResult<Vec<String>> {
+        let this = shared(slf)?;
+        let values = this.inner.get_attr(path).map_err(to_py)?;
         Ok(values.iter().map(serde_json::Value::to_string).collect())
     }
 
     /// Sets the live scenario field at dotted `path` of each sub-env i to `values_json[i]` (JSON
     /// text), applied at its next reset; on error nothing changes.
-    fn set_attr(&mut self, py: Python<'_>, path: &str, values_json: Vec<String>) -> PyResult<()> {
+    fn set_attr(
+        slf: &Bound<'_, Self>,
+        py: Python<'_>,
+        path: &str,
+        values_json: Vec<String>,
+    ) -> PyResult<()> {
+        let mut this = exclusive(slf)?;
+        let this = &mut *this;
         let values = values_json
             .iter()
             .enumerate()
@@ -477,14 +554,15 @@ impl PyVecEnv {
                 })
             })
             .collect::<PyResult<Vec<serde_json::Value>>>()?;
-        let env = &mut self.inner;
+        let env = &mut this.inner;
         crate::detach(py, || env.set_attr(path, &values))?.map_err(to_py)
     }
 
     /// Wall time spent inside the Rust batch step (the parallel section) since construction, s.
     #[getter]
-    fn step_seconds(&self) -> f64 {
-        self.inner.step_seconds()
+    fn step_seconds(slf: &Bound<'_, Self>) -> PyResult<f64> {
+        let this = shared(slf)?;
+        Ok(this.inner.step_seconds())
     }
 }
 

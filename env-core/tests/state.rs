@@ -119,6 +119,70 @@ fn a_state_of_another_scenario_or_version_is_refused_and_changes_nothing() {
     );
 }
 
+/// The compatibility rule of `STATE_VERSION`: a field added as optional keeps the version. A state
+/// that uses no newer field (no live change here) carries none, so an older build of the version
+/// reads it; a state with a field this build does not know (a newer build's feature) is refused,
+/// naming the field, and changes nothing; a state without the optional fields (as a build before
+/// them wrote it) restores.
+#[test]
+fn a_state_with_a_field_this_build_lacks_is_refused_naming_it() {
+    let mut env = Env::new(scenario("paper-slope", "{}")).unwrap();
+    let mut obs = vec![0.0f32; env.observation_spec().len()];
+    env.reset(Some(2), &mut obs).unwrap();
+    run(&mut env, 10);
+    let before = env.state();
+    let text = before.to_json().unwrap();
+    assert!(!text.contains("\"scenario\":") && !text.contains("\"next_scenario\""));
+    let newer = text.replacen('{', r#"{"terrain_rut_depth_m":[0.0,0.0],"#, 1);
+    let err = EnvState::from_json(&newer).unwrap_err().to_string();
+    assert!(
+        err.contains("`terrain_rut_depth_m`") && err.contains("newer build"),
+        "{err}"
+    );
+    let older = EnvState::from_json(&text).unwrap();
+    env.set_state(&older).unwrap();
+    assert_eq!(env.state(), before);
+    let whole = VecEnv::new(scenario("flat", "{}"), 2, 1, AutoresetMode::NextStep).unwrap();
+    let text = serde_json::to_string(&whole.full_state().unwrap()).unwrap();
+    let newer = text.replacen("\"envs\":[{", r#""envs":[{"future":1,"#, 1);
+    let err = bekker_env_core::vec_env::VecEnvState::from_json(&newer)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("`future`") && err.contains("vector env state"),
+        "{err}"
+    );
+}
+
+/// A cancellable step runs as a plain step while its flag stays clear, and with the flag set it
+/// fails as interrupted and changes nothing (a flag raised part-way puts back the sub-envs stepped
+/// so far the same way: tests/test_reliability.py interrupts one with Ctrl-C).
+#[test]
+fn a_cancelled_vector_step_changes_nothing_and_an_uncancelled_one_is_a_step() {
+    use std::sync::atomic::AtomicBool;
+    let sc = scenario("rough", r#"{"episode": {"time_limit_s": 0.1}}"#);
+    let mut plain = VecEnv::new(sc.clone(), 6, 2, AutoresetMode::SameStep).unwrap();
+    let mut cancellable = VecEnv::new(sc, 6, 2, AutoresetMode::SameStep).unwrap();
+    plain.reset(Some(4), None).unwrap();
+    cancellable.reset(Some(4), None).unwrap();
+    let clear = AtomicBool::new(false);
+    let raised = AtomicBool::new(true);
+    for t in 0..5 {
+        let actions: Vec<f64> = (0..6).flat_map(|_| action(t)).collect();
+        let before = cancellable.full_state().unwrap();
+        let err = cancellable.step_cancellable(&actions, &raised).unwrap_err();
+        assert!(matches!(err, CoreError::Interrupted), "{err}");
+        assert_eq!(cancellable.full_state().unwrap(), before);
+        plain.step(&actions).unwrap();
+        cancellable.step_cancellable(&actions, &clear).unwrap();
+        assert_eq!(
+            plain.full_state().unwrap(),
+            cancellable.full_state().unwrap()
+        );
+        assert_eq!(plain.observations(), cancellable.observations());
+    }
+}
+
 #[test]
 fn vector_env_states_restore_per_sub_env_and_whole() {
     let sc = scenario("rough", SHORT_ROUGH);

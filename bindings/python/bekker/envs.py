@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import importlib.util
 import json
 import os
 from collections.abc import Mapping, Sequence
@@ -48,7 +49,22 @@ from bekker.state import EnvState, StateLike, state_text
 __all__ = ["LIVE_FIELDS", "RoverEnv", "RoverVectorEnv", "resolve_scenario", "scenario_names"]
 
 ScenarioLike = Union[str, "os.PathLike[str]", Mapping[str, Any]]
-_RENDER_MODES = ["human", "rgb_array"]
+#: Every render mode the envs have.
+_ALL_RENDER_MODES = ("human", "rgb_array")
+
+
+def _pygame_installed() -> bool:
+    try:
+        return importlib.util.find_spec("pygame") is not None
+    except (ImportError, ValueError):  # a broken or blocked pygame
+        return False
+
+
+#: The render modes this install offers, as ``metadata["render_modes"]`` declares them:
+#: ``human`` (a pygame window) only where pygame is installed (the ``human`` extra). Gymnasium's
+#: ``check_env`` builds an env in each declared mode, so a default install must not declare one
+#: it cannot open.
+_RENDER_MODES = [m for m in _ALL_RENDER_MODES if m != "human" or _pygame_installed()]
 
 
 def scenario_names() -> tuple[str, ...]:
@@ -105,8 +121,12 @@ def resolve_scenario(scenario: ScenarioLike = "flat", **overrides: Any) -> dict[
 
 
 def _check_render_mode(render_mode: str | None) -> None:
-    if render_mode is not None and render_mode not in _RENDER_MODES:
-        raise InputError(f"render_mode {render_mode!r} is not one of {_RENDER_MODES} or None")
+    if render_mode == "human" and "human" not in _RENDER_MODES:
+        raise InputError("render_mode='human' needs pygame: pip install 'bekker[human]'")
+    if render_mode is not None and render_mode not in _ALL_RENDER_MODES:
+        raise InputError(
+            f"render_mode {render_mode!r} is not one of {list(_ALL_RENDER_MODES)} or None"
+        )
 
 
 class _Saved:
@@ -714,7 +734,9 @@ class RoverVectorEnv(
     ]:
         """Waits (the GIL released) for the next ``batch_size`` results, in the order they were
         sent, and returns ``(obs, rewards, terminated, truncated, infos)`` of those sub-envs;
-        ``infos["env_id"]`` names them (row k is sub-env ``infos["env_id"][k]``).
+        ``infos["env_id"]`` names them (row k is sub-env ``infos["env_id"][k]``). Ctrl-C while
+        it waits raises ``KeyboardInterrupt`` within 50 ms; the worker goes on, and the results
+        stay queued for the next ``recv``.
 
         Raises:
             InputError: no :meth:`async_reset`, or fewer than ``batch_size`` results outstanding

@@ -12,6 +12,7 @@ __all__ = [
     "BekkerError",
     "ConfigError",
     "ConvergenceError",
+    "EnvBusyError",
     "InputError",
     "NoSolutionError",
     "ResetNeeded",
@@ -44,6 +45,13 @@ class ConvergenceError(BekkerError, RuntimeError):
 class SimulationError(BekkerError, RuntimeError):
     """The simulation left its valid domain (a runaway or non-finite state); the state is left as
     it was before the failing step."""
+
+
+class EnvBusyError(BekkerError, RuntimeError):
+    """A call on an env that another thread's call is using: the long calls (step, reset, saved
+    states, recv, …) release the GIL, so two threads can reach one env at once, and an env serves
+    one call at a time. Give each thread its own env (``env.clone()`` copies one), or serialise the
+    calls with a lock."""
 
 
 class ResetNeeded(BekkerError, gym.error.ResetNeeded):

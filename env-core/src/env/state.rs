@@ -30,8 +30,15 @@ use crate::task::scenario::ScenarioConfig;
 
 /// The `format` field of every saved env state.
 pub const STATE_FORMAT: &str = "bekker-env-state";
-/// The version of the saved-state layout this build reads and writes. It changes whenever a
-/// field is added, removed or changes meaning.
+/// The version of the saved-state layout this build reads and writes.
+///
+/// The compatibility rule: the version changes when a field is removed, renamed or changes
+/// meaning — a state of another version is refused, naming both versions. A field *added* as
+/// optional (absent unless a newer feature is in use, such as `scenario` and `next_scenario` for
+/// a live scenario change) keeps the version: every build of a version reads the states of that
+/// version that use none of its newer fields, a newer build reads an older build's states (the
+/// absent fields take their defaults), and an older build refuses a state that uses a field it
+/// does not know, naming that field ([`parse_state`]) — it never restores a state in part.
 pub const STATE_VERSION: u32 = 1;
 
 /// The generator's position: ChaCha8's key, stream and word position (rand_chacha's own
@@ -148,9 +155,36 @@ impl EnvState {
                 ),
             ));
         }
-        serde_json::from_value(value)
-            .map_err(|e| CoreError::input("state", format!("malformed saved env state: {e}")))
+        parse_state(value, "saved env state")
     }
+}
+
+/// A saved state's JSON `value` as `T` ([`EnvState`], or the vector env's state, `what`): a field
+/// this build does not know is refused with an error naming it and the compatibility rule of
+/// [`STATE_VERSION`] (a newer build's optional field, or not a state); any other mismatch is a
+/// malformed state.
+pub fn parse_state<T: serde::de::DeserializeOwned>(
+    value: serde_json::Value,
+    what: &str,
+) -> Result<T> {
+    serde_json::from_value(value).map_err(|e| {
+        let text = e.to_string();
+        match text
+            .strip_prefix("unknown field `")
+            .and_then(|rest| rest.split_once('`'))
+        {
+            Some((field, _)) => CoreError::input(
+                "state",
+                format!(
+                    "the {what} has the field `{field}`, which this bekker ({}) does not read: it \
+                     was saved by a newer build using a feature this one lacks (restore it there), \
+                     or it is not a state (states of one version add fields only as optional ones)",
+                    env!("CARGO_PKG_VERSION")
+                ),
+            ),
+            None => CoreError::input("state", format!("malformed {what}: {text}")),
+        }
+    })
 }
 
 /// A scenario's fingerprint: FNV-1a (64 bit) of its resolved JSON, as 16 hex digits. Two

@@ -47,18 +47,41 @@ fn to_value(scenario: &ScenarioConfig) -> Result<Value> {
 }
 
 /// The value at dotted `path` of `scenario` (`""` or `"scenario"`: the whole scenario; a
-/// `randomization.ranges.<key>` path: that range, or null).
+/// `randomization.ranges.<key>` path: that range, or null when the real-valued field `key` has
+/// none). A path that names no field is an input error naming it and what there is: the
+/// scenario's sections, or for a range, the ranges set (a range's key must be a real-valued
+/// field, as [`ScenarioConfig::validate`] requires of the ranges).
 pub fn get(scenario: &ScenarioConfig, path: &str) -> Result<Value> {
     let value = to_value(scenario)?;
     if path.is_empty() || path == "scenario" {
         return Ok(value);
     }
     if let Some(key) = path.strip_prefix(RANGES) {
-        return Ok(scenario
-            .randomization
-            .ranges
-            .get(key)
-            .map_or(Value::Null, |r| serde_json::json!(r)));
+        let ranges = &scenario.randomization.ranges;
+        if let Some(r) = ranges.get(key) {
+            return Ok(serde_json::json!(r));
+        }
+        let real = key
+            .split('.')
+            .try_fold(&value, |v, k| v.as_object()?.get(k))
+            .is_some_and(|v| v.is_f64() || v.is_null());
+        if real {
+            return Ok(Value::Null);
+        }
+        let set: Vec<&str> = ranges.keys().map(String::as_str).collect();
+        return Err(CoreError::input(
+            "name",
+            format!(
+                "`{path}`: `{key}` is not a real-valued field of the scenario, so it has no \
+                 range (a range's key is the dotted path of a real-valued field, e.g. \
+                 terrain.soil.cohesion_pa); the ranges set: {}",
+                if set.is_empty() {
+                    "none".to_string()
+                } else {
+                    set.join(", ")
+                }
+            ),
+        ));
     }
     path.split('.')
         .try_fold(&value, |v, key| v.as_object()?.get(key))
@@ -224,6 +247,37 @@ mod tests {
         assert!(!is_live("control.physics_dt_s"));
         assert!(!is_live("terrainx"));
         assert!(!is_live("episode.tipover_pitch_deg"));
+    }
+
+    #[test]
+    fn a_range_of_no_real_field_is_an_error_naming_the_ranges() {
+        // rough draws its commanded speed and soil (task/scenario.rs); a field without a range
+        // gives null, a path that names no real-valued field an error listing the ranges set.
+        let sc = ScenarioConfig::builtin("rough").unwrap();
+        let got = get(&sc, "randomization.ranges.control.commanded_speed_m_s").unwrap();
+        assert_eq!(
+            got,
+            serde_json::json!(sc.randomization.ranges["control.commanded_speed_m_s"])
+        );
+        assert_eq!(
+            get(&sc, "randomization.ranges.start_x_m").unwrap(),
+            Value::Null
+        );
+        for typo in [
+            "no_such_key",
+            "terrain.soil.cohesion",
+            "control.substeps",
+            "terrain",
+        ] {
+            let err = get(&sc, &format!("randomization.ranges.{typo}"))
+                .unwrap_err()
+                .to_string();
+            assert!(
+                err.contains(&format!("randomization.ranges.{typo}"))
+                    && err.contains("control.commanded_speed_m_s"),
+                "{err}"
+            );
+        }
     }
 
     #[test]

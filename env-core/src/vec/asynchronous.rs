@@ -37,6 +37,7 @@
 use std::collections::VecDeque;
 use std::sync::{Arc, Condvar, Mutex, MutexGuard, PoisonError};
 use std::thread::JoinHandle;
+use std::time::Duration;
 
 use rayon::prelude::*;
 
@@ -371,17 +372,13 @@ impl VecEnv {
         Ok(())
     }
 
-    /// Blocks until the first `batch_size` queued results (in send order) are ready and returns
-    /// them. Each returned sub-env's row of [`VecEnv::observations`], its reward, flags, error and
-    /// SAME_STEP final observation and info ([`VecEnv::final_info`]) are updated as a
-    /// synchronous step would.
-    ///
-    /// Errors, changing nothing: not in the asynchronous mode, `batch_size` outside
-    /// [1, num_envs], or fewer than `batch_size` results outstanding (it would wait forever).
-    pub fn recv(&mut self, batch_size: usize) -> Result<RecvBatch<'_>> {
+    /// Waits up to `timeout` for the first `batch_size` queued results to be ready, consuming
+    /// nothing: true when a [`VecEnv::recv`] of `batch_size` would return at once. A caller that
+    /// must stay responsive while it waits (the bindings check for Ctrl-C between waits) calls it
+    /// in a loop, then `recv`. The errors are `recv`'s, and a failed worker.
+    pub fn wait_ready(&self, batch_size: usize, timeout: Duration) -> Result<bool> {
         let n = self.num_envs();
-        let d = self.obs_dim;
-        let a = &mut self.asynchronous;
+        let a = &self.asynchronous;
         if !(1..=n).contains(&batch_size) {
             return Err(CoreError::input(
                 "batch_size",
@@ -404,15 +401,31 @@ impl VecEnv {
                 ),
             ));
         }
+        let q = lock(&a.shared.queues);
+        let (q, _) = a
+            .shared
+            .ready
+            .wait_timeout_while(q, timeout, |q| q.done.len() < batch_size && !q.failed)
+            .unwrap_or_else(PoisonError::into_inner);
+        if q.failed {
+            return Err(worker_failed());
+        }
+        Ok(q.done.len() >= batch_size)
+    }
+
+    /// Blocks until the first `batch_size` queued results (in send order) are ready and returns
+    /// them. Each returned sub-env's row of [`VecEnv::observations`], its reward, flags, error and
+    /// SAME_STEP final observation and info ([`VecEnv::final_info`]) are updated as a
+    /// synchronous step would.
+    ///
+    /// Errors, changing nothing: not in the asynchronous mode, `batch_size` outside
+    /// [1, num_envs], or fewer than `batch_size` results outstanding (it would wait forever).
+    pub fn recv(&mut self, batch_size: usize) -> Result<RecvBatch<'_>> {
+        while !self.wait_ready(batch_size, Duration::from_secs(3600))? {}
+        let d = self.obs_dim;
+        let a = &mut self.asynchronous;
         {
             let mut q = lock(&a.shared.queues);
-            while q.done.len() < batch_size && !q.failed {
-                q = a
-                    .shared
-                    .ready
-                    .wait(q)
-                    .unwrap_or_else(PoisonError::into_inner);
-            }
             if q.failed {
                 return Err(worker_failed());
             }

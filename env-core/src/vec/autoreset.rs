@@ -299,10 +299,19 @@ impl VecEnv {
     /// observation and state those before the step) and autoreset like any ended episode; the
     /// others' results are returned as usual. [`VecEnv::error`] gives each sub-env's error.
     pub fn step(&mut self, actions: &[f64]) -> Result<()> {
-        self.sync_call("step", |s| s.step_sync(actions))
+        self.sync_call("step", |s| s.step_sync(actions, None))
     }
 
-    pub(super) fn step_sync(&mut self, actions: &[f64]) -> Result<()> {
+    /// As [`Self::step`], checking `cancel` before each sub-env's step: once it is set, every
+    /// sub-env stepped so far is put back as it was, with the buffers, and the call fails with
+    /// [`CoreError::Interrupted`], changing nothing. (A copy of each sub-env is kept while it
+    /// steps, which allocates: for the long steps of large batches and of randomised scenarios,
+    /// whose autoresets rebuild terrains.)
+    pub fn step_cancellable(&mut self, actions: &[f64], cancel: &AtomicBool) -> Result<()> {
+        self.sync_call("step", |s| s.step_sync(actions, Some(cancel)))
+    }
+
+    pub(super) fn step_sync(&mut self, actions: &[f64], cancel: Option<&AtomicBool>) -> Result<()> {
         let n = self.envs.len();
         if actions.len() != n * NUM_WHEELS {
             return Err(CoreError::input(
@@ -339,6 +348,21 @@ impl VecEnv {
         }
         let d = self.obs_dim;
         let mode = self.mode;
+        // What a cancelled step puts back: the buffers now, each sub-env as it steps.
+        let saved = cancel.map(|_| StepBackup {
+            obs: self.obs.clone(),
+            slots: self.slots.clone(),
+            rewards: self.rewards.clone(),
+            terminated: self.terminated.clone(),
+            truncated: self.truncated.clone(),
+            errors: self.errors.clone(),
+            final_obs: self.final_obs.clone(),
+            final_infos: self.final_infos.clone(),
+        });
+        let mut backups: Vec<Option<Env>> = Vec::new();
+        if cancel.is_some() {
+            backups.resize_with(n, || None);
+        }
         let errors = &mut self.errors;
         let started = std::time::Instant::now();
         // Where a SAME_STEP sub-env keeps its final observation and info (nowhere in the others).
@@ -352,8 +376,35 @@ impl VecEnv {
         } else {
             Either::Right((0..n).into_par_iter().map(|_| None))
         };
+        // One sub-env's step; when cancellable, a copy of it is kept first (and once the flag is
+        // set, the sub-envs not yet stepped are left as they are).
+        let step_one =
+            |((((((((env, obs), finals), slot), reward), term), trunc), err), action): Row<'_>,
+             backup: Option<&mut Option<Env>>| {
+                if let Some(backup) = backup {
+                    if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                        return;
+                    }
+                    *backup = Some(env.clone());
+                }
+                step_sub_env(
+                    mode,
+                    env,
+                    action,
+                    SubEnvOut {
+                        obs,
+                        reward,
+                        terminated: term,
+                        truncated: trunc,
+                        error: err,
+                        has_final: &mut slot.has_final,
+                        finals,
+                    },
+                );
+            };
         self.pool.install(|| {
-            self.envs
+            let rows = self
+                .envs
                 .par_iter_mut()
                 .zip(self.obs.par_chunks_mut(d))
                 .zip(finals)
@@ -362,27 +413,70 @@ impl VecEnv {
                 .zip(self.terminated.par_iter_mut())
                 .zip(self.truncated.par_iter_mut())
                 .zip(errors.par_iter_mut())
-                .zip(actions.par_chunks(NUM_WHEELS))
-                .for_each(
-                    |((((((((env, obs), finals), slot), reward), term), trunc), err), action)| {
-                        step_sub_env(
-                            mode,
-                            env,
-                            action,
-                            SubEnvOut {
-                                obs,
-                                reward,
-                                terminated: term,
-                                truncated: trunc,
-                                error: err,
-                                has_final: &mut slot.has_final,
-                                finals,
-                            },
-                        );
-                    },
-                );
+                .zip(actions.par_chunks(NUM_WHEELS));
+            if cancel.is_some() {
+                rows.zip(backups.par_iter_mut())
+                    .for_each(|(row, backup)| step_one(row, Some(backup)));
+            } else {
+                rows.for_each(|row| step_one(row, None));
+            }
         });
+        if let (Some(cancel), Some(saved)) = (cancel, saved)
+            && cancel.load(Ordering::Relaxed)
+        {
+            for (i, backup) in backups.into_iter().enumerate() {
+                if let Some(env) = backup {
+                    self.envs[i] = env;
+                }
+            }
+            self.obs = saved.obs;
+            self.slots = saved.slots;
+            self.rewards = saved.rewards;
+            self.terminated = saved.terminated;
+            self.truncated = saved.truncated;
+            self.errors = saved.errors;
+            self.final_obs = saved.final_obs;
+            self.final_infos = saved.final_infos;
+            return Err(CoreError::Interrupted);
+        }
         self.step_time += started.elapsed();
         Ok(())
     }
+}
+
+/// One sub-env's row of the synchronous step: the sub-env, its observation row, its SAME_STEP
+/// final observation and info, its slot, reward, flags, error and action.
+type Row<'a> = (
+    (
+        (
+            (
+                (
+                    (
+                        (
+                            (&'a mut Env, &'a mut [f32]),
+                            Option<(&'a mut [f32], &'a mut StepInfo)>,
+                        ),
+                        &'a mut Slot,
+                    ),
+                    &'a mut f64,
+                ),
+                &'a mut bool,
+            ),
+            &'a mut bool,
+        ),
+        &'a mut Option<CoreError>,
+    ),
+    &'a [f64],
+);
+
+/// The buffers a cancelled step puts back ([`VecEnv::step_cancellable`]).
+struct StepBackup {
+    obs: Vec<f32>,
+    slots: Vec<Slot>,
+    rewards: Vec<f64>,
+    terminated: Vec<bool>,
+    truncated: Vec<bool>,
+    errors: Vec<Option<CoreError>>,
+    final_obs: Vec<f32>,
+    final_infos: Vec<StepInfo>,
 }

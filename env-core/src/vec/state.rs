@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{AutoresetMode, Slot, VecEnv};
-use crate::env::state::EnvState;
+use crate::env::state::{EnvState, parse_state};
 use crate::env::{EndReason, Env};
 use crate::error::{CoreError, Result};
 
@@ -32,6 +32,17 @@ pub struct VecEnvState {
     pub terminated: Vec<bool>,
     /// The last step's truncated flags.
     pub truncated: Vec<bool>,
+}
+
+impl VecEnvState {
+    /// Parses a saved vector env state's JSON text (the same compatibility rule as a sub-env's
+    /// state: [`crate::env::state::STATE_VERSION`]); its format, version and fit are checked by
+    /// [`VecEnv::set_full_state`].
+    pub fn from_json(text: &str) -> Result<Self> {
+        let value: serde_json::Value = serde_json::from_str(text)
+            .map_err(|e| CoreError::input("state", format!("not a saved vector env state: {e}")))?;
+        parse_state(value, "saved vector env state")
+    }
 }
 
 impl VecEnv {
