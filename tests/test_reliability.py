@@ -21,6 +21,15 @@ from bekker.errors import ResetNeeded
 # --- Finding 1: Ctrl-C during a long native call -------------------------------------------
 
 
+def _run(code: str) -> tuple[list[str], str]:
+    """Runs ``code`` in a fresh interpreter (a SIGINT there interrupts it alone): the words it
+    printed, and its whole output for a failing assertion's message."""
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False
+    )
+    return out.stdout.split(), out.stdout + out.stderr
+
+
 def test_ctrl_c_during_a_long_rollout_raises_keyboard_interrupt_promptly() -> None:
     # The issue's reproducer: a SIGINT one second into the process's first native call that
     # returns arrays (a 30 000 s rollout, ≈ 20 s of work) made rust-numpy's lazy set-up panic, and
@@ -78,11 +87,8 @@ def test_ctrl_c_during_a_long_vector_reset_raises_and_changes_nothing() -> None:
             env.step(np.full((600, 3), 0.5))  # still usable
         """
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False
-    )
-    words = out.stdout.split()
-    assert words[:3] == ["interrupted", "True", "True"], out.stdout + out.stderr
+    words, out = _run(code)
+    assert words[:3] == ["interrupted", "True", "True"], out
     assert float(words[3]) < 0.5
 
 
@@ -124,11 +130,8 @@ def test_ctrl_c_during_a_long_vector_step_raises_and_changes_nothing() -> None:
         print('interrupted' if latency is not None else 'not', same, stepped == quiet, latency)
         """
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False
-    )
-    words = out.stdout.split()
-    assert words[:3] == ["interrupted", "True", "True"], out.stdout + out.stderr
+    words, out = _run(code)
+    assert words[:3] == ["interrupted", "True", "True"], out
     assert float(words[3]) < 0.5
 
 
@@ -170,11 +173,8 @@ def test_ctrl_c_during_a_long_recv_raises_promptly_and_keeps_the_results_queued(
         print('interrupted' if latency is not None else 'not', interrupted == quiet, latency)
         """
     )
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=False
-    )
-    words = out.stdout.split()
-    assert words[:2] == ["interrupted", "True"], out.stdout + out.stderr
+    words, out = _run(code)
+    assert words[:2] == ["interrupted", "True"], out
     assert float(words[2]) < 0.5
 
 
