@@ -37,7 +37,7 @@ class Digest:
     def add(self, name: str, value: Any) -> None:
         self.h.update(name.encode())
         if isinstance(value, Mapping):
-            for k in sorted(value):
+            for k in value:  # in the mapping's order: an info dict's key order is behaviour too
                 self.add(f"{name}.{k}", value[k])
         elif isinstance(value, (str, bytes)):
             self.h.update(value.encode() if isinstance(value, str) else value)

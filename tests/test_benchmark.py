@@ -14,6 +14,7 @@ import pytest
 
 import bekker
 from bekker import benchmark
+from bekker.cli import evaluate as cli_evaluate
 
 #: The policies of the ranking: the paper's controllers and the four scripted references.
 RANKED = (
@@ -259,7 +260,7 @@ def test_policy_files_get_distinct_rows_named_after_them(tmp_path: pathlib.Path)
     files = [str(tmp_path / f / n) for f, n in [("run-a", "policy.npz"), ("run-b", "policy.npz")]]
     files += [str(tmp_path / f / "mine.npz") for f in "xy"]
     argv = [*files, "--tasks", "flat", "--baselines", "none", "--no-plot", "--quiet"]
-    assert benchmark.main([*argv, "--out", str(out)]) == 0
+    assert cli_evaluate.main([*argv, "--out", str(out)]) == 0
     with open(out / "leaderboard.csv", encoding="utf-8") as f:
         labels = {row["policy"] for row in csv.DictReader(f)}
     assert labels == {"run-a", "run-b", "mine", "mine (2)"}

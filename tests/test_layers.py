@@ -1,12 +1,12 @@
 """The Python package's layers: every module is placed in :data:`LAYERS`, imports only from its own
-layer or below (counting imports inside functions), and no import cycle runs between bekker's
-modules; a module uses no other module's private names.
+layer or below (counting imports inside functions, and the packages an import runs the
+``__init__`` of on the way), and no import cycle runs between bekker's modules; a module uses no
+other module's private names.
 
-Importing a submodule runs its package's ``__init__`` first; that implicit import is not counted.
-``bekker/__init__.py`` and ``bekker/benchmark/__init__.py`` are façades at the top layer (as is
-``bekker/train.py``, over ``bekker.trainers`` and ``bekker.cli.train``): the first always runs,
-and runs the second, before any other module of the package is imported. An optional heavy
-dependency (Ray, SB3, torch, pygame, imageio) may be imported lazily: it is not a bekker module.
+The root package, ``bekker/__init__.py``, is the public façade at the top layer: it runs before
+any other module of the package, so the imports through it are not counted (an import *of* it
+from below is). An optional heavy dependency (Ray, SB3, torch, pygame, imageio) may be imported
+lazily: it is not a bekker module.
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ LAYERS: dict[str, int] = {
     "bekker.config": 3,
     "bekker.video": 3,
     # 4: the benchmark, the SB3 adapter, the paper's experiments
+    "bekker.benchmark": 4,
     "bekker.benchmark.suite": 4,
     "bekker.benchmark.policies": 4,
     "bekker.benchmark.results": 4,
@@ -45,7 +46,7 @@ LAYERS: dict[str, int] = {
     "bekker.sb3": 4,
     "bekker.reproduce": 4,
     # 5: the trainers, the speed benchmark, the Ray cluster
-    "bekker.trainers": 5,
+    "bekker.train": 5,
     "bekker.bench": 5,
     "bekker.distributed": 5,
     "bekker.distributed._cluster": 5,
@@ -62,8 +63,6 @@ LAYERS: dict[str, int] = {
     "bekker.cli.video": 6,
     "bekker.cli.wheel_table": 6,
     "bekker.__main__": 6,
-    "bekker.benchmark": 6,
-    "bekker.train": 6,
     "bekker": 6,
 }
 
@@ -157,11 +156,15 @@ def layer_problems(modules: Mapping[str, Module], layers: Mapping[str, int]) -> 
         for imp in bekker_imports(m, modules):
             if imp.target not in layers:
                 problems.append(f"{imp.where()} imports {imp.target}, which LAYERS does not place")
-            elif name in layers and layers[imp.target] > layers[name]:
-                problems.append(
-                    f"{imp.where()}: {name} (layer {layers[name]}) imports {imp.target} "
-                    f"(layer {layers[imp.target]}), a higher layer"
-                )
+                continue
+            # Importing bekker.a.b runs bekker/a/__init__.py first: that package counts too.
+            parts = imp.target.split(".")
+            for target in [".".join(parts[:k]) for k in range(2, len(parts))] + [imp.target]:
+                if name in layers and target in layers and layers[target] > layers[name]:
+                    problems.append(
+                        f"{imp.where()}: {name} (layer {layers[name]}) imports {target} "
+                        f"(layer {layers[target]}), a higher layer"
+                    )
     return problems
 
 
@@ -232,17 +235,25 @@ def private_problems(modules: Mapping[str, Module]) -> list[str]:
                             f"{alias.name} of {base}"
                         )
         for node in ast.walk(tree):
-            if (
+            if not (
                 isinstance(node, ast.Attribute)
-                and isinstance(node.value, ast.Name)
-                and node.value.id in bound
                 and node.attr.startswith("_")
                 and not node.attr.startswith("__")
-                and f"{bound[node.value.id]}.{node.attr}" not in modules
             ):
+                continue
+            # The module the attribute is read from: a bound name, or a dotted chain under one
+            # (`bekker.baselines._x` after `import bekker.baselines`).
+            chain: list[str] = []
+            value: ast.expr = node.value
+            while isinstance(value, ast.Attribute):
+                chain.insert(0, value.attr)
+                value = value.value
+            if not (isinstance(value, ast.Name) and value.id in bound):
+                continue
+            owner = ".".join([bound[value.id], *chain])
+            if (not chain or owner in modules) and f"{owner}.{node.attr}" not in modules:
                 problems.append(
-                    f"{m.path}:{node.lineno}: `{ast.unparse(node)}` uses a private name of "
-                    f"{bound[node.value.id]}"
+                    f"{m.path}:{node.lineno}: `{ast.unparse(node)}` uses a private name of {owner}"
                 )
     return problems
 
@@ -297,6 +308,26 @@ def test_the_checks_report_an_upward_import_an_unplaced_module_and_a_cycle() -> 
     assert private_problems(modules) == [
         "bekker/baselines.py:2: `from bekker.errors import _hidden` imports the private _hidden "
         "of bekker.errors"
+    ]
+    modules = _synthetic(
+        bekker__errors="",
+        bekker__baselines="import bekker.errors\n\nbekker.errors._hidden(1)\n",
+    )
+    assert private_problems(modules) == [
+        "bekker/baselines.py:3: `bekker.errors._hidden` uses a private name of bekker.errors"
+    ]
+    # An import of a package's submodule runs the package's __init__: a package above counts.
+    modules = _synthetic(
+        bekker__bench="",
+        bekker__bench__suite="",
+        bekker__sb3="from bekker.bench.suite import Task\n",
+    )
+    modules["bekker.bench"] = Module("bekker.bench", "bekker/bench/__init__.py", "")
+    assert layer_problems(
+        modules, {"bekker.bench": 6, "bekker.bench.suite": 4, "bekker.sb3": 4}
+    ) == [
+        "bekker/sb3.py:1: `from bekker.bench.suite import Task`: bekker.sb3 (layer 4) imports "
+        "bekker.bench (layer 6), a higher layer"
     ]
     modules = _synthetic(bekker__envs="import bekker\n\nbekker._merge({}, {})\n")
     assert private_problems(modules) == [

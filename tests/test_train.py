@@ -14,6 +14,7 @@ import pytest
 
 import bekker
 from bekker import benchmark, train
+from bekker.cli import train as cli_train
 
 #: A small problem: torque mode from the zero policy (no torque: immobilised), the flat task.
 SMALL = {
@@ -292,6 +293,6 @@ def test_bad_settings_are_named_before_any_work(setting: dict, match: str) -> No
 
 def test_the_cli_names_a_bad_hidden_or_base_controller() -> None:
     with pytest.raises(bekker.InputError, match="--hidden"):
-        train.main(["--policy", "mlp", "--hidden", "16,x", "--quiet"])
+        cli_train.main(["--policy", "mlp", "--hidden", "16,x", "--quiet"])
     with pytest.raises(bekker.InputError, match="--base-controller"):
-        train.main(["--base-controller", "{bad", "--quiet"])
+        cli_train.main(["--base-controller", "{bad", "--quiet"])

@@ -11,6 +11,7 @@ use crate::task::reward::RewardTerms;
 
 /// Per-step information (Gymnasium's `info`).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct StepInfo {
     /// The reward's terms.
     pub reward_terms: RewardTerms,
@@ -108,8 +109,9 @@ const fn wheels(
     }
 }
 
-/// Every key of the info, in the order the docs list them and the info dicts hold them: the one
-/// source of the keys, their descriptions and their accessors (the bindings build the Python
+/// Every key of the info, in the order the info dicts hold them (the real values, the counts, the
+/// per-wheel values, the end reason) and the docs list them: the one source of the keys, their
+/// descriptions and their accessors (the bindings build the Python
 /// dicts from it, the Python package's `INFO_KEYS` and the docs' tables read it).
 pub const INFO_FIELDS: [InfoField; 34] = [
     real(
@@ -145,19 +147,6 @@ pub const INFO_FIELDS: [InfoField; 34] = [
         "the slip the terrain needs now (the slip-excess reference)",
         |i| i.needed_slip,
     ),
-    wheels(
-        "slips",
-        "true slip ratio of each wheel (front, middle, rear)",
-        |i| i.slips,
-    ),
-    wheels("normal_loads_n", "true normal load of each wheel, N", |i| {
-        i.normal_loads_n
-    }),
-    wheels(
-        "torques_nm",
-        "motor torque applied to each wheel over the step, N·m",
-        |i| i.torques_nm,
-    ),
     real(
         "energy_j",
         "positive motor energy E⁺ since reset, J",
@@ -175,16 +164,6 @@ pub const INFO_FIELDS: [InfoField; 34] = [
     real("body_speed_m_s", "true body speed, m/s", |i| {
         i.body_speed_m_s
     }),
-    count(
-        "obs_clipped",
-        "components of this observation clipped to their bounds",
-        |i| u64::from(i.obs_clipped),
-    ),
-    InfoField {
-        name: "end_reason",
-        doc: "running, goal, tip-over, immobilised or time-limit",
-        get: InfoGetter::Reason(|i| i.end_reason.name()),
-    },
     real("episode_return", "the episode's return so far", |i| {
         i.episode.reward_sum
     }),
@@ -222,11 +201,6 @@ pub const INFO_FIELDS: [InfoField; 34] = [
         i.episode.furthest_m
     }),
     real(
-        "episode_energy_j",
-        "E⁺ over the episode, J (energy per metre: this over episode_furthest_m)",
-        |i| i.episode.energy_j,
-    ),
-    real(
         "episode_slip_excess",
         "mean slip beyond the needed slip over the rims' travel",
         |i| i.episode.slip_excess(),
@@ -246,6 +220,35 @@ pub const INFO_FIELDS: [InfoField; 34] = [
         "time mean of max(Tᵢ/Nᵢ) over the wheels in contact, m",
         |i| i.episode.mean_max_torque_per_load(),
     ),
+    real(
+        "episode_energy_j",
+        "E⁺ over the episode, J (energy per metre: this over episode_furthest_m)",
+        |i| i.episode.energy_j,
+    ),
+    count(
+        "obs_clipped",
+        "components of this observation clipped to their bounds",
+        |i| u64::from(i.obs_clipped),
+    ),
+    count("episode_steps", "env steps so far", |i| i.episode.steps),
+    count(
+        "episode_obs_clipped",
+        "clipped observation components, summed over the episode",
+        |i| i.episode.obs_clipped,
+    ),
+    wheels(
+        "slips",
+        "true slip ratio of each wheel (front, middle, rear)",
+        |i| i.slips,
+    ),
+    wheels("normal_loads_n", "true normal load of each wheel, N", |i| {
+        i.normal_loads_n
+    }),
+    wheels(
+        "torques_nm",
+        "motor torque applied to each wheel over the step, N·m",
+        |i| i.torques_nm,
+    ),
     wheels(
         "episode_peak_slip",
         "each wheel's peak slip after the first 10 s",
@@ -254,12 +257,11 @@ pub const INFO_FIELDS: [InfoField; 34] = [
     wheels("episode_mean_slip", "each wheel's time-mean slip", |i| {
         i.episode.mean_slip()
     }),
-    count("episode_steps", "env steps so far", |i| i.episode.steps),
-    count(
-        "episode_obs_clipped",
-        "clipped observation components, summed over the episode",
-        |i| i.episode.obs_clipped,
-    ),
+    InfoField {
+        name: "end_reason",
+        doc: "running, goal, tip-over, immobilised or time-limit",
+        get: InfoGetter::Reason(|i| i.end_reason.name()),
+    },
 ];
 
 impl Env {

@@ -92,10 +92,6 @@ from bekker.benchmark.leaderboard import (
 )
 from bekker.benchmark.run import evaluate_cached as evaluate_cached
 
-# The command line (``python -m bekker evaluate``) lives in bekker.cli; imported last, as it
-# imports the modules above.
-from bekker.cli.evaluate import main as main
-
 # isort: on
 
 

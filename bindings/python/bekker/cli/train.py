@@ -12,7 +12,7 @@ from bekker.benchmark.leaderboard import DEFAULT_BASELINES, leaderboard_markdown
 from bekker.benchmark.run import evaluate, evaluate_cached
 from bekker.benchmark.suite import SUITES, get_suite
 from bekker.errors import InputError
-from bekker.trainers import TrainConfig, train, write_outputs
+from bekker.train import TrainConfig, train, write_outputs
 
 __all__ = ["main"]
 
