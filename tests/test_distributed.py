@@ -148,24 +148,33 @@ def test_send_recv_and_bad_input_leave_the_env_unchanged(cluster: Cluster) -> No
 
 def test_what_the_ray_env_lacks_is_what_the_readme_lists() -> None:
     # The README calls RayVectorEnv the local vector env on Ray and lists what it lacks; this
-    # keeps the list true: each listed piece is missing, and the rest of the interface is there.
+    # keeps the list true: what the local env has and the Ray env lacks is exactly the list.
     import inspect
     from pathlib import Path
 
     readme = (Path(__file__).resolve().parent.parent / "README.md").read_text(encoding="utf-8")
     text = " ".join(readme.split())
     listed = (
-        "its `send` takes an action for every sub-env — no `env_ids` or `batch_size` —, its "
-        "`recv` (`step_wait`) takes no timeout, and it has no `get_attr`/`set_attr`/`call` and "
-        "no rendering"
+        "its `send` takes an action for every sub-env — no `env_ids`, `batch_size` or "
+        "`async_reset` —, and it has no `get_attr`/`set_attr`/`call`, no `render`, no `clone` and "
+        "no `observations`"
     )
     assert listed in text
     assert list(inspect.signature(RayVectorEnv.send).parameters) == ["self", "actions"]
-    assert list(inspect.signature(RayVectorEnv.recv).parameters) == ["self"]
-    for name in ("get_attr", "set_attr", "call", "render"):
-        assert name not in vars(RayVectorEnv), f"RayVectorEnv has {name}: update the README"
-    local = {"step", "reset", "send", "recv", "get_state", "set_state", "step_async", "step_wait"}
-    assert local <= set(vars(RayVectorEnv)), local - set(vars(RayVectorEnv))
+    lacking = {
+        name
+        for name in vars(bekker.RoverVectorEnv)
+        if not name.startswith("_") and name not in vars(RayVectorEnv)
+    }
+    assert lacking == {
+        "async_reset",
+        "call",
+        "clone",
+        "get_attr",
+        "observations",
+        "render",
+        "set_attr",
+    }, "RayVectorEnv's interface changed: update the README's list"
 
 
 def test_rejects_bad_construction(cluster: Cluster) -> None:

@@ -41,7 +41,8 @@ pub(crate) const SIGNAL_CHECK_MS: u64 = 50;
 /// checks for signals every [`SIGNAL_CHECK_MS`]: when a signal handler raises (Ctrl-C's
 /// `KeyboardInterrupt`, an alarm's handler), `f`'s `cancel` flag is set, `f` returns
 /// [`CoreError::Interrupted`](bekker_env_core::CoreError::Interrupted) at its next check, and the
-/// handler's exception is raised. A panic in `f` becomes a `BekkerError` (none crosses into
+/// handler's exception is raised. (A signal seen after `f`'s last check, as it completes, still
+/// raises, with `f`'s work done.) A panic in `f` becomes a `BekkerError` (none crosses into
 /// Python).
 pub(crate) fn detach_interruptible<T: Send>(
     py: Python<'_>,

@@ -46,9 +46,9 @@ impl PyVecEnv {
         flat.reshape([self.inner.num_envs(), d])
     }
 
-    /// Whether a reset or step of every sub-env is expected to last beyond ≈ 0.25 s (a randomised
-    /// scenario rebuilds a terrain per reset, ≈ 4 ms each; a physics step is ≈ 40 µs per sub-env):
-    /// such calls run interruptibly (Ctrl-C cancels them, putting every sub-env back).
+    /// Whether a reset of every sub-env is expected to last beyond ≈ 0.25 s (a randomised scenario
+    /// rebuilds a terrain per reset, ≈ 4 ms each): such resets run interruptibly (Ctrl-C cancels
+    /// them, putting every sub-env back).
     fn long_call(&self) -> bool {
         let n = self.inner.num_envs();
         if self.inner.scenario().randomization.is_active() {
@@ -58,7 +58,7 @@ impl PyVecEnv {
         }
     }
 
-    /// Resets (see `reset` and `reset_seeds`); a long one ([`Self::long_call`]) runs
+    /// Resets (see `reset` and `reset_seeds`); a long one (`long_call`) runs
     /// interruptibly: Ctrl-C cancels it, putting every sub-env back, and raises
     /// `KeyboardInterrupt`.
     fn reset_any(
@@ -259,7 +259,9 @@ impl PyVecEnv {
             *o = *a;
         }
         drop(actions);
-        let long = this.long_call();
+        // A step is long when randomised autoresets may rebuild many terrains (without
+        // randomisation a step is physics alone, ≈ 40 µs per sub-env, and stays uninterrupted).
+        let long = this.inner.scenario().randomization.is_active() && n >= 64;
         let (env, a) = (&mut this.inner, &this.actions);
         if long {
             crate::detach_interruptible(py, |cancel| env.step_cancellable(a, cancel))?;

@@ -139,6 +139,16 @@ fn a_state_with_a_field_this_build_lacks_is_refused_naming_it() {
         err.contains("`terrain_rut_depth_m`") && err.contains("newer build"),
         "{err}"
     );
+    // Nested too: a field inside the info or the rover's state is refused, not dropped.
+    for (at, extra) in [
+        ("\"info\":{", "\"info\":{\"future\":1,"),
+        ("\"pose\":{", "\"pose\":{\"yaw_rad\":0.0,"),
+    ] {
+        let nested = text.replacen(at, extra, 1);
+        assert_ne!(nested, text);
+        let err = EnvState::from_json(&nested).unwrap_err().to_string();
+        assert!(err.contains("newer build"), "{err}");
+    }
     let older = EnvState::from_json(&text).unwrap();
     env.set_state(&older).unwrap();
     assert_eq!(env.state(), before);
@@ -150,6 +160,14 @@ fn a_state_with_a_field_this_build_lacks_is_refused_naming_it() {
         .to_string();
     assert!(
         err.contains("`future`") && err.contains("vector env state"),
+        "{err}"
+    );
+    let other = text.replacen("\"version\":1", "\"version\":2", 1);
+    let err = bekker_env_core::vec_env::VecEnvState::from_json(&other)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("version 2") && err.contains("version 1"),
         "{err}"
     );
 }

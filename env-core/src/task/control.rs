@@ -20,6 +20,7 @@ use crate::task::observation::VectorSpec;
 /// The measured part of the env's observation (its first [`MEASURED_OBS`] components), in SI
 /// units, as the observation carries them (sensor noise included, clipped to the spec's bounds).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Measurements {
     /// Wheel spin rates relative to their links, rad/s.
     pub spin_rate_rad_s: [f64; NUM_WHEELS],

@@ -24,6 +24,7 @@ pub const STARTUP_S: f64 = 10.0;
 
 /// The statistics of the episode so far.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct EpisodeStats {
     /// Env steps.
     pub steps: u64,

@@ -30,6 +30,7 @@ use crate::task::scenario::RewardConfig;
 
 /// The reward's terms; they add up to the reward.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RewardTerms {
     /// Progress on new ground (≥ 0).
     pub progress: f64,

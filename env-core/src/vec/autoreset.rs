@@ -304,9 +304,9 @@ impl VecEnv {
 
     /// As [`Self::step`], checking `cancel` before each sub-env's step: once it is set, every
     /// sub-env stepped so far is put back as it was, with the buffers, and the call fails with
-    /// [`CoreError::Interrupted`], changing nothing. (A copy of each sub-env is kept while it
-    /// steps, which allocates: for the long steps of large batches and of randomised scenarios,
-    /// whose autoresets rebuild terrains.)
+    /// [`CoreError::Interrupted`], changing nothing. (A copy of each sub-env and of the buffers
+    /// is kept while it steps — at most the memory the vector env itself holds —, which
+    /// allocates: for the long steps of randomised scenarios, whose autoresets rebuild terrains.)
     pub fn step_cancellable(&mut self, actions: &[f64], cancel: &AtomicBool) -> Result<()> {
         self.sync_call("step", |s| s.step_sync(actions, Some(cancel)))
     }

@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{AutoresetMode, Slot, VecEnv};
-use crate::env::state::{EnvState, parse_state};
+use crate::env::state::{EnvState, STATE_VERSION, parse_state};
 use crate::env::{EndReason, Env};
 use crate::error::{CoreError, Result};
 
@@ -41,6 +41,19 @@ impl VecEnvState {
     pub fn from_json(text: &str) -> Result<Self> {
         let value: serde_json::Value = serde_json::from_str(text)
             .map_err(|e| CoreError::input("state", format!("not a saved vector env state: {e}")))?;
+        let format = value.get("format").and_then(|f| f.as_str());
+        let version = value.get("version").and_then(serde_json::Value::as_u64);
+        if format != Some(VEC_STATE_FORMAT) || version != Some(u64::from(STATE_VERSION)) {
+            return Err(CoreError::input(
+                "state",
+                format!(
+                    "format {format:?} version {} is not a vector env state {VEC_STATE_FORMAT:?} \
+                     version {STATE_VERSION}, the version this bekker ({}) reads",
+                    version.map_or("none".to_string(), |v| v.to_string()),
+                    env!("CARGO_PKG_VERSION"),
+                ),
+            ));
+        }
         parse_state(value, "saved vector env state")
     }
 }

@@ -13,6 +13,7 @@ use crate::physics::terrain::Terrain;
 
 /// Pose of the rover: generalised positions.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Pose {
     /// Rocker pivot x (world), m.
     pub x_m: f64,
@@ -26,6 +27,7 @@ pub struct Pose {
 
 /// Energy integrals of docs/physics.md, “Motors and energy”, J.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct Energy {
     /// E⁺ = ∫ Σ max(uᵢ ωᵢ, 0) dt, motor mechanical output without regeneration, J.
     pub positive_j: f64,
@@ -37,6 +39,7 @@ pub struct Energy {
 
 /// The full dynamic state: positions, velocities, time and the energy integrals.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RoverState {
     /// Generalised positions.
     pub pose: Pose,
@@ -51,6 +54,7 @@ pub struct RoverState {
 
 /// What the wheel–soil contact of one wheel did in the last step.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct WheelOutput {
     /// Slip ratio λ (the paper's eq. 3, docs/physics.md “Conventions”, regularised), in [−1, 1].
     pub slip: f64,
@@ -85,6 +89,7 @@ pub struct WheelOutput {
 
 /// Per-step outputs of the rover for the env and the controllers.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RoverOutputs {
     /// Front, middle, rear.
     pub wheels: [WheelOutput; NUM_WHEELS],
@@ -104,6 +109,7 @@ pub struct RoverOutputs {
 /// outputs, the brakes and the reused partials. Serialisable (the env's saved state carries it),
 /// so a rover restored from it continues bit for bit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RoverSnapshot {
     /// The dynamic state.
     pub state: RoverState,
@@ -116,6 +122,7 @@ pub struct RoverSnapshot {
 
 /// The stiff partials D, K and the contact stiffnesses of one evaluation, and their age.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub(super) struct JacobianCache {
     pub(super) damping: Mat7,
     pub(super) stiffness: Mat7,
@@ -132,6 +139,7 @@ pub(super) type Stiffnesses = [[f64; MAX_CONTACTS]; NUM_WHEELS];
 /// Which contact regions each wheel has: their count, soil and normal direction. Reused partials
 /// stay valid while it matches (see [`ContactKey::matches`]).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub(super) struct ContactKey {
     pub(super) counts: [usize; NUM_WHEELS],
     pub(super) soils: [[usize; MAX_CONTACTS]; NUM_WHEELS],
