@@ -61,10 +61,14 @@ proptest! {
         check_increasing_at_fixed_load(&m, z0_frac, s1, s2)?;
     }
 
-    /// Deeper contacts (up to 30% of r at zero slip) over the lower slips, 0 to 0.25.
+    /// Deeper contacts (up to 25% of r at zero slip) over the lower slips, 0 to 0.25. (Not to
+    /// 30%: there a 0.5 m wheel's DP–slip curve already peaks near λ = 0.20, the model's own peak
+    /// of `drawbar_pull_peaks_below_full_slip_for_long_contacts`. A scan of solve_sinkage over
+    /// r, b ∈ [0.05, 0.5] m × both soil presets with and without rebound, slips in steps of
+    /// 0.0025: DP and T first stop rising at λ ≈ 0.27 for z₀ ≤ 0.25 r, at λ ≈ 0.20 for 0.3 r.)
     #[test]
     fn drawbar_pull_and_torque_increase_with_low_driving_slip_at_deep_sinkage(
-        m in model(), z0_frac in 0.05f64..=0.3, s1 in 0.0f64..=0.25, s2 in 0.0f64..=0.25,
+        m in model(), z0_frac in 0.05f64..=0.25, s1 in 0.0f64..=0.25, s2 in 0.0f64..=0.25,
     ) {
         check_increasing_at_fixed_load(&m, z0_frac, s1, s2)?;
     }
