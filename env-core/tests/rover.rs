@@ -278,6 +278,15 @@ fn any_terrain() -> impl Strategy<Value = String> {
             r#"{{"profile": {{"family": "rough", "amplitude_m": {a}, "wavelength_m": {l},
                 "rocks_per_m": {n}, "rock_height_m": {h}, "flat_start_m": 0.8, "length_m": 10.0}}}}"#
         )),
+        (0.02f64..0.15, 30.0f64..=90.0).prop_map(|(h, a)| format!(
+            r#"{{"profile": {{"family": "step", "start_m": 0.9, "height_m": {h},
+                "face_angle_deg": {a}, "rigid": true}}}}"#
+        )),
+        (0.0f64..0.02, 0.5f64..2.0, 0.02f64..0.1, 0.0f64..=1.0).prop_map(|(a, n, h, f)| format!(
+            r#"{{"profile": {{"family": "rough", "amplitude_m": {a}, "wavelength_m": 0.5,
+                "rocks_per_m": {n}, "rock_height_m": {h}, "rigid_rock_fraction": {f},
+                "flat_start_m": 0.8, "length_m": 10.0}}}}"#
+        )),
         prop::collection::vec(-0.15f64..0.15, 3..8).prop_map(|hs| {
             let mut pts = vec!["[-5.0, 0.0]".to_string(), "[0.8, 0.0]".to_string()];
             pts.extend(hs.iter().enumerate().map(|(i, h)| format!("[{}, {h}]", 1.2 + 0.4 * i as f64)));
@@ -377,5 +386,113 @@ fn restoring_a_snapshot_also_restores_the_reused_partials() {
         twin.step(&u, DT).unwrap();
         assert_eq!(rover.state(), twin.state());
         assert_eq!(rover.outputs(), twin.outputs());
+    }
+}
+
+/// A rock outcrop over the whole of an incline of `alpha_deg` (docs/physics.md, “Rigid
+/// obstacles”), with the rock's friction `mu`.
+fn rock_slope(alpha_deg: f64, mu: f64) -> Arc<Terrain> {
+    terrain(&format!(
+        r#"{{"profile": {{"family": "slope", "run_in_m": -20.0, "angle_deg": {alpha_deg}}},
+            "rock_patches": [{{"x_start_m": -100.0, "x_end_m": 100.0}}],
+            "rock": {{"friction_coefficient": {mu}}}}}"#
+    ))
+}
+
+#[test]
+fn parked_on_rock_the_loads_are_the_rigid_wheel_statics_and_friction_holds_it() {
+    // On rock the textbook statics' two assumptions hold by construction: the contact is a point
+    // under the axle (the rim does not sink), and with every wheel braked the friction forces
+    // share the load as Fᵢ = tan α Nᵢ (each wheel sticks, so the split is the statics' own).
+    let cfg = RoverConfig::default();
+    let alpha_deg = 8.0f64;
+    let mut rover = Rover::new(cfg, rock_slope(alpha_deg, 0.6), 0.0).unwrap();
+    rover.set_brakes([true; NUM_WHEELS]);
+    run(&mut rover, 10.0, DT, |_| [0.0; 3]);
+    let expected = hand_statics(&cfg, alpha_deg.to_radians());
+    let out = rover.outputs();
+    for (i, w) in out.wheels.iter().enumerate() {
+        assert_eq!(
+            (w.contacts, w.rock_contacts),
+            (1, 1),
+            "wheel {i} on rock alone"
+        );
+        assert!(
+            (w.normal_load_n - expected[i]).abs() < 0.005 * expected[i],
+            "wheel {i}: {} vs {expected:?}",
+            w.normal_load_n
+        );
+        // The rim is pressed into the rock by N/k: a fraction of a millimetre.
+        let k = TerrainConfig::default().rock.stiffness_n_m;
+        assert!((w.sinkage_m - w.normal_load_n / k).abs() < 0.02 * w.sinkage_m);
+    }
+    // tan 8° = 0.14 is well inside μ = 0.6: the rover creeps at the regularisation's speed
+    // (v_f atanh(tan α / μ) ≈ 0.24 mm/s at most), not faster.
+    let creep = rover.state().velocity[0].abs();
+    assert!(creep < 3e-4, "creeps at {creep} m/s");
+}
+
+#[test]
+fn braked_on_rock_steeper_than_its_friction_angle_it_slides_at_the_coulomb_rate() {
+    // 20° on μ = 0.2 (friction angle 11.3°): the braked rover slides as a block, with the
+    // acceleration g (sin α − μ cos α) of Coulomb friction (every wheel slides, so Σ F = μ Σ N).
+    let cfg = RoverConfig::default();
+    let (alpha, mu) = (20f64.to_radians(), 0.2);
+    let mut rover = Rover::new(cfg, rock_slope(20.0, mu), 0.0).unwrap();
+    rover.set_brakes([true; NUM_WHEELS]);
+    run(&mut rover, 0.5, DT, |_| [0.0; 3]);
+    let v0 = rover.state().velocity[0];
+    run(&mut rover, 1.0, DT, |_| [0.0; 3]);
+    let v1 = rover.state().velocity[0];
+    // Down the slope is −x; along the slope the speed is v_x / cos α.
+    let accel = -(v1 - v0) / alpha.cos();
+    let want = cfg.gravity_m_s2 * (alpha.sin() - mu * alpha.cos());
+    assert!(
+        (accel - want).abs() < 0.01 * want,
+        "slides at {accel} m/s², Coulomb gives {want}"
+    );
+}
+
+/// A rigid step `height_m` high at x = 1 m (vertical face) on the default soil.
+fn rigid_step(height_m: f64) -> Arc<Terrain> {
+    terrain(&format!(
+        r#"{{"profile": {{"family": "step", "start_m": 1.0, "height_m": {height_m},
+            "face_angle_deg": 90.0, "rigid": true}}}}"#
+    ))
+}
+
+/// Drives at the paper's speed hold with the full stall torque for `seconds` and returns the
+/// rear axle's final x and the deepest penetration of a wheel into the rock.
+fn drive_at_step(t: Arc<Terrain>, seconds: f64) -> (f64, f64) {
+    let cfg = RoverConfig::default();
+    let mut rover = Rover::new(cfg, t, 0.0).unwrap();
+    let mut hold = SpeedHold::paper(cfg.motor_torque_limit_nm);
+    let mut deepest: f64 = 0.0;
+    for _ in 0..(seconds / DT) as usize {
+        let u = hold.torques(rover.outputs(), DT);
+        rover.step(&u, DT).unwrap();
+        for w in &rover.outputs().wheels {
+            if w.rock_contacts > 0 && w.contacts == w.rock_contacts {
+                deepest = deepest.max(w.sinkage_m);
+            }
+        }
+    }
+    (rover.axle_positions()[2][0], deepest)
+}
+
+#[test]
+fn the_rover_climbs_a_low_rigid_step_and_a_high_one_stops_it_without_tunnelling() {
+    // 5 cm (a sixth of the wheel's diameter) is climbed by all three wheels; 40 cm (1.3
+    // diameters) is beyond the rocker-bogie's reach on this soil and the front wheel stays at the
+    // face. In both the rock is never penetrated by more than a millimetre.
+    let (rear_low, deep_low) = drive_at_step(rigid_step(0.05), 60.0);
+    assert!(rear_low > 1.0 + 0.15, "the rear axle got to {rear_low} m");
+    let (rear_high, deep_high) = drive_at_step(rigid_step(0.40), 30.0);
+    assert!(
+        rear_high < 0.0,
+        "the rear axle got to {rear_high} m past a 40 cm face"
+    );
+    for d in [deep_low, deep_high] {
+        assert!(d < 1e-3, "penetrated the rock by {d} m");
     }
 }

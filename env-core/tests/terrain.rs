@@ -195,6 +195,7 @@ fn step_heights_and_the_face_against_a_wheel() {
         start_m: 1.0,
         height_m: 0.1,
         face_angle_deg: 45.0,
+        rigid: false,
     });
     for (x, h) in [(0.0, 0.0), (1.0, 0.0), (1.05, 0.05), (1.1, 0.1), (5.0, 0.1)] {
         assert_close(t.height(x), h, 1e-12, &format!("h({x})"));
@@ -212,6 +213,7 @@ fn step_heights_and_the_face_against_a_wheel() {
         start_m: 1.0,
         height_m: -0.05,
         face_angle_deg: 90.0,
+        rigid: false,
     });
     assert_eq!(down.height(0.999_999), 0.0);
     assert_eq!(down.height(1.0), -0.05);
@@ -219,6 +221,7 @@ fn step_heights_and_the_face_against_a_wheel() {
         start_m: 1.0,
         height_m: 0.0,
         face_angle_deg: 30.0,
+        rigid: false,
     });
     assert_eq!(none.height(3.0), 0.0);
     // Out-of-range fields are named.
@@ -226,6 +229,7 @@ fn step_heights_and_the_face_against_a_wheel() {
         start_m: 1.0,
         height_m: 0.1,
         face_angle_deg: 0.0,
+        rigid: false,
     };
     let err = bad
         .validate("terrain.profile", 0.005)
@@ -519,6 +523,7 @@ fn rough(amplitude_m: f64, rocks_per_m: f64, flat_start_m: f64, length_m: f64) -
             wavelength_m: 0.5,
             rocks_per_m,
             rock_height_m: 0.04,
+            rigid_rock_fraction: 0.0,
             flat_start_m,
             length_m,
         },
@@ -709,6 +714,7 @@ fn json_defaults_and_round_trip() {
             wavelength_m: 0.3,
             rocks_per_m: 1.0,
             rock_height_m: 0.02,
+            rigid_rock_fraction: 0.0,
             flat_start_m: 2.0,
             length_m: 12.0,
         },
@@ -809,6 +815,7 @@ fn family() -> impl Strategy<Value = TerrainFamily> {
                         wavelength_m,
                         rocks_per_m,
                         rock_height_m,
+                        rigid_rock_fraction: 0.0,
                         flat_start_m,
                         length_m: 6.0,
                     }
@@ -926,4 +933,148 @@ proptest! {
         let mut out = [WheelContact::default(); MAX_CONTACTS];
         prop_assert_eq!(t.wheel_contacts(cx, cz, r, &mut out), 0);
     }
+}
+
+// ---- Rigid obstacles (docs/physics.md, “Rigid obstacles”) ----
+
+fn config(json: &str) -> TerrainConfig {
+    serde_json::from_str(json).unwrap()
+}
+
+#[test]
+fn a_rigid_step_is_a_ledge_of_rock_on_level_soil() {
+    // A 45° face from (1, 0) to (1.1, 0.1), then level rock; the soil stays flat under it.
+    let t = config(
+        r#"{"profile": {"family": "step", "start_m": 1.0, "height_m": 0.1, "rigid": true}}"#,
+    )
+    .build(0)
+    .unwrap();
+    let rock = t.bedrock().expect("a rigid step has bedrock");
+    let floor = -bekker_env_core::terrain::BEDROCK_FLOOR_DEPTH_M;
+    // Left of the step the bedrock is its floor; then a wall up to the soil surface, the face, the
+    // top for ever.
+    assert_eq!(
+        rock.vertices(),
+        &[[0.0, floor], [1.0, floor], [1.0, 0.0], [1.1, 0.1]]
+    );
+    assert_eq!(t.profile_height(2.0), 0.0);
+    assert!(
+        (t.height(1.05) - 0.05).abs() < TOL,
+        "the surface climbs the face"
+    );
+    assert_eq!(t.height(5.0), 0.1);
+    assert_eq!(t.height(0.5), 0.0);
+    // A wheel resting on the top touches the rock only (the soil is 0.1 m below it).
+    let mut out = [WheelContact::default(); MAX_CONTACTS];
+    assert_eq!(t.wheel_contacts(3.0, 0.1 + R - 0.001, R, &mut out), 0);
+    assert_eq!(t.rock_contacts(3.0, 0.1 + R - 0.001, R, &mut out), 1);
+    assert!((out[0].penetration_m - 0.001).abs() < 1e-12);
+    assert_eq!(out[0].normal_w, [0.0, 1.0]);
+    // Against a vertical rigid face, a wheel centred below its top meets the wall along the
+    // horizontal (penetration r − the distance to the wall), and keeps its soil contact.
+    let t = config(
+        r#"{"profile": {"family": "step", "start_m": 1.0, "height_m": 0.1,
+            "face_angle_deg": 90.0, "rigid": true}}"#,
+    )
+    .build(0)
+    .unwrap();
+    let (cx, cz) = (1.0 - R + 0.002, 0.09);
+    assert_eq!(t.rock_contacts(cx, cz, R, &mut out), 1);
+    assert!((out[0].penetration_m - 0.002).abs() < 1e-12, "{:?}", out[0]);
+    assert!((out[0].normal_w[0] + 1.0).abs() < 1e-12);
+    assert_eq!(t.wheel_contacts(cx, cz, R, &mut out), 1);
+    assert!(
+        (out[0].penetration_m - (R - cz)).abs() < 1e-12,
+        "the soil contact stays"
+    );
+}
+
+#[test]
+fn a_rigid_step_must_rise_and_rock_fields_are_range_checked() {
+    for (json, field) in [
+        (
+            r#"{"profile": {"family": "step", "height_m": -0.1, "rigid": true}}"#,
+            "terrain.profile.height_m",
+        ),
+        (
+            r#"{"rock": {"friction_coefficient": -0.1}}"#,
+            "terrain.rock.friction_coefficient",
+        ),
+        (
+            r#"{"rock": {"stiffness_n_m": 10.0}}"#,
+            "terrain.rock.stiffness_n_m",
+        ),
+        (
+            r#"{"rock": {"friction_velocity_m_s": 0.0}}"#,
+            "terrain.rock.friction_velocity_m_s",
+        ),
+        (
+            r#"{"rock_patches": [{"x_start_m": 1.0, "x_end_m": 1.0}]}"#,
+            "terrain.rock_patches[0].x_end_m",
+        ),
+        (
+            r#"{"profile": {"family": "rough", "rigid_rock_fraction": 1.5}}"#,
+            "terrain.profile.rigid_rock_fraction",
+        ),
+    ] {
+        let err = config(json).build(0).unwrap_err().to_string();
+        assert!(err.contains(field), "{json}: {err}");
+    }
+}
+
+#[test]
+fn making_rocks_rigid_changes_what_they_are_made_of_not_the_ground_s_shape() {
+    // The same seed with every rock of soil, half of them rigid and all rigid: the surface (the
+    // higher of soil and rock) is the same at every sample; a rigid rock is missing from the soil
+    // profile and present in the bedrock.
+    let rough = |fraction: f64| {
+        config(&format!(
+            r#"{{"profile": {{"family": "rough", "rocks_per_m": 2.0, "rock_height_m": 0.06,
+                "rigid_rock_fraction": {fraction}, "length_m": 12.0}}}}"#
+        ))
+        .build(11)
+        .unwrap()
+    };
+    let (soil, half, rock) = (rough(0.0), rough(0.5), rough(1.0));
+    assert!(soil.bedrock().is_none());
+    assert!(half.bedrock().is_some() && rock.bedrock().is_some());
+    let mut differs = 0;
+    for v in soil.vertices() {
+        let x = v[0];
+        for t in [&half, &rock] {
+            assert!((t.height(x) - v[1]).abs() < 1e-12, "x = {x}");
+        }
+        if (half.profile_height(x) - v[1]).abs() > 1e-6 {
+            differs += 1;
+        }
+    }
+    assert!(differs > 0, "some rocks are rigid at 0.5");
+    // All rigid: the soil is the roughness alone, lower than the surface wherever a rock stands.
+    let lower = soil
+        .vertices()
+        .iter()
+        .filter(|v| rock.profile_height(v[0]) < v[1] - 1e-6)
+        .count();
+    assert!(lower > differs, "{lower} samples under rocks");
+    // The fraction-0 terrain is the one built before rigid rocks existed (no field written).
+    let json = serde_json::to_string(&config(r#"{"profile": {"family": "rough"}}"#)).unwrap();
+    assert!(
+        !json.contains("rigid") && !json.contains("rock_patches"),
+        "{json}"
+    );
+}
+
+#[test]
+fn an_outcrop_covers_the_soil_it_stands_on() {
+    // Rock flush with a flat surface over [0, 2): a wheel there touches rock, never soil; beyond,
+    // soil; a wheel astride the end sees the low wall of the outcrop when it is sunk.
+    let t = config(r#"{"rock_patches": [{"x_start_m": 0.0, "x_end_m": 2.0}]}"#)
+        .build(0)
+        .unwrap();
+    let mut out = [WheelContact::default(); MAX_CONTACTS];
+    assert_eq!(t.wheel_contacts(1.0, R - 0.001, R, &mut out), 0);
+    assert_eq!(t.rock_contacts(1.0, R - 0.001, R, &mut out), 1);
+    assert_eq!(t.wheel_contacts(3.0, R - 0.001, R, &mut out), 1);
+    assert_eq!(t.rock_contacts(3.0, R - 0.001, R, &mut out), 0);
+    assert_eq!(t.height(1.0), 0.0);
 }

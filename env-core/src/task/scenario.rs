@@ -387,6 +387,7 @@ impl ScenarioConfig {
                     wavelength_m: 0.5,
                     rocks_per_m: 0.3,
                     rock_height_m: 0.05,
+                    rigid_rock_fraction: 0.0,
                     flat_start_m: 1.0,
                     length_m: 30.0,
                 };

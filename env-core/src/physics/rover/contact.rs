@@ -7,7 +7,7 @@ use super::{
     BOGIE_LIMIT_DAMPING_NMS_RAD, BOGIE_LIMIT_STIFFNESS_NM_RAD, IBETA, IOMEGA, ITHETA, Mat7,
     NUM_WHEELS, Rover, Vec2, Vec7,
 };
-use crate::physics::terrain::{MAX_CONTACTS, WheelContact};
+use crate::physics::terrain::{MAX_CONTACTS, RockConfig, WheelContact};
 use crate::physics::terramechanics::WongReece;
 
 /// Contact wrench in the contact frame and its partials, for one contact.
@@ -23,6 +23,21 @@ pub(super) struct ContactWrench {
     pub(super) unloading: bool,
     /// The normal damping coefficient c = 2ζ√(k m_eff) of this contact, N·s/m.
     pub(super) damping_ns_m: f64,
+}
+
+impl ContactWrench {
+    /// ∂(tangential force, torque)/∂vₙ at fixed z, v_t and rim speed. For soil, while unloading
+    /// DP and T scale with N = W − c vₙ: −(DP, T) c / N; otherwise zero.
+    fn normal_speed_partials(&self) -> (f64, f64) {
+        if self.unloading {
+            (
+                -self.tangential_n * self.damping_ns_m / self.normal_n,
+                -self.torque_nm * self.damping_ns_m / self.normal_n,
+            )
+        } else {
+            (0.0, 0.0)
+        }
+    }
 }
 
 /// Partial derivatives of a [`ContactWrench`]'s normal force, tangential force and torque with
@@ -177,6 +192,103 @@ impl Rover {
         (wrench, partials, stiffness)
     }
 
+    /// The wheel–rock contact law ([`RockConfig`]): N = max(k δ − c vₙ, 0), F = −μ N
+    /// tanh((v_t − r ω_abs)/v_f), T = r F, and, if `PARTIALS`, their partials with respect to
+    /// [δ, v_t, r ω_abs] and (as the last pair) ∂(F, T)/∂vₙ, at fixed damping coefficient.
+    pub(super) fn rock_law<const PARTIALS: bool>(
+        &self,
+        rock: &RockConfig,
+        penetration: f64,
+        v_t: f64,
+        rim_speed: f64,
+        v_n: f64,
+    ) -> (ContactWrench, WrenchPartials, (f64, f64)) {
+        let r = self.config.wheel.radius_m;
+        let k = rock.stiffness_n_m;
+        let m_eff = self.config.side_mass_kg() / NUM_WHEELS as f64;
+        let damping = 2.0 * self.config.contact_damping_ratio * (k * m_eff).sqrt();
+        let normal = (k * penetration - damping * v_n).max(0.0);
+        let mu = rock.friction_coefficient;
+        let vf = rock.friction_velocity_m_s;
+        let sliding = v_t - rim_speed;
+        let sat = (sliding / vf).tanh();
+        let friction = -mu * normal * sat;
+        // The rim's sliding speed measured as a slip ratio, for the outputs (the soil's
+        // convention: positive when the rim outruns the axle).
+        let den = rim_speed
+            .abs()
+            .max(v_t.abs())
+            .max(self.config.slip_velocity_epsilon_m_s);
+        let slip = ((rim_speed - v_t) / den).clamp(-1.0, 1.0);
+        let wrench = ContactWrench {
+            normal_n: normal,
+            tangential_n: friction,
+            torque_nm: r * friction,
+            slip,
+            entry_angle_rad: 0.0,
+            unloading: false,
+            damping_ns_m: damping,
+        };
+        let mut partials = WrenchPartials::default();
+        let mut dvn = (0.0, 0.0);
+        if PARTIALS && normal > 0.0 {
+            // ∂F/∂N = −μ tanh, ∂F/∂v_s = −μ N (1 − tanh²)/v_f, v_s = v_t − rim.
+            let df_dn = -mu * sat;
+            let df_ds = -mu * normal * (1.0 - sat * sat) / vf;
+            partials.normal = [k, 0.0, 0.0];
+            partials.tangential = [df_dn * k, df_ds, -df_ds];
+            partials.torque = partials.tangential.map(|d| r * d);
+            dvn = (-df_dn * damping, -r * df_dn * damping);
+        }
+        (wrench, partials, dvn)
+    }
+
+    /// Adds one contact's wrench to Q and, if `jac` is given, its partials to D and K: the force
+    /// N n + F t at the axle, the torque −T on the wheel's absolute spin, with ∂(N, F, T)/∂[z,
+    /// v_t, rim] in `dw`, the damping coefficient on N and ∂(F, T)/∂vₙ in `dvn`.
+    #[allow(clippy::too_many_arguments)]
+    fn add_contact(
+        axle: &super::kinematics::PointKin,
+        (n, t): (Vec2, Vec2),
+        w: &ContactWrench,
+        dw: &WrenchPartials,
+        dvn: (f64, f64),
+        spin_row: &Vec7,
+        (r, wheel): (f64, usize),
+        q: &mut Vec7,
+        jac: &mut Option<(&mut Mat7, &mut Mat7)>,
+    ) {
+        axle.add_force(w.normal_n * n + w.tangential_n * t, q);
+        // Soil torque T (opposing forward spin) acts on the wheel body, whose forward spin
+        // is spin_abs: Q += −T ∂(spin_abs)/∂v.
+        *q -= w.torque_nm * spin_row;
+        if let Some((d, kq)) = jac.as_mut() {
+            // The damping acts on the normal force only while the contact carries load.
+            let damping = if w.normal_n > 0.0 {
+                w.damping_ns_m
+            } else {
+                0.0
+            };
+            let row_t = axle.row(t);
+            let row_n = axle.row(n);
+            // (∂/∂z, ∂/∂v_t, ∂/∂rim) of the normal force, tangential force and torque.
+            let (pn, pt, pq) = (dw.normal, dw.tangential, dw.torque);
+            // ∂(wrench)/∂v as rows, then Q = A·wrench with A = [Jᵀn, Jᵀt, −spin_row].
+            let dn_dv = pn[1] * row_t + pn[2] * r * spin_row - damping * row_n;
+            let (dtan_dvn, dtq_dvn) = dvn;
+            let dt_dv = pt[1] * row_t + pt[2] * r * spin_row + dtan_dvn * row_n;
+            let dtq_dv = pq[1] * row_t + pq[2] * r * spin_row + dtq_dvn * row_n;
+            // D += Jᵀn ∂N/∂v + Jᵀt ∂DP/∂v − spin_row ∂T/∂v (rank-one updates in place).
+            let spin = Some(IOMEGA + wheel);
+            ger_sparse(d, 1.0, &row_n, &dn_dv, spin);
+            ger_sparse(d, 1.0, &row_t, &dt_dv, spin);
+            ger_sparse(d, -1.0, spin_row, &dtq_dv, spin);
+            // Penetration falls as the axle moves along n: ∂z/∂q = −nᵀJ.
+            let dq_dz = row_n * pn[0] + row_t * pt[0] - spin_row * pq[0];
+            ger_sparse(kq, -1.0, &dq_dz, &row_n, spin);
+        }
+    }
+
     /// Generalised forces Q(q, v) and, if `jac` is given, their stiff partials D = ∂Q/∂v and
     /// K = ∂Q/∂q. Also returns the per-wheel outputs and the contact stiffnesses ∂W/∂z used:
     /// those of `known_stiffness` where given (a reused evaluation), else evaluated.
@@ -263,10 +375,18 @@ impl Rover {
                 stiffnesses[i][k] = stiffness;
                 key.soils[i][k] = contact.soil_index;
                 key.normal_x[i][k] = n.x;
-                axle.add_force(w.normal_n * n + w.tangential_n * t, &mut q);
-                // Soil torque T (opposing forward spin) acts on the wheel body, whose forward spin
-                // is spin_abs: Q += −T ∂(spin_abs)/∂v.
-                q -= w.torque_nm * spin_row;
+                let dvn = w.normal_speed_partials();
+                Self::add_contact(
+                    axle,
+                    (n, t),
+                    &w,
+                    &dw,
+                    dvn,
+                    &spin_row,
+                    (r, i),
+                    &mut q,
+                    &mut jac,
+                );
                 if k == 0 {
                     out.slip = w.slip;
                     out.sinkage_m = z;
@@ -278,43 +398,56 @@ impl Rover {
                 out.normal_load_n += w.normal_n;
                 out.drawbar_pull_n += w.tangential_n;
                 out.soil_torque_nm += w.torque_nm;
-                if let Some((d, kq)) = jac.as_mut() {
-                    // The damping acts on the normal force only while the contact carries load.
-                    let damping = if w.normal_n > 0.0 {
-                        w.damping_ns_m
-                    } else {
-                        0.0
-                    };
-                    let row_t = axle.row(t);
-                    let row_n = axle.row(n);
-                    // (∂/∂z, ∂/∂v_t, ∂/∂rim) of the normal force, tangential force and torque.
-                    let (pn, pt, pq) = (dw.normal, dw.tangential, dw.torque);
-                    // ∂(wrench)/∂v as rows, then Q = A·wrench with A = [Jᵀn, Jᵀt, −spin_row].
-                    let dn_dv = pn[1] * row_t + pn[2] * r * spin_row - damping * row_n;
-                    // While unloading, DP and T scale with N = W − c vₙ: ∂/∂vₙ = −(DP, T) c / N.
-                    let (dtan_dvn, dtq_dvn) = if w.unloading {
-                        (
-                            -w.tangential_n * damping / w.normal_n,
-                            -w.torque_nm * damping / w.normal_n,
-                        )
-                    } else {
-                        (0.0, 0.0)
-                    };
-                    let dt_dv = pt[1] * row_t + pt[2] * r * spin_row + dtan_dvn * row_n;
-                    let dtq_dv = pq[1] * row_t + pq[2] * r * spin_row + dtq_dvn * row_n;
-                    // D += Jᵀn ∂N/∂v + Jᵀt ∂DP/∂v − spin_row ∂T/∂v (rank-one updates in place).
-                    let spin = Some(IOMEGA + i);
-                    ger_sparse(d, 1.0, &row_n, &dn_dv, spin);
-                    ger_sparse(d, 1.0, &row_t, &dt_dv, spin);
-                    ger_sparse(d, -1.0, &spin_row, &dtq_dv, spin);
-                    // Penetration falls as the axle moves along n: ∂z/∂q = −nᵀJ.
-                    let dq_dz = row_n * pn[0] + row_t * pt[0] - spin_row * pq[0];
-                    ger_sparse(kq, -1.0, &dq_dz, &row_n, spin);
-                }
             }
+            if self.terrain.bedrock().is_none() {
+                continue;
+            }
+            // The rigid obstacles: hard contacts with Coulomb friction.
+            let rock = self.terrain.rock();
+            let n_rock = self
+                .terrain
+                .rock_contacts(axle.pos_w.x, axle.pos_w.y, r, &mut contacts);
+            out.rock_contacts = n_rock;
+            key.rock_counts[i] = n_rock;
+            for (k, contact) in contacts[..n_rock].iter().enumerate() {
+                let n = Vec2::new(contact.normal_w[0], contact.normal_w[1]);
+                let t = Vec2::new(contact.tangent_w[0], contact.tangent_w[1]);
+                let (v_t, v_n) = (t.dot(&v_axle), n.dot(&v_axle));
+                let rim = r * spin_abs;
+                let (w, dw, dvn) = if jac.is_some() {
+                    self.rock_law::<true>(rock, contact.penetration_m, v_t, rim, v_n)
+                } else {
+                    self.rock_law::<false>(rock, contact.penetration_m, v_t, rim, v_n)
+                };
+                key.rock_normal_x[i][k] = n.x;
+                Self::add_contact(
+                    axle,
+                    (n, t),
+                    &w,
+                    &dw,
+                    dvn,
+                    &spin_row,
+                    (r, i),
+                    &mut q,
+                    &mut jac,
+                );
+                // A wheel on rock alone reports its rock contact (a sinkage of its penetration).
+                if k == 0 && n_contacts == 0 {
+                    out.slip = w.slip;
+                    out.sinkage_m = contact.penetration_m;
+                    out.entry_angle_rad = 0.0;
+                    out.contact_angle_rad = -n.x.atan2(n.y);
+                    out.tangential_speed_m_s = v_t;
+                    out.soil_index = contact.soil_index;
+                }
+                out.normal_load_n += w.normal_n;
+                out.drawbar_pull_n += w.tangential_n;
+                out.soil_torque_nm += w.torque_nm;
+            }
+            out.contacts = n_contacts + n_rock;
         }
         for (count, out) in key.counts.iter_mut().zip(&outputs) {
-            *count = out.contacts;
+            *count = out.contacts - out.rock_contacts;
         }
         (q, outputs, stiffnesses, key)
     }

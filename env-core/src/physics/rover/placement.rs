@@ -3,14 +3,15 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::Rover;
 use super::state::{Pose, RoverState};
+use super::{NUM_WHEELS, Rover};
 use crate::error::{CoreError, Result};
 use crate::physics::terrain::{MAX_CONTACTS, WheelContact};
 
 impl Rover {
     /// Places the rover at rest with its rocker pivot at x = `x0_m`, each wheel sunk by the static
-    /// sinkage of a third of the side's weight into the terrain under it (Newton on z, θ, β).
+    /// sinkage of a third of the side's weight into the terrain under it, or pressed into a rigid
+    /// obstacle by that weight over the rock's stiffness (Newton on z, θ, β).
     /// Time and energy restart from zero.
     ///
     /// The solve starts level at the pivot's height above the ground under it. Where that fails
@@ -88,6 +89,9 @@ impl Rover {
         robust: bool,
     ) -> std::result::Result<Pose, String> {
         let r = self.config.wheel.radius_m;
+        let rock_rest_m = self.config.side_mass_kg() * self.config.gravity_m_s2
+            / NUM_WHEELS as f64
+            / self.terrain.rock().stiffness_n_m;
         let residual = |p: &Pose| -> [f64; 3] {
             let axles = self.axle_positions_at(p);
             let mut out = [0.0; 3];
@@ -103,6 +107,14 @@ impl Rover {
                     r - (a[1] - self.terrain.height(a[0]))
                 };
                 *o = pen - self.static_sinkage_m;
+                // On a rigid obstacle the wheel rests at the rock's static penetration instead:
+                // whichever of the two contacts holds it up first.
+                if self.terrain.bedrock().is_some() {
+                    let n_rock = self.terrain.rock_contacts(a[0], a[1], r, &mut contacts);
+                    if n_rock > 0 {
+                        *o = o.max(contacts[0].penetration_m - rock_rest_m);
+                    }
+                }
             }
             out
         };

@@ -71,8 +71,13 @@ pub struct WheelOutput {
     /// Angle of the deepest contact's normal from the vertical, rad (positive: normal tilted
     /// backwards, i.e. the wheel is climbing).
     pub contact_angle_rad: f64,
-    /// Number of contact regions (0 = airborne).
+    /// Number of contact regions, with soil and with rock (0 = airborne).
     pub contacts: usize,
+    /// How many of them are with rigid obstacles (docs/physics.md, “Rigid obstacles”). The slip,
+    /// sinkage, entry and contact angles are the deepest soil contact's, or the deepest rock
+    /// contact's (entry angle 0, sinkage its penetration) when the wheel touches rock alone.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub rock_contacts: usize,
     /// Index into [`Terrain::soils`] of the soil under the deepest contact (0 when airborne).
     pub soil_index: usize,
     /// Motor torque applied, N·m (after the limit; the holding torque for a locked wheel is not
@@ -145,6 +150,24 @@ pub(super) struct ContactKey {
     pub(super) soils: [[usize; MAX_CONTACTS]; NUM_WHEELS],
     /// x component of each contact's unit normal (its tilt), dimensionless.
     pub(super) normal_x: [[f64; MAX_CONTACTS]; NUM_WHEELS],
+    /// The same for the contacts with rigid obstacles.
+    #[serde(default, skip_serializing_if = "all_zero")]
+    pub(super) rock_counts: [usize; NUM_WHEELS],
+    #[serde(default, skip_serializing_if = "all_zero_f")]
+    pub(super) rock_normal_x: [[f64; MAX_CONTACTS]; NUM_WHEELS],
+}
+
+// Without rigid obstacles the state serialises as it did before they existed.
+fn is_zero(value: &usize) -> bool {
+    *value == 0
+}
+
+fn all_zero(value: &[usize; NUM_WHEELS]) -> bool {
+    value.iter().all(|&v| v == 0)
+}
+
+fn all_zero_f(value: &[[f64; MAX_CONTACTS]; NUM_WHEELS]) -> bool {
+    value.iter().flatten().all(|&v| v == 0.0)
 }
 
 impl ContactKey {
@@ -155,9 +178,13 @@ impl ContactKey {
     pub(super) fn matches(&self, other: &Self) -> bool {
         self.counts == other.counts
             && self.soils == other.soils
+            && self.rock_counts == other.rock_counts
             && (0..NUM_WHEELS).all(|i| {
                 (0..self.counts[i]).all(|k| {
                     (self.normal_x[i][k] - other.normal_x[i][k]).abs() <= Self::TILT_TOLERANCE
+                }) && (0..self.rock_counts[i]).all(|k| {
+                    (self.rock_normal_x[i][k] - other.rock_normal_x[i][k]).abs()
+                        <= Self::TILT_TOLERANCE
                 })
             })
     }
@@ -237,6 +264,7 @@ impl Rover {
             numbers.extend(j.damping.iter().chain(j.stiffness.iter()));
             numbers.extend(j.normal_stiffness.iter().flatten());
             numbers.extend(j.contacts.normal_x.iter().flatten());
+            numbers.extend(j.contacts.rock_normal_x.iter().flatten());
         }
         if let Some(bad) = numbers.iter().find(|v| !v.is_finite()) {
             return Err(CoreError::input(
@@ -245,20 +273,24 @@ impl Rover {
             ));
         }
         let soils = self.models.len();
-        let bad_wheel = o
-            .wheels
-            .iter()
-            .any(|w| w.contacts > MAX_CONTACTS || w.soil_index >= soils);
+        let bad_wheel = o.wheels.iter().any(|w| {
+            w.contacts > 2 * MAX_CONTACTS
+                || w.rock_contacts > MAX_CONTACTS
+                || w.rock_contacts > w.contacts
+                || w.contacts - w.rock_contacts > MAX_CONTACTS
+                || w.soil_index >= soils
+        });
         let bad_key = snapshot.jacobian.is_some_and(|j| {
             j.contacts.counts.iter().any(|&c| c > MAX_CONTACTS)
+                || j.contacts.rock_counts.iter().any(|&c| c > MAX_CONTACTS)
                 || j.contacts.soils.iter().flatten().any(|&k| k >= soils)
         });
         if bad_wheel || bad_key {
             return Err(CoreError::input(
                 "state",
                 format!(
-                    "the rover state names a contact count above {MAX_CONTACTS} or a soil \
-                     beyond this terrain's {soils}"
+                    "the rover state names a contact count above {MAX_CONTACTS} (soil or \
+                     rock) or a soil beyond this terrain's {soils}"
                 ),
             ));
         }

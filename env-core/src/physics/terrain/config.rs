@@ -4,6 +4,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
+use super::rock::{RockConfig, RockPatch, build_bedrock};
 use super::{
     BYTES_PER_VERTEX, COORDINATE_LIMIT_M, DEFAULT_RESOLUTION_M, MAX_ROUGH_ROCKS, MAX_ROUGH_SAMPLES,
     Terrain,
@@ -130,6 +131,12 @@ pub enum TerrainFamily {
         /// Allowed (0, 90].
         #[serde(default = "default_step_face_angle_deg")]
         face_angle_deg: f64,
+        /// The step is rock (docs/physics.md, “Rigid obstacles”): its face and its top are a
+        /// rigid ledge on the soil, embedded in it (its face goes on down below the surface), met
+        /// through the hard contact of `terrain.rock`; the soil stays flat under it. Default
+        /// false (a step of soil). A rigid step must rise (`height_m` > 0).
+        #[serde(default, skip_serializing_if = "is_false")]
+        rigid: bool,
     },
     /// Seeded procedural roughness plus rocks, flat outside [`flat_start_m`, `length_m`].
     ///
@@ -166,6 +173,13 @@ pub enum TerrainFamily {
         /// Height of the tallest rock, m. Default 0.04. Allowed [0, 10].
         #[serde(default = "default_rough_rock_height_m")]
         rock_height_m: f64,
+        /// Probability that a rock is rigid, dimensionless: a rigid rock is the same bump made of
+        /// rock, embedded in the soil (docs/physics.md, “Rigid obstacles”), the others are bumps
+        /// of soil. Each rock's draw comes from a generator of its own (stream 1 of the build
+        /// seed), so the terrain's shape does not depend on it. Default 0 (every rock is soil).
+        /// Allowed [0, 1].
+        #[serde(default, skip_serializing_if = "is_zero")]
+        rigid_rock_fraction: f64,
         /// Length of level ground at the start (x from −∞ to this), m, so the rover starts on
         /// level ground. Default 1.0. Allowed [0, `length_m`).
         #[serde(default = "default_rough_flat_start_m")]
@@ -189,6 +203,16 @@ impl Default for TerrainFamily {
     fn default() -> Self {
         Self::Flat {}
     }
+}
+
+// A config without rigid obstacles serialises as it did before they existed, so that the
+// scenarios' fingerprints (and the suites pinned by them) do not move.
+fn is_false(value: &bool) -> bool {
+    !*value
+}
+
+fn is_zero(value: &f64) -> bool {
+    *value == 0.0
 }
 
 /// Joins a config path and a field name (`"terrain"` + `"soil"` → `"terrain.soil"`).
@@ -260,20 +284,40 @@ impl TerrainFamily {
                 start_m,
                 height_m,
                 face_angle_deg,
+                rigid,
             } => {
                 check_range(&f("start_m"), start_m, -lim, true, lim, true)?;
                 check_range(&f("height_m"), height_m, -1.0, true, 1.0, true)?;
-                check_range(&f("face_angle_deg"), face_angle_deg, 0.0, false, 90.0, true)
+                check_range(&f("face_angle_deg"), face_angle_deg, 0.0, false, 90.0, true)?;
+                if rigid && height_m <= 0.0 {
+                    return Err(CoreError::config(
+                        f("height_m"),
+                        format!(
+                            "{height_m} with rigid = true: a rigid step must rise (height_m > 0); \
+                             a step down onto soil is a step of soil"
+                        ),
+                    ));
+                }
+                Ok(())
             }
             Self::Rough {
                 amplitude_m,
                 wavelength_m,
                 rocks_per_m,
                 rock_height_m,
+                rigid_rock_fraction,
                 flat_start_m,
                 length_m,
             } => {
                 check_range(&f("amplitude_m"), amplitude_m, 0.0, true, 10.0, true)?;
+                check_range(
+                    &f("rigid_rock_fraction"),
+                    rigid_rock_fraction,
+                    0.0,
+                    true,
+                    1.0,
+                    true,
+                )?;
                 check_range(&f("wavelength_m"), wavelength_m, 0.0, false, 1000.0, true)?;
                 if wavelength_m < 16.0 * resolution_m {
                     return Err(CoreError::config(
@@ -437,6 +481,14 @@ pub struct TerrainConfig {
     /// Sampling resolution of the `rough` family, m (other families use their exact vertices).
     /// Default 0.005. Allowed [1e-4, 0.5].
     pub resolution_m: f64,
+    /// Rock outcrops: bedrock flush with the surface over [x_start, x_end) (docs/physics.md,
+    /// “Rigid obstacles”). Default none.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub rock_patches: Vec<RockPatch>,
+    /// The wheel–rock contact of every rigid obstacle (rigid steps, rigid rocks, outcrops).
+    /// Default [`RockConfig::default`].
+    #[serde(skip_serializing_if = "RockConfig::is_default")]
+    pub rock: RockConfig,
 }
 
 impl Default for TerrainConfig {
@@ -446,6 +498,8 @@ impl Default for TerrainConfig {
             soil: SoilSpec::default(),
             patches: Vec::new(),
             resolution_m: DEFAULT_RESOLUTION_M,
+            rock_patches: Vec::new(),
+            rock: RockConfig::default(),
         }
     }
 }
@@ -468,7 +522,10 @@ impl TerrainConfig {
         for (i, patch) in self.patches.iter().enumerate() {
             patch.validate(&join(path, &format!("patches[{i}]")))?;
         }
-        Ok(())
+        for (i, patch) in self.rock_patches.iter().enumerate() {
+            patch.validate(&join(path, &format!("rock_patches[{i}]")))?;
+        }
+        self.rock.validate(&join(path, "rock"))
     }
 
     /// Validates the config (errors are prefixed `terrain`) and builds the terrain. `seed` drives
@@ -482,8 +539,21 @@ impl TerrainConfig {
             .iter()
             .map(|p| (p.x_start_m, p.x_end_m))
             .collect();
-        let (vertices, left_slope, right_slope) = self.profile.polyline(self.resolution_m, seed)?;
-        Terrain::from_polyline(vertices, left_slope, right_slope, soils, patches)
+        let (vertices, left_slope, right_slope, mut pieces) =
+            self.profile.polyline(self.resolution_m, seed)?;
+        let mut terrain =
+            Terrain::from_polyline(vertices, left_slope, right_slope, soils, patches)?;
+        for p in &self.rock_patches {
+            pieces.push(terrain.outcrop(p.x_start_m, p.x_end_m));
+        }
+        let soil_min = terrain
+            .vertices()
+            .iter()
+            .map(|v| v[1])
+            .fold(f64::INFINITY, f64::min);
+        terrain.bedrock = build_bedrock(&pieces, soil_min)?.map(Box::new);
+        terrain.rock = self.rock;
+        Ok(terrain)
     }
 
     /// The resolved soils (index 0 the base soil, then one per patch), errors prefixed
@@ -504,6 +574,7 @@ impl TerrainConfig {
         self.validate("terrain")?;
         Ok(Terrain {
             soils: self.resolved_soils()?,
+            rock: self.rock,
             ..built.clone()
         })
     }
@@ -518,6 +589,7 @@ impl TerrainConfig {
                 .iter()
                 .zip(&other.patches)
                 .all(|(a, b)| a.x_start_m == b.x_start_m && a.x_end_m == b.x_end_m)
+            && self.rock_patches == other.rock_patches
     }
 
     /// Memory the built terrain takes, bytes: [`BYTES_PER_VERTEX`] per polyline vertex (at most
@@ -525,7 +597,19 @@ impl TerrainConfig {
     /// from the config alone, within a few percent of the allocations, so that a caller can bound
     /// the memory of many terrains (a vector env's sub-envs) before building any.
     pub fn estimated_bytes(&self) -> usize {
-        let vertices = self.profile.vertex_count(self.resolution_m);
+        let soil_vertices = self.profile.vertex_count(self.resolution_m);
+        // The bedrock holds at most the rigid rocks' samples (fewer than the profile's) and each
+        // outcrop's copy of the soil profile, plus two vertices per wall.
+        let rigid = matches!(self.profile, TerrainFamily::Step { rigid: true, .. })
+            || matches!(self.profile, TerrainFamily::Rough { rigid_rock_fraction, .. }
+                if rigid_rock_fraction > 0.0);
+        let pieces = 1 + self.rock_patches.len();
+        let bedrock_vertices = if rigid || !self.rock_patches.is_empty() {
+            soil_vertices.saturating_mul(pieces) + 4 * pieces
+        } else {
+            0
+        };
+        let vertices = soil_vertices.saturating_add(bedrock_vertices);
         let patches = 1 + self.patches.len();
         std::mem::size_of::<Terrain>()
             + vertices.saturating_mul(BYTES_PER_VERTEX)

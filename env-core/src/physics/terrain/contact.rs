@@ -16,6 +16,9 @@ pub(super) struct Candidate {
     pub(super) arc_m: f64,
 }
 
+/// A rock's top within this of the soil's surface covers it, m (see [`Terrain::wheel_contacts`]).
+pub(super) const COVER_TOLERANCE_M: f64 = 1e-9;
+
 /// How many contact candidates [`Terrain::wheel_contacts`] keeps from its first scan before it
 /// falls back to scanning again for the second contact.
 pub(super) const KEPT_CANDIDATES: usize = 16;
@@ -162,7 +165,8 @@ impl Terrain {
         }
     }
 
-    /// Contacts of a wheel circle (centre (cx, cz), radius r, all m) with the profile.
+    /// Contacts of a wheel circle (centre (cx, cz), radius r, all m) with the soil profile, except
+    /// where a rigid obstacle covers the soil ([`Terrain::rock_contacts`] gives those).
     ///
     /// Writes up to [`MAX_CONTACTS`] separate contact regions into `out`, deepest first, and
     /// returns how many; entries past that count are reset to [`WheelContact::default`]. The
@@ -177,7 +181,21 @@ impl Terrain {
         radius_m: f64,
         out: &mut [WheelContact; MAX_CONTACTS],
     ) -> usize {
-        let count = self.find_contacts(center_x_m, center_z_m, radius_m, out);
+        let mut count = self.find_contacts(center_x_m, center_z_m, radius_m, out);
+        if let Some(rock) = self.bedrock.as_deref() {
+            // Soil under a rigid obstacle (the rock's top at or above the soil's surface there,
+            // to a nanometre: an outcrop copies the soil's shape) is covered by it: no wheel
+            // reaches it.
+            let mut kept = 0;
+            for k in 0..count {
+                let p = out[k].point_w;
+                if rock.profile_height(p[0]) < p[1] - COVER_TOLERANCE_M {
+                    out[kept] = out[k];
+                    kept += 1;
+                }
+            }
+            count = kept;
+        }
         for slot in &mut out[count..] {
             *slot = WheelContact::default();
         }
@@ -198,7 +216,7 @@ impl Terrain {
         let bounds = (cx - r, cx + r);
         let window = self.window(bounds.0, bounds.1);
 
-        if cz < self.height(cx) {
+        if cz < self.profile_height(cx) {
             // Inside the ground: the closest surface point over the footprint (the segment under
             // cx is always in it), with its segment's outward normal.
             let mut best: Option<(Segment, Foot)> = None;

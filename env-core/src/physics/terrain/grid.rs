@@ -1,6 +1,6 @@
 //! The built terrain's polyline and its uniform grid over x: height, slope and soil lookups.
 
-use super::{Terrain, try_vec};
+use super::{RockConfig, Terrain, try_vec};
 use crate::error::Result;
 use crate::physics::soil::SoilParams;
 
@@ -130,6 +130,8 @@ impl Terrain {
             },
             soils,
             patches,
+            bedrock: None,
+            rock: RockConfig::default(),
         };
         // cell_first_segment[c] = the first segment whose end vertex maps to a cell ≥ c. Because
         // `cell_of` is monotone, a segment before it ends in an earlier cell, hence left of any
@@ -166,9 +168,19 @@ impl Terrain {
         k
     }
 
-    /// Height h(x) of the profile, m. Right-continuous: on a vertical wall it is the height at the
-    /// wall's foot or top that continues to the right. NaN for NaN.
+    /// Height of the ground surface at x, m: the soil profile's h(x), or the top of a rigid
+    /// obstacle where one stands higher ([`Terrain::bedrock`]). Right-continuous: on a vertical
+    /// wall it is the height at the wall's foot or top that continues to the right. NaN for NaN.
     pub fn height(&self, x_m: f64) -> f64 {
+        let soil = self.profile_height(x_m);
+        match &self.bedrock {
+            Some(rock) => soil.max(rock.profile_height(x_m)),
+            None => soil,
+        }
+    }
+
+    /// Height h(x) of the soil profile alone, m (see [`Terrain::height`]).
+    pub fn profile_height(&self, x_m: f64) -> f64 {
         let first = self.vertices[0];
         let last = self.vertices[self.vertices.len() - 1];
         if x_m.is_nan() {
@@ -203,15 +215,15 @@ impl Terrain {
         }
     }
 
-    /// Highest point of the profile over the closed interval [x_lo, x_hi], m (the bounds may come
-    /// in either order). Exact for the polyline: the maximum is at a bound or at a vertex.
+    /// Highest point of the soil profile over the closed interval [x_lo, x_hi], m (the bounds may
+    /// come in either order). Exact for the polyline: the maximum is at a bound or at a vertex.
     pub fn max_height(&self, x_lo_m: f64, x_hi_m: f64) -> f64 {
         let (lo, hi) = if x_lo_m <= x_hi_m {
             (x_lo_m, x_hi_m)
         } else {
             (x_hi_m, x_lo_m)
         };
-        let mut max = self.height(lo).max(self.height(hi));
+        let mut max = self.profile_height(lo).max(self.profile_height(hi));
         let start = self.vertices.partition_point(|v| v[0] < lo);
         for v in self.vertices[start..].iter().take_while(|v| v[0] <= hi) {
             max = max.max(v[1]);

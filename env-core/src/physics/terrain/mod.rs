@@ -58,11 +58,13 @@ mod config;
 mod contact;
 mod grid;
 mod profile;
+mod rock;
 #[cfg(test)]
 mod tests;
 
 pub use config::{SoilPatch, TerrainConfig, TerrainFamily};
 use grid::Segment;
+pub use rock::{BEDROCK_FLOOR_DEPTH_M, RockConfig, RockPatch};
 
 /// Most contacts one wheel can have with the profile (e.g. a ditch bottom and a wall at once).
 pub const MAX_CONTACTS: usize = 2;
@@ -138,6 +140,10 @@ pub struct Terrain {
     soils: Vec<SoilParams>,
     /// [x_start, x_end) of each patch; patch i has soil i + 1.
     patches: Vec<(f64, f64)>,
+    /// The rigid obstacles' profile (see the `rock` module), if the terrain has any.
+    bedrock: Option<Box<Terrain>>,
+    /// The wheel–rock contact's material.
+    rock: RockConfig,
 }
 
 /// An empty vector with room for exactly `len` elements, or a config error naming the terrain

@@ -7,18 +7,25 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use super::config::{TerrainFamily, ditch_wall_run_m, rough_grid};
+use super::rock::RockPiece;
 use super::{ROUGH_COMPONENTS, try_vec};
 use crate::error::Result;
 
+/// A family's shape: the soil polyline, the slopes dh/dx of its left and right extensions, and
+/// its rigid obstacles.
+pub(super) type Shape = (Vec<[f64; 2]>, f64, f64, Vec<RockPiece>);
+
 impl TerrainFamily {
-    /// The polyline and the slopes dh/dx of its left and right extensions. Assumes `validate`
-    /// passed. Allocations sized by the config are checked (a config error, not an abort).
+    /// The soil polyline, the slopes dh/dx of its left and right extensions, and the family's
+    /// rigid obstacles. Assumes `validate` passed. Allocations sized by the config are checked (a
+    /// config error, not an abort).
     pub(super) fn polyline(
         &self,
         resolution_m: f64,
         seed: u64,
-    ) -> Result<(Vec<[f64; 2]>, f64, f64)> {
-        Ok(match *self {
+    ) -> Result<Shape> {
+        let mut pieces = Vec::new();
+        let (vertices, left, right) = match *self {
             Self::Flat {} => (vec![[0.0, 0.0], [1.0, 0.0]], 0.0, 0.0),
             Self::Slope {
                 run_in_m,
@@ -50,18 +57,29 @@ impl TerrainFamily {
                 start_m,
                 height_m,
                 face_angle_deg,
+                rigid,
             } => {
-                if height_m == 0.0 {
-                    return Ok((vec![[start_m, 0.0], [start_m + 1.0, 0.0]], 0.0, 0.0));
-                }
                 let run = ditch_wall_run_m(height_m.abs(), face_angle_deg);
-                (vec![[start_m, 0.0], [start_m + run, height_m]], 0.0, 0.0)
+                if height_m == 0.0 {
+                    (vec![[start_m, 0.0], [start_m + 1.0, 0.0]], 0.0, 0.0)
+                } else if rigid {
+                    // A ledge of rock on level soil: its face from the soil surface at start_m,
+                    // its top level for ever.
+                    pieces.push(RockPiece {
+                        vertices: vec![[start_m, 0.0], [start_m + run, height_m]],
+                        open_right: true,
+                    });
+                    (vec![[start_m, 0.0], [start_m + 1.0, 0.0]], 0.0, 0.0)
+                } else {
+                    (vec![[start_m, 0.0], [start_m + run, height_m]], 0.0, 0.0)
+                }
             }
             Self::Rough {
                 amplitude_m,
                 wavelength_m,
                 rocks_per_m,
                 rock_height_m,
+                rigid_rock_fraction,
                 flat_start_m,
                 length_m,
             } => {
@@ -70,17 +88,19 @@ impl TerrainFamily {
                     wavelength_m,
                     rocks_per_m,
                     rock_height_m,
+                    rigid_rock_fraction,
                     flat_start_m,
                     length_m,
                 };
-                (rough.sample(resolution_m, seed)?, 0.0, 0.0)
+                (rough.sample(resolution_m, seed, &mut pieces)?, 0.0, 0.0)
             }
             Self::Profile { ref points } => {
                 let mut v = try_vec(points.len(), "profile points")?;
                 v.extend_from_slice(points);
                 (v, 0.0, 0.0)
             }
-        })
+        };
+        Ok((vertices, left, right, pieces))
     }
 }
 
@@ -90,15 +110,26 @@ pub(super) struct RoughSpec {
     pub(super) wavelength_m: f64,
     pub(super) rocks_per_m: f64,
     pub(super) rock_height_m: f64,
+    pub(super) rigid_rock_fraction: f64,
     pub(super) flat_start_m: f64,
     pub(super) length_m: f64,
 }
 
 impl RoughSpec {
     /// Samples the profile at x = i × resolution over [flat_start, length] (see
-    /// [`TerrainFamily::Rough`] for the model).
-    pub(super) fn sample(&self, resolution_m: f64, seed: u64) -> Result<Vec<[f64; 2]>> {
+    /// [`TerrainFamily::Rough`] for the model), and pushes the rigid rocks onto `pieces`, one
+    /// piece per run of samples under rigid rocks (their tops on the same samples: the roughness
+    /// plus the rock).
+    pub(super) fn sample(
+        &self,
+        resolution_m: f64,
+        seed: u64,
+        pieces: &mut Vec<RockPiece>,
+    ) -> Result<Vec<[f64; 2]>> {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        // Which rocks are rigid: a stream of its own, so that the shape does not depend on it.
+        let mut rigid_rng = ChaCha8Rng::seed_from_u64(seed);
+        rigid_rng.set_stream(1);
 
         // (wavenumber 2π/λ_i, amplitude A_i, phase φ_i) of each sinusoid.
         let mut components = [(0.0_f64, 0.0_f64, 0.0_f64); ROUGH_COMPONENTS];
@@ -153,9 +184,20 @@ impl RoughSpec {
             }
         }));
 
+        let mut rigid_rocks: Vec<f64> = Vec::new();
+        // The roughness alone, under the rigid rocks (only kept when there are any).
+        let mut rough_heights: Vec<f64> = Vec::new();
+        if self.rigid_rock_fraction > 0.0 {
+            rough_heights = try_vec(heights.len(), "rough heights")?;
+            rough_heights.extend_from_slice(&heights);
+        }
         if self.rocks_per_m > 0.0 && self.rock_height_m > 0.0 {
             let mut rocks: Vec<f64> = try_vec(xs.len(), "rock heights")?;
             rocks.resize(xs.len(), 0.0);
+            if self.rigid_rock_fraction > 0.0 {
+                rigid_rocks = try_vec(xs.len(), "rigid rock heights")?;
+                rigid_rocks.resize(xs.len(), f64::NAN);
+            }
             let mut centre_m = self.flat_start_m;
             loop {
                 // Exponential gaps make a Poisson process; 1 − U is in (0, 1], so ln is finite.
@@ -171,16 +213,61 @@ impl RoughSpec {
                 {
                     continue;
                 }
+                let rigid = self.rigid_rock_fraction > 0.0
+                    && rigid_rng.random::<f64>() < self.rigid_rock_fraction;
                 let lo = xs.partition_point(|&x| x < centre_m - half_width_m);
                 let hi = xs.partition_point(|&x| x <= centre_m + half_width_m);
-                for (x, slot) in xs[lo..hi].iter().zip(&mut rocks[lo..hi]) {
+                let slots = if rigid {
+                    &mut rigid_rocks[lo..hi]
+                } else {
+                    &mut rocks[lo..hi]
+                };
+                for (x, slot) in xs[lo..hi].iter().zip(slots) {
                     let s = x - centre_m;
                     let bump = 0.5 * height_m * (1.0 + (PI * s / half_width_m).cos());
+                    // NaN (no rigid rock yet) loses to any bump.
                     *slot = slot.max(bump);
+                }
+            }
+            // A rigid rock's top is the roughness plus the higher of itself and any soil rock
+            // under it, so the ground's shape is the one with every rock of soil.
+            for (rigid, &soil) in rigid_rocks.iter_mut().zip(&rocks) {
+                if !rigid.is_nan() {
+                    *rigid = rigid.max(soil);
                 }
             }
             for (h, rock) in heights.iter_mut().zip(rocks) {
                 *h += rock;
+            }
+        }
+        // Each run of samples under rigid rocks is one piece of rock on top of the soil there.
+        let mut k = 0;
+        while k < rigid_rocks.len() {
+            if rigid_rocks[k].is_nan() {
+                k += 1;
+                continue;
+            }
+            let start = k;
+            while k < rigid_rocks.len() && !rigid_rocks[k].is_nan() {
+                k += 1;
+            }
+            // With the samples on either side, where the rock is flush with the soil surface, so
+            // that the rock's sides stand where its bump has fallen to nothing.
+            let (first, end) = (start.saturating_sub(1), (k + 1).min(rigid_rocks.len()));
+            let mut vertices = try_vec(end - first, "rigid rock vertices")?;
+            vertices.extend((first..end).map(|i| {
+                let top = if rigid_rocks[i].is_nan() {
+                    heights[i]
+                } else {
+                    rough_heights[i] + rigid_rocks[i]
+                };
+                [xs[i], top]
+            }));
+            if vertices.len() >= 2 {
+                pieces.push(RockPiece {
+                    vertices,
+                    open_right: false,
+                });
             }
         }
         let mut vertices = try_vec(xs.len(), "rough vertices")?;
