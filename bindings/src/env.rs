@@ -190,7 +190,8 @@ impl PyEnv {
         render_data(py, &this.inner)
     }
 
-    /// The terrain's heights (m) and soil indices at `n` evenly spaced x in [x0, x1].
+    /// The ground surface heights (m) and soil indices at `n` evenly spaced x in [x0, x1]; the soil
+    /// index is 2³² − 1 where a rigid obstacle (rock) is the surface.
     #[allow(clippy::type_complexity)]
     fn terrain_profile<'py>(
         slf: &Bound<'py, Self>,

@@ -45,10 +45,15 @@ pub(crate) fn render_data<'py>(py: Python<'py>, env: &Env) -> PyResult<Bound<'py
     d.set_item("contact_angle_rad", w.map(|w| w.contact_angle_rad))?;
     d.set_item("soil_index", w.map(|w| w.soil_index))?;
     d.set_item("contacts", w.map(|w| w.contacts))?;
+    d.set_item("rock_contacts", w.map(|w| w.rock_contacts))?;
     Ok(d)
 }
 
-/// The terrain's height (m) and soil index at `n` evenly spaced x in [x0, x1] (for rendering).
+/// Soil index `terrain_profile` reports where rock is the surface.
+pub(crate) const ROCK_SURFACE: u32 = u32::MAX;
+
+/// The terrain's surface height (m) and soil index at `n` evenly spaced x in [x0, x1] (for
+/// rendering): the soil under x, or [`ROCK_SURFACE`] where a rigid obstacle is the surface.
 #[allow(clippy::type_complexity)]
 pub(crate) fn terrain_profile<'py>(
     py: Python<'py>,
@@ -72,6 +77,12 @@ pub(crate) fn terrain_profile<'py>(
     }
     let xs = (0..n).map(|k| x0 + step * k as f64);
     let heights = PyArray1::from_iter(py, xs.clone().map(|x| terrain.height(x)));
-    let soils = PyArray1::from_iter(py, xs.map(|x| terrain.soil_index(x) as u32));
+    let soils = PyArray1::from_iter(
+        py,
+        xs.map(|x| match terrain.bedrock() {
+            Some(rock) if rock.profile_height(x) >= terrain.profile_height(x) => ROCK_SURFACE,
+            _ => terrain.soil_index(x) as u32,
+        }),
+    );
     Ok((heights, soils))
 }

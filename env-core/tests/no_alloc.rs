@@ -93,6 +93,8 @@ fn stepping_the_rover_allocates_nothing() {
         r#"{"profile": {"family": "slope", "angle_deg": 8.0}}"#,
         r#"{"profile": {"family": "ditch", "start_m": 0.8, "depth_m": 0.1, "top_width_m": 0.6, "wall_angle_deg": 30}}"#,
         r#"{"profile": {"family": "rough", "length_m": 10.0}}"#,
+        r#"{"profile": {"family": "step", "start_m": 0.8, "height_m": 0.06, "face_angle_deg": 90, "rigid": true}}"#,
+        r#"{"profile": {"family": "rough", "length_m": 10.0, "rocks_per_m": 2.0, "rigid_rock_fraction": 0.5}}"#,
     ] {
         let cfg: TerrainConfig = serde_json::from_str(json).unwrap();
         let mut rover =

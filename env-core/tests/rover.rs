@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 use bekker_env_core::drive::SpeedHold;
 use bekker_env_core::rover::{NUM_WHEELS, Rover, RoverConfig};
-use bekker_env_core::terrain::{Terrain, TerrainConfig};
+use bekker_env_core::terrain::{MAX_CONTACTS, Terrain, TerrainConfig, WheelContact};
 use proptest::prelude::*;
 
 const DT: f64 = 0.005;
@@ -462,18 +462,22 @@ fn rigid_step(height_m: f64) -> Arc<Terrain> {
 }
 
 /// Drives at the paper's speed hold with the full stall torque for `seconds` and returns the
-/// rear axle's final x and the deepest penetration of a wheel into the rock.
+/// rear axle's final x and the deepest penetration of a wheel into the rock (from the terrain's
+/// own contact search at every step).
 fn drive_at_step(t: Arc<Terrain>, seconds: f64) -> (f64, f64) {
     let cfg = RoverConfig::default();
-    let mut rover = Rover::new(cfg, t, 0.0).unwrap();
+    let r = cfg.wheel.radius_m;
+    let mut rover = Rover::new(cfg, t.clone(), 0.0).unwrap();
     let mut hold = SpeedHold::paper(cfg.motor_torque_limit_nm);
     let mut deepest: f64 = 0.0;
+    let mut out = [WheelContact::default(); MAX_CONTACTS];
     for _ in 0..(seconds / DT) as usize {
         let u = hold.torques(rover.outputs(), DT);
         rover.step(&u, DT).unwrap();
-        for w in &rover.outputs().wheels {
-            if w.rock_contacts > 0 && w.contacts == w.rock_contacts {
-                deepest = deepest.max(w.sinkage_m);
+        for a in rover.axle_positions() {
+            let n = t.rock_contacts(a[0], a[1], r, &mut out);
+            for c in &out[..n] {
+                deepest = deepest.max(c.penetration_m);
             }
         }
     }
@@ -492,7 +496,9 @@ fn the_rover_climbs_a_low_rigid_step_and_a_high_one_stops_it_without_tunnelling(
         rear_high < 0.0,
         "the rear axle got to {rear_high} m past a 40 cm face"
     );
+    // Pressed by at most a few times a wheel's weight over k = 2e5 N/m: well under a millimetre,
+    // and more than nothing (the wheels did touch the rock).
     for d in [deep_low, deep_high] {
-        assert!(d < 1e-3, "penetrated the rock by {d} m");
+        assert!(d > 1e-5 && d < 1e-3, "penetrated the rock by {d} m");
     }
 }

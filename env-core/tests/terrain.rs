@@ -1078,3 +1078,24 @@ fn an_outcrop_covers_the_soil_it_stands_on() {
     assert_eq!(t.rock_contacts(3.0, R - 0.001, R, &mut out), 0);
     assert_eq!(t.height(1.0), 0.0);
 }
+
+#[test]
+fn far_down_a_slope_past_an_outcrop_the_soil_is_soil_again() {
+    // The bedrock's floor follows the soil, so a downhill slope that falls for ever never drops
+    // below it: 200 m past an outcrop (28 m lower at 8°) a wheel meets soil, not rock.
+    let t = config(
+        r#"{"profile": {"family": "slope", "run_in_m": 0.0, "angle_deg": -8.0},
+            "rock_patches": [{"x_start_m": -1.0, "x_end_m": 2.0}]}"#,
+    )
+    .build(0)
+    .unwrap();
+    let x = 200.0;
+    let h = t.profile_height(x);
+    assert!((t.height(x) - h).abs() < 1e-9);
+    let (cx, cz) = (x, h + R - 0.005);
+    let mut out = [WheelContact::default(); MAX_CONTACTS];
+    assert_eq!(t.rock_contacts(cx, cz, R, &mut out), 0);
+    assert_eq!(t.wheel_contacts(cx, cz, R, &mut out), 1);
+    // On the outcrop, rock.
+    assert_eq!(t.rock_contacts(0.5, t.height(0.5) + R - 0.001, R, &mut out), 1);
+}

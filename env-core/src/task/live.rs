@@ -52,10 +52,11 @@ fn to_value(scenario: &ScenarioConfig) -> Result<Value> {
 /// scenario's sections, or for a range, the ranges set (a range's key must be a real-valued
 /// field, as [`ScenarioConfig::validate`] requires of the ranges).
 pub fn get(scenario: &ScenarioConfig, path: &str) -> Result<Value> {
-    let value = to_value(scenario)?;
     if path.is_empty() || path == "scenario" {
-        return Ok(value);
+        return to_value(scenario);
     }
+    // Every field, also those the scenario's JSON leaves out at their defaults.
+    let value = scenario.full_value()?;
     if let Some(key) = path.strip_prefix(RANGES) {
         let ranges = &scenario.randomization.ranges;
         if let Some(r) = ranges.get(key) {
@@ -118,7 +119,7 @@ pub fn with_field(
             ),
         ));
     }
-    let mut doc = to_value(current)?;
+    let mut doc = current.full_value()?;
     if let Some(key) = path.strip_prefix(RANGES) {
         let ranges = doc
             .pointer_mut("/randomization/ranges")

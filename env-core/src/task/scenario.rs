@@ -758,8 +758,7 @@ impl ScenarioConfig {
         if self.randomization.ranges.is_empty() {
             return Ok(());
         }
-        let base = serde_json::to_value(self)
-            .map_err(|e| CoreError::ConfigParse(format!("cannot serialise the scenario: {e}")))?;
+        let base = self.full_value()?;
         for (key, [lo, hi]) in &self.randomization.ranges {
             let field = format!("randomization.ranges.{key:?}");
             if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
@@ -831,8 +830,7 @@ impl ScenarioConfig {
 
     /// [`Self::sample`] with the key passed to `draw(key, lo, hi)`.
     fn sample_with(&self, mut draw: impl FnMut(&str, f64, f64) -> f64) -> Result<Self> {
-        let mut value = serde_json::to_value(self)
-            .map_err(|e| CoreError::ConfigParse(format!("cannot serialise the scenario: {e}")))?;
+        let mut value = self.full_value()?;
         for (key, [lo, hi]) in &self.randomization.ranges {
             if let Some(v) = lookup_mut(&mut value, key) {
                 *v = serde_json::json!(draw(key, *lo, *hi));
@@ -842,6 +840,19 @@ impl ScenarioConfig {
             .map_err(|e| CoreError::ConfigParse(format!("randomised scenario: {e}")))?;
         drawn.validate_fields()?;
         Ok(drawn)
+    }
+}
+
+impl ScenarioConfig {
+    /// The scenario as JSON with every field, also those its serialisation leaves out at their
+    /// defaults ([`TerrainConfig::fill_default_fields`]), so that every dotted path resolves.
+    pub(crate) fn full_value(&self) -> Result<serde_json::Value> {
+        let mut value = serde_json::to_value(self)
+            .map_err(|e| CoreError::ConfigParse(format!("cannot serialise the scenario: {e}")))?;
+        if let Some(terrain) = value.get_mut("terrain") {
+            TerrainConfig::fill_default_fields(terrain);
+        }
+        Ok(value)
     }
 }
 

@@ -176,9 +176,12 @@ impl ContactKey {
     pub(super) const TILT_TOLERANCE: f64 = 0.05;
 
     pub(super) fn matches(&self, other: &Self) -> bool {
+        // On rock the friction's partials swing between sticking (μN/v_f) and sliding (≈ 0)
+        // within a step: they are never reused while a wheel touches rock.
         self.counts == other.counts
             && self.soils == other.soils
             && self.rock_counts == other.rock_counts
+            && self.rock_counts.iter().all(|&c| c == 0)
             && (0..NUM_WHEELS).all(|i| {
                 (0..self.counts[i]).all(|k| {
                     (self.normal_x[i][k] - other.normal_x[i][k]).abs() <= Self::TILT_TOLERANCE
@@ -285,12 +288,19 @@ impl Rover {
                 || j.contacts.rock_counts.iter().any(|&c| c > MAX_CONTACTS)
                 || j.contacts.soils.iter().flatten().any(|&k| k >= soils)
         });
-        if bad_wheel || bad_key {
+        // Contacts with rock on a terrain that has none.
+        let no_rock = self.terrain.bedrock().is_none()
+            && (o.wheels.iter().any(|w| w.rock_contacts > 0)
+                || snapshot
+                    .jacobian
+                    .is_some_and(|j| j.contacts.rock_counts.iter().any(|&c| c > 0)));
+        if bad_wheel || bad_key || no_rock {
             return Err(CoreError::input(
                 "state",
                 format!(
                     "the rover state names a contact count above {MAX_CONTACTS} (soil or \
-                     rock) or a soil beyond this terrain's {soils}"
+                     rock), a soil beyond this terrain's {soils}, or rock on a terrain without \
+                     any"
                 ),
             ));
         }

@@ -68,6 +68,10 @@ const fn default_rough_rock_height_m() -> f64 {
     0.04
 }
 
+const fn default_rigid_rock_fraction() -> f64 {
+    0.0
+}
+
 const fn default_rough_flat_start_m() -> f64 {
     1.0
 }
@@ -136,6 +140,7 @@ pub enum TerrainFamily {
         /// through the hard contact of `terrain.rock`; the soil stays flat under it. Default
         /// false (a step of soil). A rigid step must rise (`height_m` > 0).
         #[serde(default, skip_serializing_if = "is_false")]
+        #[schemars(extend("default" = false))]
         rigid: bool,
     },
     /// Seeded procedural roughness plus rocks, flat outside [`flat_start_m`, `length_m`].
@@ -178,7 +183,12 @@ pub enum TerrainFamily {
         /// of soil. Each rock's draw comes from a generator of its own (stream 1 of the build
         /// seed), so the terrain's shape does not depend on it. Default 0 (every rock is soil).
         /// Allowed [0, 1].
-        #[serde(default, skip_serializing_if = "is_zero")]
+        #[serde(
+            default = "default_rigid_rock_fraction",
+            skip_serializing_if = "is_zero"
+        )]
+        // schemars leaves out a default that `skip_serializing_if` would skip: state it.
+        #[schemars(extend("default" = 0.0))]
         rigid_rock_fraction: f64,
         /// Length of level ground at the start (x from −∞ to this), m, so the rover starts on
         /// level ground. Default 1.0. Allowed [0, `length_m`).
@@ -484,9 +494,10 @@ pub struct TerrainConfig {
     /// Rock outcrops: bedrock flush with the surface over [x_start, x_end) (docs/physics.md,
     /// “Rigid obstacles”). Default none.
     #[serde(skip_serializing_if = "Vec::is_empty")]
+    #[schemars(extend("default" = []))]
     pub rock_patches: Vec<RockPatch>,
     /// The wheel–rock contact of every rigid obstacle (rigid steps, rigid rocks, outcrops).
-    /// Default [`RockConfig::default`].
+    /// Default: its fields' defaults.
     #[serde(skip_serializing_if = "RockConfig::is_default")]
     pub rock: RockConfig,
 }
@@ -546,12 +557,7 @@ impl TerrainConfig {
         for p in &self.rock_patches {
             pieces.push(terrain.outcrop(p.x_start_m, p.x_end_m));
         }
-        let soil_min = terrain
-            .vertices()
-            .iter()
-            .map(|v| v[1])
-            .fold(f64::INFINITY, f64::min);
-        terrain.bedrock = build_bedrock(&pieces, soil_min)?.map(Box::new);
+        terrain.bedrock = build_bedrock(&pieces, &terrain)?.map(Box::new);
         terrain.rock = self.rock;
         Ok(terrain)
     }
@@ -594,18 +600,19 @@ impl TerrainConfig {
 
     /// Memory the built terrain takes, bytes: [`BYTES_PER_VERTEX`] per polyline vertex (at most
     /// [`MAX_ROUGH_SAMPLES`] + 3 for a valid config), plus the soils and patches. An estimate
-    /// from the config alone, within a few percent of the allocations, so that a caller can bound
+    /// from the config alone, within a few percent of the allocations (an upper bound for a
+    /// terrain with rigid obstacles, whose bedrock is counted at its largest), so that a caller can bound
     /// the memory of many terrains (a vector env's sub-envs) before building any.
     pub fn estimated_bytes(&self) -> usize {
         let soil_vertices = self.profile.vertex_count(self.resolution_m);
-        // The bedrock holds at most the rigid rocks' samples (fewer than the profile's) and each
-        // outcrop's copy of the soil profile, plus two vertices per wall.
+        // An upper bound on the bedrock: the rigid rocks' samples and a wall's two vertices per
+        // run of them (at most twice the profile's), and each outcrop's copy of the soil profile.
         let rigid = matches!(self.profile, TerrainFamily::Step { rigid: true, .. })
             || matches!(self.profile, TerrainFamily::Rough { rigid_rock_fraction, .. }
                 if rigid_rock_fraction > 0.0);
         let pieces = 1 + self.rock_patches.len();
         let bedrock_vertices = if rigid || !self.rock_patches.is_empty() {
-            soil_vertices.saturating_mul(pieces) + 4 * pieces
+            soil_vertices.saturating_mul(pieces + 1) + 4 * pieces
         } else {
             0
         };
@@ -614,6 +621,35 @@ impl TerrainConfig {
         std::mem::size_of::<Terrain>()
             + vertices.saturating_mul(BYTES_PER_VERTEX)
             + patches * (std::mem::size_of::<SoilParams>() + std::mem::size_of::<(f64, f64)>())
+    }
+
+    /// Puts into `value` (this config serialised) the rigid-obstacle fields a config without rigid
+    /// obstacles leaves out at their defaults (`rock`, `rock_patches`, a rough profile's
+    /// `rigid_rock_fraction`, a step's `rigid`), so that a dotted path to any of them resolves
+    /// (live changes, randomisation ranges). Parsing the result gives this config back.
+    pub fn fill_default_fields(value: &mut serde_json::Value) {
+        let Some(terrain) = value.as_object_mut() else {
+            return;
+        };
+        terrain
+            .entry("rock")
+            .or_insert_with(|| serde_json::to_value(RockConfig::default()).unwrap_or_default());
+        terrain
+            .entry("rock_patches")
+            .or_insert_with(|| serde_json::Value::Array(Vec::new()));
+        if let Some(profile) = terrain.get_mut("profile").and_then(|p| p.as_object_mut()) {
+            match profile.get("family").and_then(|f| f.as_str()) {
+                Some("rough") => {
+                    profile
+                        .entry("rigid_rock_fraction")
+                        .or_insert(serde_json::json!(0.0));
+                }
+                Some("step") => {
+                    profile.entry("rigid").or_insert(serde_json::json!(false));
+                }
+                _ => {}
+            }
+        }
     }
 
     /// Parses a JSON terrain config (unknown fields are rejected, naming the field).

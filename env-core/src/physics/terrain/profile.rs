@@ -19,11 +19,7 @@ impl TerrainFamily {
     /// The soil polyline, the slopes dh/dx of its left and right extensions, and the family's
     /// rigid obstacles. Assumes `validate` passed. Allocations sized by the config are checked (a
     /// config error, not an abort).
-    pub(super) fn polyline(
-        &self,
-        resolution_m: f64,
-        seed: u64,
-    ) -> Result<Shape> {
+    pub(super) fn polyline(&self, resolution_m: f64, seed: u64) -> Result<Shape> {
         let mut pieces = Vec::new();
         let (vertices, left, right) = match *self {
             Self::Flat {} => (vec![[0.0, 0.0], [1.0, 0.0]], 0.0, 0.0),

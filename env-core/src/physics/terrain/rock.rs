@@ -6,8 +6,11 @@
 //! rock whose top is a height profile over an x-interval and whose sides go straight down, deep
 //! into the ground: a rock is embedded in the soil, not balanced on it. The pieces' upper
 //! envelope is one more polyline, the bedrock: their tops where they are, vertical walls at their
-//! ends, and a floor [`BEDROCK_FLOOR_DEPTH_M`] below the lowest point of soil or rock elsewhere,
-//! which no wheel reaches. The soil surface is unchanged by a rock: it goes on under it.
+//! ends, and elsewhere a floor [`BEDROCK_FLOOR_DEPTH_M`] below the soil's surface (and below the
+//! rocks' lowest point), which no wheel reaches. The soil surface is unchanged by a rock: it goes
+//! on under it. A soil contact counts only where no rock covers the soil (the rock's top at or
+//! above the soil's surface at the contact's point; decided for a contact region by its deepest
+//! point, so at a rock's edge the soil's force comes and goes with that point).
 //!
 //! A wheel meets the soil through the soil profile's contacts and the Wong–Reece model, and the
 //! rock through the bedrock's contacts ([`Terrain::rock_contacts`], the same circle–polyline
@@ -75,13 +78,17 @@ pub struct RockConfig {
     /// the middle of the 0.5–0.8 commonly assumed for a metal wheel on rock in rocker-bogie
     /// obstacle analyses; the grousers' bite on a rock's edge is in μ (there is no separate
     /// grouser term on rock: a grouser on a hard surface is a point of the rim). Allowed [0, 2].
+    #[serde(default = "default_rock_friction")]
     pub friction_coefficient: f64,
     /// Normal contact stiffness k, N/m. Default 2e5: a wheel carrying a third of the default
     /// rover's lunar weight (32 N) penetrates 0.16 mm, and the contact's natural period with a
     /// third of the side's mass (63 ms) spans 13 default physics steps. Allowed [1e3, 1e8].
+    #[serde(default = "default_rock_stiffness")]
+    #[schemars(extend("x-unit" = "N/m"))]
     pub stiffness_n_m: f64,
     /// Friction regularisation speed v_f, m/s. Default 1e-3, 2% of the 200 m/h command. Allowed
     /// [1e-6, 0.1].
+    #[serde(default = "default_rock_friction_velocity")]
     pub friction_velocity_m_s: f64,
 }
 
@@ -193,7 +200,10 @@ impl RockPiece {
     fn top(&self, x: f64, right: bool) -> f64 {
         let v = &self.vertices;
         let last = v[v.len() - 1];
-        if x >= last[0] {
+        // Past the last vertex (or on it, approached from the right, where a closed piece has
+        // ended): the last height. On it from the left, the search below finds the lower end of
+        // a vertical face there.
+        if x > last[0] || (x == last[0] && (right || self.open_right)) {
             return last[1];
         }
         // The first vertex at or right of x (from the left) or strictly right of it.
@@ -216,10 +226,14 @@ impl RockPiece {
     }
 }
 
-/// The bedrock polyline of `pieces` over a floor at `floor_m`: their upper envelope, evaluated at
-/// every vertex of every piece (exact where the pieces do not cross between vertices), vertical
-/// walls where a piece starts or ends, the floor elsewhere. Returns `None` without pieces.
-pub(super) fn bedrock_polyline(pieces: &[RockPiece], floor_m: f64) -> Option<Vec<[f64; 2]>> {
+/// The bedrock polyline of `pieces` over a floor at height `floor_m(x)`: their upper envelope,
+/// evaluated at every vertex of every piece (exact where the pieces do not cross between
+/// vertices), vertical walls where a piece starts or ends, the floor elsewhere (straight between
+/// the pieces' ends). Returns `None` without pieces.
+pub(super) fn bedrock_polyline(
+    pieces: &[RockPiece],
+    floor_m: impl Fn(f64) -> f64,
+) -> Option<Vec<[f64; 2]>> {
     if pieces.is_empty() {
         return None;
     }
@@ -232,7 +246,7 @@ pub(super) fn bedrock_polyline(pieces: &[RockPiece], floor_m: f64) -> Option<Vec
     let mut order: Vec<usize> = (0..pieces.len()).collect();
     order.sort_by(|&a, &b| pieces[a].start().total_cmp(&pieces[b].start()));
     let first_x = xs[0];
-    let mut out = vec![[first_x - 1.0, floor_m]];
+    let mut out = vec![[first_x - 1.0, floor_m(first_x - 1.0)]];
     let mut next = 0;
     let mut active: Vec<usize> = Vec::new();
     for &x in &xs {
@@ -241,8 +255,9 @@ pub(super) fn bedrock_polyline(pieces: &[RockPiece], floor_m: f64) -> Option<Vec
             next += 1;
         }
         // From the left: pieces with start < x ≤ end; from the right: start ≤ x < end.
-        let mut left = floor_m;
-        let mut right = floor_m;
+        let floor = floor_m(x);
+        let mut left = floor;
+        let mut right = floor;
         for &i in &active {
             let p = &pieces[i];
             if p.start() < x && x <= p.end() {
@@ -259,24 +274,36 @@ pub(super) fn bedrock_polyline(pieces: &[RockPiece], floor_m: f64) -> Option<Vec
         active.retain(|&i| pieces[i].end() > x);
     }
     let last = out[out.len() - 1];
-    if last[1] == floor_m {
-        out.push([last[0] + 1.0, floor_m]);
+    if last[1] == floor_m(last[0]) {
+        out.push([last[0] + 1.0, floor_m(last[0] + 1.0)]);
     }
     out.dedup();
     Some(out)
 }
 
-/// The bedrock terrain of `pieces` (see [`bedrock_polyline`]) for a soil profile whose lowest
-/// vertex is at `soil_min_m`.
-pub(super) fn build_bedrock(pieces: &[RockPiece], soil_min_m: f64) -> Result<Option<Terrain>> {
+/// The bedrock terrain of `pieces` (see [`bedrock_polyline`]) under the soil profile `soil`: its
+/// floor follows the soil's surface [`BEDROCK_FLOOR_DEPTH_M`] below it (and below the pieces'
+/// lowest point), and continues as the soil does beyond its ends (a downhill slope's soil never
+/// falls below it), except after a piece that goes on for ever (a rigid step's level top).
+pub(super) fn build_bedrock(pieces: &[RockPiece], soil: &Terrain) -> Result<Option<Terrain>> {
     let rock_min = pieces
         .iter()
         .flat_map(|p| p.vertices.iter().map(|v| v[1]))
-        .fold(soil_min_m, f64::min);
-    let Some(vertices) = bedrock_polyline(pieces, rock_min - BEDROCK_FLOOR_DEPTH_M) else {
+        .fold(f64::INFINITY, f64::min);
+    let floor = |x: f64| soil.profile_height(x).min(rock_min) - BEDROCK_FLOOR_DEPTH_M;
+    let Some(vertices) = bedrock_polyline(pieces, floor) else {
         return Ok(None);
     };
-    Terrain::from_polyline(vertices, 0.0, 0.0, vec![SoilParams::default()], Vec::new()).map(Some)
+    let open = pieces.iter().any(|p| p.open_right);
+    let right_slope = if open { 0.0 } else { soil.right_slope };
+    Terrain::from_polyline(
+        vertices,
+        soil.left_slope,
+        right_slope,
+        vec![SoilParams::default()],
+        Vec::new(),
+    )
+    .map(Some)
 }
 
 impl Terrain {
