@@ -15,7 +15,7 @@ CARGO_TEST := cargo test --workspace --exclude bekker-bindings --profile citest
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: help setup dev build wheel test test-steps wheel-background test-rust test-python test-wheel lint docs demo leaderboard passability train tune bench bench-ray soak clean
+.PHONY: help setup dev build wheel test test-steps wheel-background test-rust test-python test-wheel lint docs demo leaderboard step-climb passability train tune bench bench-ray soak clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -92,6 +92,10 @@ demo: build ## the main job: the paper's slope and ditch experiments with the ba
 
 leaderboard: build ## every baseline, reference policy and the planner ceiling on traction-v2's test split → results/benchmark (≈ 6 min)
 	$(PY) -m bekker evaluate --baselines all --out results/benchmark
+
+step-climb: dev build ## the largest rigid step the rover climbs, simulated (200 and 50 m/h) against the independent quasi-static force balance → results/step_climb.json (≈ 40 s)
+	mkdir -p results
+	$(PY) scripts/step_climb.py --json results/step_climb.json
 
 passability: build ## which of traction-v2's test seeds the planner passes within the speed band (default, then thorough) → results/passability (≈ 5 min; 30 s after make leaderboard)
 	$(PY) scripts/passability.py --out results/passability

@@ -24,6 +24,7 @@ nav:
   - Configuration: configuration.md
   - Example scenarios: examples.md
   - Physics: physics.md
+  - Validation: validation.md
   - Baselines and the paper: baselines.md
   - The benchmark: benchmark.md
   - Training: training.md

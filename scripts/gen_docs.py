@@ -96,6 +96,8 @@ SECTION_ORDER = [
     "terrain",
     "terrain.soil",
     "terrain.patches[i]",
+    "terrain.rock",
+    "terrain.rock_patches[i]",
     "control",
     "observation",
     "observation.privileged",
@@ -215,9 +217,9 @@ class Schema:
                 elif "properties" in target:
                     rows.append((full, prop))
                     walk(full, prop, target.get("description", ""))
-                elif full == "terrain.patches":
+                elif full in ("terrain.patches", "terrain.rock_patches"):
                     rows.append((full, prop))
-                    walk("terrain.patches[i]", target["items"], "")
+                    walk(f"{full}[i]", target["items"], "")
                 else:
                     rows.append((full, prop))
 
@@ -258,8 +260,9 @@ def field_table(sch: Schema, rows: list[tuple[str, dict[str, Any]]]) -> str:
                 "see [terrain families](#terrain-families)",
                 fmt_value(prop.get("default")),
             )
-        elif path == "terrain.patches":
-            kind = "list of patches ([`terrain.patches[i]`](#terrainpatchesi))"
+        elif path in ("terrain.patches", "terrain.rock_patches"):
+            what = "patches" if path == "terrain.patches" else "outcrops"
+            kind = f"list of {what} ([`{path}[i]`](#{anchor(path + '[i]')}))"
             desc = clean(prop.get("description", ""))
             allowed, default = "", fmt_value(prop.get("default"))
         else:
@@ -287,7 +290,7 @@ def numeric_leaves(sch: Schema) -> list[tuple[str, dict[str, Any]]]:
     """Every real-valued field's path (terrain families' fields under `terrain.profile.`)."""
     out = []
     for section, (_, rows) in sch.sections().items():
-        if section.startswith("terrain.patches"):
+        if section.startswith(("terrain.patches", "terrain.rock_patches")):
             continue
         for path, prop in rows:
             node = sch.resolve(prop)

@@ -43,6 +43,10 @@ SOIL_COLOURS: tuple[tuple[int, int, int], ...] = (
     (170, 112, 84),  # patch 3: reddish
     (128, 128, 118),  # patch 4: grey
 )
+#: Fill colour where a rigid obstacle (rock) is the surface: `terrain_profile` reports the soil
+#: index ROCK_SURFACE there.
+ROCK_COLOUR = (112, 112, 120)
+ROCK_SURFACE = 2**32 - 1
 SKY = (232, 238, 244)
 SURFACE = (92, 80, 60)
 LINK = (60, 64, 72)
@@ -255,6 +259,7 @@ class SideView:
         ground = np.clip(np.round(0.5 * h - (heights - cz) * s), 0, h).astype(np.int64)
         palette = np.asarray(SOIL_COLOURS, dtype=np.uint8)
         fill = palette[np.minimum(soils, len(palette) - 1)]
+        fill[soils == ROCK_SURFACE] = ROCK_COLOUR
         img = self._sky.copy()
         first_row = int(ground.min())  # rows above the highest ground are all sky
         if first_row < h:
