@@ -247,6 +247,7 @@ impl Rover {
     /// N n + F t at the axle, the torque −T on the wheel's absolute spin, with ∂(N, F, T)/∂[z,
     /// v_t, rim] in `dw`, the damping coefficient on N and ∂(F, T)/∂vₙ in `dvn`.
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn add_contact(
         axle: &super::kinematics::PointKin,
         (n, t): (Vec2, Vec2),
