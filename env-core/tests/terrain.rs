@@ -1097,5 +1097,8 @@ fn far_down_a_slope_past_an_outcrop_the_soil_is_soil_again() {
     assert_eq!(t.rock_contacts(cx, cz, R, &mut out), 0);
     assert_eq!(t.wheel_contacts(cx, cz, R, &mut out), 1);
     // On the outcrop, rock.
-    assert_eq!(t.rock_contacts(0.5, t.height(0.5) + R - 0.001, R, &mut out), 1);
+    assert_eq!(
+        t.rock_contacts(0.5, t.height(0.5) + R - 0.001, R, &mut out),
+        1
+    );
 }

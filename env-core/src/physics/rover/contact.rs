@@ -49,6 +49,33 @@ pub(super) struct WrenchPartials {
     pub(super) torque: [f64; 3],
 }
 
+impl WheelOutput {
+    /// Adds one contact's forces to the wheel's totals and, if `first` (the deepest contact the
+    /// wheel reports), its slip, sinkage `z`, angles, tangential speed and soil.
+    #[inline(always)]
+    fn record(
+        &mut self,
+        w: &ContactWrench,
+        contact: &WheelContact,
+        z: f64,
+        n: Vec2,
+        v_t: f64,
+        first: bool,
+    ) {
+        if first {
+            self.slip = w.slip;
+            self.sinkage_m = z;
+            self.entry_angle_rad = w.entry_angle_rad;
+            self.contact_angle_rad = -n.x.atan2(n.y);
+            self.tangential_speed_m_s = v_t;
+            self.soil_index = contact.soil_index;
+        }
+        self.normal_load_n += w.normal_n;
+        self.drawbar_pull_n += w.tangential_n;
+        self.soil_torque_nm += w.torque_nm;
+    }
+}
+
 impl Rover {
     /// The contact law of one contact: the wrench at penetration `z`, axle speed along the tangent
     /// `v_t`, rim speed `r ω_abs` and normal speed `v_n` (see the module docs), and, if
@@ -388,17 +415,7 @@ impl Rover {
                     &mut q,
                     &mut jac,
                 );
-                if k == 0 {
-                    out.slip = w.slip;
-                    out.sinkage_m = z;
-                    out.entry_angle_rad = w.entry_angle_rad;
-                    out.contact_angle_rad = -n.x.atan2(n.y);
-                    out.tangential_speed_m_s = v_t;
-                    out.soil_index = contact.soil_index;
-                }
-                out.normal_load_n += w.normal_n;
-                out.drawbar_pull_n += w.tangential_n;
-                out.soil_torque_nm += w.torque_nm;
+                out.record(&w, contact, z, n, v_t, k == 0);
             }
             if self.terrain.bedrock().is_none() {
                 continue;
@@ -433,17 +450,8 @@ impl Rover {
                     &mut jac,
                 );
                 // A wheel on rock alone reports its rock contact (a sinkage of its penetration).
-                if k == 0 && n_contacts == 0 {
-                    out.slip = w.slip;
-                    out.sinkage_m = contact.penetration_m;
-                    out.entry_angle_rad = 0.0;
-                    out.contact_angle_rad = -n.x.atan2(n.y);
-                    out.tangential_speed_m_s = v_t;
-                    out.soil_index = contact.soil_index;
-                }
-                out.normal_load_n += w.normal_n;
-                out.drawbar_pull_n += w.tangential_n;
-                out.soil_torque_nm += w.torque_nm;
+                let z = contact.penetration_m;
+                out.record(&w, contact, z, n, v_t, k == 0 && n_contacts == 0);
             }
             out.contacts = n_contacts + n_rock;
         }

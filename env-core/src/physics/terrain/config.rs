@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use super::rock::{RockConfig, RockPatch, build_bedrock};
 use super::{
     BYTES_PER_VERTEX, COORDINATE_LIMIT_M, DEFAULT_RESOLUTION_M, MAX_ROUGH_ROCKS, MAX_ROUGH_SAMPLES,
-    Terrain,
+    Terrain, join, validate_interval,
 };
 use crate::error::{CoreError, Result, check_range};
 use crate::physics::soil::{SoilParams, SoilSpec};
@@ -223,15 +223,6 @@ fn is_false(value: &bool) -> bool {
 
 fn is_zero(value: &f64) -> bool {
     *value == 0.0
-}
-
-/// Joins a config path and a field name (`"terrain"` + `"soil"` → `"terrain.soil"`).
-pub(super) fn join(path: &str, name: &str) -> String {
-    if path.is_empty() {
-        name.to_string()
-    } else {
-        format!("{path}.{name}")
-    }
 }
 
 impl TerrainFamily {
@@ -451,23 +442,7 @@ impl SoilPatch {
     /// Checks the interval and the soil, naming the field (prefixed by `path`, e.g.
     /// `"terrain.patches[0]"`).
     pub fn validate(&self, path: &str) -> Result<()> {
-        let lim = COORDINATE_LIMIT_M;
-        check_range(
-            &join(path, "x_start_m"),
-            self.x_start_m,
-            -lim,
-            true,
-            lim,
-            true,
-        )?;
-        check_range(
-            &join(path, "x_end_m"),
-            self.x_end_m,
-            self.x_start_m,
-            false,
-            lim,
-            true,
-        )?;
+        validate_interval(path, self.x_start_m, self.x_end_m)?;
         self.soil.resolve(&join(path, "soil")).map(|_| ())
     }
 }

@@ -146,6 +146,23 @@ pub struct Terrain {
     rock: RockConfig,
 }
 
+/// `path.name` (`"terrain"` + `"soil"` → `"terrain.soil"`).
+pub(super) fn join(path: &str, name: &str) -> String {
+    if path.is_empty() {
+        name.to_string()
+    } else {
+        format!("{path}.{name}")
+    }
+}
+
+/// Checks an interval [x_start, x_end) of a patch or an outcrop at `path`: both ends within
+/// ±[`COORDINATE_LIMIT_M`] and x_end > x_start, naming the field.
+pub(super) fn validate_interval(path: &str, x_start_m: f64, x_end_m: f64) -> Result<()> {
+    let lim = COORDINATE_LIMIT_M;
+    crate::error::check_range(&join(path, "x_start_m"), x_start_m, -lim, true, lim, true)?;
+    crate::error::check_range(&join(path, "x_end_m"), x_end_m, x_start_m, false, lim, true)
+}
+
 /// An empty vector with room for exactly `len` elements, or a config error naming the terrain
 /// profile when the memory is not there (issue 14: allocations sized from user input are checked,
 /// never an abort).

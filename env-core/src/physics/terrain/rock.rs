@@ -23,23 +23,13 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use super::{COORDINATE_LIMIT_M, MAX_CONTACTS, Terrain, WheelContact};
+use super::{MAX_CONTACTS, Terrain, WheelContact, join, validate_interval};
 use crate::error::{Result, check_range};
 use crate::physics::soil::SoilParams;
 
 // Named only by the docs' links.
 #[cfg(doc)]
 use super::TerrainFamily;
-
-/// `path.name` (the config module's `join`, which this module cannot import: config builds
-/// the bedrock from here).
-fn join(path: &str, name: &str) -> String {
-    if path.is_empty() {
-        name.to_string()
-    } else {
-        format!("{path}.{name}")
-    }
-}
 
 /// Depth of the bedrock's floor below the lowest point of soil or rock, m: deeper than any wheel
 /// centre can go (a wheel's radius is at most 1 m, `rover.wheel.radius_m`), so that no wheel
@@ -154,23 +144,7 @@ impl RockPatch {
     /// Checks the interval, naming the field (prefixed by `path`, e.g.
     /// `"terrain.rock_patches[0]"`).
     pub fn validate(&self, path: &str) -> Result<()> {
-        let lim = COORDINATE_LIMIT_M;
-        check_range(
-            &join(path, "x_start_m"),
-            self.x_start_m,
-            -lim,
-            true,
-            lim,
-            true,
-        )?;
-        check_range(
-            &join(path, "x_end_m"),
-            self.x_end_m,
-            self.x_start_m,
-            false,
-            lim,
-            true,
-        )
+        validate_interval(path, self.x_start_m, self.x_end_m)
     }
 }
 
