@@ -124,3 +124,22 @@ def test_the_simulated_step_climb_agrees_with_the_quasi_static_force_balance() -
     rover = statics.Rover.from_config(statics.DEFAULT_ROVER)
     low = statics.largest_step(rover, statics.Traction("rock", mu=0.4), 0.4)["largest_step_m"]
     assert low < pred
+
+
+def test_the_rock_s_friction_can_be_drawn_per_reset() -> None:
+    # A field left out of the scenario's JSON at its default is still a dotted path: ranges,
+    # get_attr and set_attr reach it.
+    env = RoverVectorEnv(
+        "flat",
+        num_envs=2,
+        terrain=STEP,
+        randomization={"ranges": {"terrain.rock.friction_coefficient": [0.4, 0.8]}},
+    )
+    assert env.get_attr("terrain.rock.friction_coefficient") == (0.6, 0.6)
+    drawn = set()
+    for seed in (0, 10, 20):  # the sub-envs take seed, seed + 1
+        env.reset(seed=seed)
+        scenarios = env.call("episode_scenario")
+        drawn |= {s["terrain"]["rock"]["friction_coefficient"] for s in scenarios}
+    assert len(drawn) == 6
+    assert all(0.4 <= mu <= 0.8 for mu in drawn)

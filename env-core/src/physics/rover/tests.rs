@@ -178,3 +178,113 @@ fn set_state_rejects_a_non_finite_energy_and_torque_bounds_reject_a_bad_wheel() 
     assert_eq!(rover.torque_bounds(0), Some((-5.0, 5.0)));
     assert!(rover.reset(1e300).is_err());
 }
+
+/// The wheel–rock law's partials ∂(N, F, T)/∂[δ, v_t, r ω] and ∂(F, T)/∂vₙ against central
+/// differences of the law itself, sliding forwards and backwards, sticking (inside v_f) and
+/// pressing in or lifting off.
+#[test]
+fn rock_law_partials_match_central_differences() {
+    let rover = rover_on(r#"{"rock_patches": [{"x_start_m": -5.0, "x_end_m": 5.0}]}"#);
+    let rock = *rover.terrain.rock();
+    let r = rover.config.wheel.radius_m;
+    let vf = rock.friction_velocity_m_s;
+    // (δ, v_t, r ω, v_n)
+    let states = [
+        (2e-4, 0.05, 0.09, 0.0),      // driving, sliding
+        (2e-4, 0.05, 0.0495, 0.0),    // rolling, inside v_f
+        (2e-4, 0.05, 0.0, 0.0),       // locked, dragged
+        (2e-4, -0.02, 0.03, -0.001),  // spinning against the motion, pressing in
+        (3e-4, 0.02, 0.02005, 0.002), // lifting off
+    ];
+    for (n, &(d, vt, rim, vn)) in states.iter().enumerate() {
+        let (w, p, dvn) = rover.rock_law::<true>(&rock, d, vt, rim, vn);
+        let at = |d: f64, vt: f64, rim: f64, vn: f64| {
+            let (w, _, _) = rover.rock_law::<false>(&rock, d, vt, rim, vn);
+            [w.normal_n, w.tangential_n, w.torque_nm / r]
+        };
+        let size = w.normal_n.abs() + w.tangential_n.abs() + w.torque_nm.abs() / r;
+        let (hd, hv) = (1e-9, 1e-4 * vf);
+        for x in 0..4 {
+            let h = if x == 0 { hd } else { hv };
+            let shift = |e: f64| match x {
+                0 => at(d + e, vt, rim, vn),
+                1 => at(d, vt + e, rim, vn),
+                2 => at(d, vt, rim + e, vn),
+                _ => at(d, vt, rim, vn + e),
+            };
+            let (plus, minus) = (shift(h), shift(-h));
+            let analytic = if x < 3 {
+                [p.normal[x], p.tangential[x], p.torque[x] / r]
+            } else {
+                [-w.damping_ns_m, dvn.0, dvn.1 / r]
+            };
+            let scale = size / if x == 0 { d } else { vf };
+            for q in 0..3 {
+                let numeric = (plus[q] - minus[q]) / (2.0 * h);
+                assert!(
+                    (analytic[q] - numeric).abs() <= 1e-4 * scale + 1e-5 * numeric.abs(),
+                    "state {n}, variable {x}, output {q}: {} vs {numeric}",
+                    analytic[q]
+                );
+            }
+        }
+    }
+}
+
+/// D = ∂Q/∂v with every wheel on rock (an outcrop) against central differences of Q, sliding
+/// and sticking; and the partials are evaluated afresh at every step on rock even when they may
+/// be reused on soil.
+#[test]
+fn on_rock_the_velocity_jacobian_is_right_and_never_reused() {
+    let json = r#"{"rock_patches": [{"x_start_m": -5.0, "x_end_m": 5.0}]}"#;
+    for vel in [
+        [0.05, -0.001, 0.0, 0.0, 0.6, 0.6, 0.6], // driving, sliding
+        [0.05, 0.0002, 0.0, 0.0, 0.334, 0.333, 0.333], // rolling, inside v_f
+    ] {
+        let rover = rover_on(json);
+        let pose = rover.state().pose;
+        let v = Vec7::from_column_slice(&vel);
+        let u = [1.0, 1.0, 1.0];
+        let kin = rover.kinematics(&pose, &v);
+        let (mut d, mut kq) = (Mat7::zeros(), Mat7::zeros());
+        let (_, _, stiffness, _) = rover.forces(&kin, &pose, &v, &u, Some((&mut d, &mut kq)), None);
+        let q_at = |v: &Vec7| {
+            let kin = rover.kinematics(&pose, v);
+            let q = rover.forces(&kin, &pose, v, &u, None, Some(&stiffness)).0;
+            let mut g = Vec7::zeros();
+            for (point, mass) in [
+                (&kin.main_com, rover.geometry.main_mass),
+                (&kin.bogie_com, rover.geometry.bogie_mass),
+                (&kin.axles[0], rover.config.wheel_mass_kg),
+                (&kin.axles[1], rover.config.wheel_mass_kg),
+                (&kin.axles[2], rover.config.wheel_mass_kg),
+            ] {
+                point.add_force(-mass * point.jdot_v, &mut g);
+            }
+            q - g
+        };
+        for j in 0..NUM_DOF {
+            let h = 1e-8;
+            let (mut vp, mut vm) = (v, v);
+            vp[j] += h;
+            vm[j] -= h;
+            let col = (q_at(&vp) - q_at(&vm)) / (2.0 * h);
+            let scale = d.column(j).norm().max(col.norm()).max(1e-3);
+            let err = (d.column(j) - col).norm() / scale;
+            assert!(err < 1e-3, "{vel:?}, column {j}: relative error {err}");
+        }
+    }
+    let mut rover = Rover::new(
+        RoverConfig {
+            jacobian_interval: 5,
+            ..RoverConfig::default()
+        },
+        rover_on(json).terrain.clone(),
+        0.0,
+    )
+    .unwrap();
+    for _ in 0..20 {
+        rover.step(&[1.0; 3], 0.005).unwrap();
+        assert_eq!(rover.jacobian.map(|c| c.age), Some(1), "reused on rock");
+    }
+}
