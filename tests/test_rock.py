@@ -143,3 +143,20 @@ def test_the_rock_s_friction_can_be_drawn_per_reset() -> None:
         drawn |= {s["terrain"]["rock"]["friction_coefficient"] for s in scenarios}
     assert len(drawn) == 6
     assert all(0.4 <= mu <= 0.8 for mu in drawn)
+
+
+def test_rigid_rocks_step_bit_for_bit_whatever_the_threads() -> None:
+    # Determinism on rigid terrain: the rigid-rocks example (half the rocks rigid, the rock's
+    # friction drawn per reset) in a vector env on one thread and on two, the same actions.
+    scenario = str(Path(__file__).resolve().parents[1] / "examples/scenarios/rigid-rocks.json")
+    actions = np.random.default_rng(3).uniform(-1.0, 1.0, (150, 8, 3))
+    runs = []
+    for threads in (1, 2):
+        env = RoverVectorEnv(scenario, num_envs=8, num_threads=threads)
+        obs, _ = env.reset(seed=11)
+        trace = [obs.tobytes()]
+        for a in actions:
+            obs, reward, *_ = env.step(a)
+            trace += [obs.tobytes(), reward.tobytes()]
+        runs.append(trace)
+    assert runs[0] == runs[1]
