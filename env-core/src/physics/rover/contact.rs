@@ -49,6 +49,14 @@ pub(super) struct WrenchPartials {
     pub(super) torque: [f64; 3],
 }
 
+/// The slip ratio λ = (rω − v_t)/max(|rω|, |v_t|, ε) before its clamp to [−1, 1], and its
+/// denominator (docs/physics.md, “Conventions”: Wu et al. 2011, eq. 3, regularised by ε).
+#[inline(always)]
+fn slip_ratio(rim_speed: f64, v_t: f64, eps: f64) -> (f64, f64) {
+    let den = rim_speed.abs().max(v_t.abs()).max(eps);
+    ((rim_speed - v_t) / den, den)
+}
+
 impl WheelOutput {
     /// Adds one contact's forces to the wheel's totals and, if `first` (the deepest contact the
     /// wheel reports), its slip, sinkage `z`, angles, tangential speed and soil.
@@ -96,8 +104,7 @@ impl Rover {
     ) -> (ContactWrench, WrenchPartials, f64) {
         let eps = self.config.slip_velocity_epsilon_m_s;
         let r = self.config.wheel.radius_m;
-        let den = rim_speed.abs().max(v_t.abs()).max(eps);
-        let raw_slip = (rim_speed - v_t) / den;
+        let (raw_slip, den) = slip_ratio(rim_speed, v_t, eps);
         let slip_fwd = raw_slip.clamp(-1.0, 1.0);
         // ∂λ/∂(r ω) and ∂λ/∂v_t of λ = (rω − v_t)/max(|rω|, |v_t|, ε), zero where clamped.
         let (dslip_drim, dslip_dvt) = if !PARTIALS || raw_slip.abs() > 1.0 {
@@ -242,11 +249,9 @@ impl Rover {
         let friction = -mu * normal * sat;
         // The rim's sliding speed measured as a slip ratio, for the outputs (the soil's
         // convention: positive when the rim outruns the axle).
-        let den = rim_speed
-            .abs()
-            .max(v_t.abs())
-            .max(self.config.slip_velocity_epsilon_m_s);
-        let slip = ((rim_speed - v_t) / den).clamp(-1.0, 1.0);
+        let slip = slip_ratio(rim_speed, v_t, self.config.slip_velocity_epsilon_m_s)
+            .0
+            .clamp(-1.0, 1.0);
         let wrench = ContactWrench {
             normal_n: normal,
             tangential_n: friction,

@@ -9,6 +9,23 @@ fn rover_on(json: &str) -> Rover {
     Rover::new(RoverConfig::default(), Arc::new(cfg.build(0).unwrap()), 0.0).unwrap()
 }
 
+/// The velocity-product forces −m Jᵀ (J̇ v) of every point mass, which D leaves out on purpose
+/// (they are not stiff): the differences of Q are compared with D without them.
+fn velocity_product_forces(rover: &Rover, kin: &kinematics::Kinematics) -> Vec7 {
+    let mut g = Vec7::zeros();
+    let c = &rover.config;
+    for (point, mass) in [
+        (&kin.main_com, rover.geometry.main_mass),
+        (&kin.bogie_com, rover.geometry.bogie_mass),
+        (&kin.axles[0], c.wheel_mass_kg),
+        (&kin.axles[1], c.wheel_mass_kg),
+        (&kin.axles[2], c.wheel_mass_kg),
+    ] {
+        point.add_force(-mass * point.jdot_v, &mut g);
+    }
+    g
+}
+
 /// D = ∂Q/∂v of the implicit system against a central finite difference of Q in v, at states
 /// that exercise driving, braking, the |v_t| < v_eps blend, backward rolling and two contacts.
 #[test]
@@ -55,21 +72,7 @@ fn velocity_jacobian_matches_finite_differences() {
             vm[j] -= h;
             let col = (q_at(&vp) - q_at(&vm)) / (2.0 * h);
             // Subtract ∂(−m Jᵀ J̇ v)/∂v, which D leaves out on purpose (not stiff).
-            let gyro = |v: &Vec7| {
-                let kin = rover.kinematics(&pose, v);
-                let mut g = Vec7::zeros();
-                let c = &rover.config;
-                for (point, mass) in [
-                    (&kin.main_com, rover.geometry.main_mass),
-                    (&kin.bogie_com, rover.geometry.bogie_mass),
-                    (&kin.axles[0], c.wheel_mass_kg),
-                    (&kin.axles[1], c.wheel_mass_kg),
-                    (&kin.axles[2], c.wheel_mass_kg),
-                ] {
-                    point.add_force(-mass * point.jdot_v, &mut g);
-                }
-                g
-            };
+            let gyro = |v: &Vec7| velocity_product_forces(&rover, &rover.kinematics(&pose, v));
             let col = col - (gyro(&vp) - gyro(&vm)) / (2.0 * h);
             let scale = d.column(j).norm().max(col.norm()).max(1e-3);
             let err = (d.column(j) - col).norm() / scale;
@@ -251,17 +254,7 @@ fn on_rock_the_velocity_jacobian_is_right_and_never_reused() {
         let q_at = |v: &Vec7| {
             let kin = rover.kinematics(&pose, v);
             let q = rover.forces(&kin, &pose, v, &u, None, Some(&stiffness)).0;
-            let mut g = Vec7::zeros();
-            for (point, mass) in [
-                (&kin.main_com, rover.geometry.main_mass),
-                (&kin.bogie_com, rover.geometry.bogie_mass),
-                (&kin.axles[0], rover.config.wheel_mass_kg),
-                (&kin.axles[1], rover.config.wheel_mass_kg),
-                (&kin.axles[2], rover.config.wheel_mass_kg),
-            ] {
-                point.add_force(-mass * point.jdot_v, &mut g);
-            }
-            q - g
+            q - velocity_product_forces(&rover, &kin)
         };
         for j in 0..NUM_DOF {
             let h = 1e-8;
