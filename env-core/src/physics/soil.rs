@@ -31,7 +31,8 @@ pub const MAX_FRICTION_ANGLE_DEG: f64 = 50.0;
 ///
 /// Pressure–sinkage (Bekker): p = (k_c/b + k_φ) zⁿ. Shear (Mohr–Coulomb with Janosi–Hanamoto
 /// mobilisation): τ = (c + σ tan φ)(1 − e^(−|j|/K)). Stress distribution (Wong–Reece): the angle of
-/// peak stress θm = (a0 + a1 λ) θ1. Defaults are the `lunar-nominal` preset.
+/// peak stress θm = (a0 + a1 λ) θ1. Slip-sinkage (off by default): n(λ) = n + n₁ |λ|. Defaults
+/// are the `lunar-nominal` preset.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SoilParams {
@@ -66,14 +67,23 @@ pub struct SoilParams {
     pub rebound_ratio: f64,
     /// Elastic reload stiffness k_e of soil already compacted, per unit area, Pa/m: the slope of
     /// Wong's unloading–reloading line (*Theory of Ground Vehicles*, §2.4.3), the `elastic_K` of
-    /// Chrono's Soil Contact Model. Used only with ruts ([`RoverConfig::ruts`]): a wheel in a rut
-    /// of depth d reloads over a rebound depth p(d)/k_e. Default 4·10⁷ (Chrono's soft-soil
+    /// Chrono's Soil Contact Model. Used only with ruts ([`RoverConfig::ruts`]) and slip-sinkage
+    /// ([`Self::slip_sinkage_exponent`]): a wheel in a rut of depth d, or in the hole it dug,
+    /// reloads over a rebound depth p(d)/k_e. Default 4·10⁷ (Chrono's soft-soil
     /// value: 0.2 mm of rebound at the default rover's 10 mm static sinkage on `lunar-nominal`). Allowed [1e5, 1e10],
     /// and at least the virgin loading slope n (k_c/b + k_φ) zⁿ⁻¹ at the rut's depth (it is
     /// raised to that slope where lower, as Chrono's SCM does).
     ///
     /// [`RoverConfig::ruts`]: crate::physics::rover::RoverConfig::ruts
     pub reload_stiffness_pa_m: f64,
+    /// Slip-sinkage coefficient n₁ (dimensionless): the sinkage exponent grows with the slip as
+    /// n(λ) = n + n₁ |λ| (Ding, Gao, Deng & Tao 2010, *Wheel slip-sinkage and its prediction
+    /// model of lunar rover*, J. Cent. South Univ. Technol. 17:129–135), so a wheel that spins
+    /// digs in. Default 0 (off: the sinkage depends on the slip only through the shear). Allowed
+    /// [0, 1.5], with n + n₁ ≤ 2.5. `slip-sinkage` values fitted to Ding et al.'s measurements:
+    /// docs/validation.md.
+    #[serde(default)]
+    pub slip_sinkage_exponent: f64,
 }
 
 /// Default of [`SoilParams::reload_stiffness_pa_m`], Pa/m (Chrono SCM's soft soil).
@@ -163,6 +173,26 @@ impl SoilParams {
             1e10,
             true,
         )?;
+        check_range(
+            &f("slip_sinkage_exponent"),
+            self.slip_sinkage_exponent,
+            0.0,
+            true,
+            1.5,
+            true,
+        )?;
+        if self.sinkage_exponent + self.slip_sinkage_exponent > 2.5 {
+            return Err(CoreError::config(
+                f("slip_sinkage_exponent"),
+                format!(
+                    "{} with sinkage_exponent = {}: the exponent at full slip, n + n₁ = {}, must \
+                     be at most 2.5",
+                    self.slip_sinkage_exponent,
+                    self.sinkage_exponent,
+                    self.sinkage_exponent + self.slip_sinkage_exponent
+                ),
+            ));
+        }
         Ok(())
     }
 }
@@ -207,6 +237,7 @@ impl SoilPreset {
                 a1: 0.15,
                 rebound_ratio: 0.0,
                 reload_stiffness_pa_m: DEFAULT_RELOAD_STIFFNESS_PA_M,
+                slip_sinkage_exponent: 0.0,
             },
             SoilPreset::RegolithSimulant => SoilParams {
                 sinkage_exponent: 1.0,
@@ -219,6 +250,7 @@ impl SoilPreset {
                 a1: 0.15,
                 rebound_ratio: 0.0,
                 reload_stiffness_pa_m: DEFAULT_RELOAD_STIFFNESS_PA_M,
+                slip_sinkage_exponent: 0.0,
             },
         }
     }
@@ -290,11 +322,18 @@ pub struct SoilSpec {
     /// preset's (0: θ2 = 0, no rebound contact). Allowed [0, 1] (Ishigami uses about 0.9).
     pub rebound_ratio: Option<f64>,
     /// Elastic reload stiffness k_e of compacted soil, Pa/m, the slope of the reload line of a
-    /// wheel in a rut (used only with `rover.ruts`). Default: the preset's (4·10⁷, Chrono SCM's
+    /// wheel in a rut or in the hole it dug (used only with `rover.ruts` and slip-sinkage). Default: the preset's (4·10⁷, Chrono SCM's
     /// soft soil, for both presets). Allowed [1e5, 1e10].
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schemars(extend("x-unit" = "Pa/m", "default" = null))]
     pub reload_stiffness_pa_m: Option<f64>,
+    /// Slip-sinkage coefficient n₁ of the slip-dependent sinkage exponent n(λ) = n + n₁ |λ| (Ding
+    /// et al. 2010), dimensionless. Default 0 (off). Allowed [0, 1.5], with n + n₁ ≤ 2.5. The
+    /// value fitted to Ding et al.'s smooth-wheel test for the default wheel on `lunar-nominal`
+    /// is 0.78 (docs/validation.md, "Slip-sinkage").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schemars(extend("default" = null))]
+    pub slip_sinkage_exponent: Option<f64>,
 }
 
 impl SoilSpec {
@@ -316,6 +355,7 @@ impl SoilSpec {
         set(&mut p.a1, self.a1);
         set(&mut p.rebound_ratio, self.rebound_ratio);
         set(&mut p.reload_stiffness_pa_m, self.reload_stiffness_pa_m);
+        set(&mut p.slip_sinkage_exponent, self.slip_sinkage_exponent);
         p.validate(path)?;
         Ok(p)
     }

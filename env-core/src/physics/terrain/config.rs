@@ -600,7 +600,8 @@ impl TerrainConfig {
 
     /// Puts into `value` (this config serialised) the fields a config leaves out at their
     /// defaults (the rigid obstacles' `rock`, `rock_patches`, a rough profile's
-    /// `rigid_rock_fraction`, a step's `rigid`; each soil's `reload_stiffness_pa_m`), so that a
+    /// `rigid_rock_fraction`, a step's `rigid`; each soil's `reload_stiffness_pa_m` and
+    /// `slip_sinkage_exponent`), so that a
     /// dotted path to any of them resolves (live changes, randomisation ranges). Parsing the
     /// result gives this config back.
     pub fn fill_default_fields(value: &mut serde_json::Value) {
@@ -609,8 +610,9 @@ impl TerrainConfig {
         };
         let fill_soil = |soil: Option<&mut serde_json::Value>| {
             if let Some(soil) = soil.and_then(|s| s.as_object_mut()) {
-                soil.entry("reload_stiffness_pa_m")
-                    .or_insert(serde_json::Value::Null);
+                for field in ["reload_stiffness_pa_m", "slip_sinkage_exponent"] {
+                    soil.entry(field).or_insert(serde_json::Value::Null);
+                }
             }
         };
         fill_soil(terrain.get_mut("soil"));

@@ -101,6 +101,8 @@ pub struct WongReece {
     soil: SoilParams,
     /// k = (k_c/b + k_φ) rⁿ, Pa.
     stress_coefficient: f64,
+    /// k_c/b + k_φ, N/m^(n+2) (for the slip-dependent exponent's k = (k_c/b + k_φ) r^n(λ)).
+    modulus: f64,
     tan_phi: f64,
     rule: GaussLegendre,
     /// The rule's node fractions a = (1 + x)/2 ∈ (0, 1), padded to a multiple of [`LANES`] with
@@ -147,6 +149,7 @@ impl WongReece {
             wheel,
             soil,
             stress_coefficient: modulus * wheel.radius_m.powf(soil.sinkage_exponent),
+            modulus,
             tan_phi: soil.friction_angle_rad().tan(),
             rule,
             fractions,
@@ -204,7 +207,7 @@ impl WongReece {
     /// construction. Sinkage is clamped to [0, r] and slip to [−1, 1]; NaN inputs give NaN
     /// outputs. Allocates nothing. See [`Self::forces_and_partials_unchecked`] for the method.
     pub fn forces_unchecked(&self, sinkage_m: f64, slip: f64) -> ContactForces {
-        self.evaluate::<false>(sinkage_m, slip).0
+        self.evaluate::<false>(sinkage_m, slip, None).0
     }
 
     /// The forces of [`Self::forces_unchecked`] and their partial derivatives with respect to the
@@ -226,7 +229,21 @@ impl WongReece {
         sinkage_m: f64,
         slip: f64,
     ) -> (ContactForces, ForcePartials) {
-        self.evaluate::<true>(sinkage_m, slip)
+        self.evaluate::<true>(sinkage_m, slip, None)
+    }
+
+    /// [`Self::forces_and_partials_unchecked`] (or, without `PARTIALS`, the forces alone, the
+    /// partials zero) with slip-sinkage's exponent taken at the slip `dig`, held fixed, rather
+    /// than at `slip` (n = n + n₁ |dig|, no ∂/∂λ through it): the rover's law, whose digging
+    /// slip is a state that follows the slip as the rim turns ([`crate::physics::rover`]).
+    /// Without slip-sinkage (n₁ = 0) the same bits as the others.
+    pub fn forces_digging_unchecked<const PARTIALS: bool>(
+        &self,
+        sinkage_m: f64,
+        slip: f64,
+        dig: f64,
+    ) -> (ContactForces, ForcePartials) {
+        self.evaluate::<PARTIALS>(sinkage_m, slip, Some(dig))
     }
 
     /// Normal and shear stress (σ, τ) in Pa at angle θ (rad) for sinkage z (m) and slip λ, for

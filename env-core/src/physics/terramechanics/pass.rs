@@ -21,6 +21,12 @@ pub(super) struct ContactGeometry {
     pub(super) velocity_ratio: f64,
     /// ∂ρ/∂λ (0 where ρ is capped).
     pub(super) velocity_ratio_dslip: f64,
+    /// The sinkage exponent at this slip, n + n₁ |λ|.
+    pub(super) exponent: f64,
+    /// k = (k_c/b + k_φ) r^n at this slip, Pa.
+    pub(super) stress_coefficient: f64,
+    /// ∂n/∂λ = n₁ sgn λ (0 at λ = 0 and without slip-sinkage).
+    pub(super) exponent_dslip: f64,
 }
 
 /// Intervals of the zero-slip stiffness table, uniform in √(z/r) on [0, 1].
@@ -101,24 +107,30 @@ pub(super) mod simd {
     use super::{ContactForces, ForcePartials, Isa, WongReece};
 
     #[target_feature(enable = "avx2")]
-    fn avx2<const P: bool>(m: &WongReece, z: f64, slip: f64) -> (ContactForces, ForcePartials) {
-        m.evaluate_inline::<P>(z, slip)
-    }
-
-    #[inline]
-    pub(in crate::physics::terramechanics) fn evaluate_avx2<const P: bool>(
+    fn avx2<const P: bool, const DIG: bool>(
         m: &WongReece,
         z: f64,
         slip: f64,
+        dig: f64,
+    ) -> (ContactForces, ForcePartials) {
+        m.evaluate_inline::<P, DIG>(z, slip, dig)
+    }
+
+    #[inline]
+    pub(in crate::physics::terramechanics) fn evaluate_avx2<const P: bool, const DIG: bool>(
+        m: &WongReece,
+        z: f64,
+        slip: f64,
+        dig: f64,
     ) -> (ContactForces, ForcePartials) {
         debug_assert_eq!(m.isa, Isa::Avx2);
         // `m.isa` is `Avx2` only when the CPU reported AVX2 (`Isa::detect`); the check is repeated
         // here (a cached atomic load) so that this function is sound on its own.
         if !std::arch::is_x86_feature_detected!("avx2") {
-            return m.evaluate_inline::<P>(z, slip);
+            return m.evaluate_inline::<P, DIG>(z, slip, dig);
         }
         // SAFETY: the CPU has AVX2 (checked just above).
-        unsafe { avx2::<P>(m, z, slip) }
+        unsafe { avx2::<P, DIG>(m, z, slip, dig) }
     }
 }
 
@@ -128,39 +140,68 @@ pub(super) const LANES: usize = 8;
 impl WongReece {
     /// The quadrature pass, compiled for the widest vector instructions the CPU has (checked once,
     /// at construction). Every variant gives the same bits (see [`crate::physics::fastmath`]).
+    /// With slip-sinkage the sinkage exponent is the one at the slip `dig` if given (held fixed:
+    /// no ∂/∂λ through it), else at `slip`.
     #[inline]
     pub(super) fn evaluate<const PARTIALS: bool>(
         &self,
         sinkage_m: f64,
         slip: f64,
+        dig: Option<f64>,
+    ) -> (ContactForces, ForcePartials) {
+        // Two monomorphisations, so that the pass without a digging slip is the one it was.
+        match dig {
+            None => self.evaluate_isa::<PARTIALS, false>(sinkage_m, slip, 0.0),
+            Some(dig) => self.evaluate_isa::<PARTIALS, true>(sinkage_m, slip, dig),
+        }
+    }
+
+    #[inline]
+    fn evaluate_isa<const PARTIALS: bool, const DIG: bool>(
+        &self,
+        sinkage_m: f64,
+        slip: f64,
+        dig: f64,
     ) -> (ContactForces, ForcePartials) {
         #[cfg(target_arch = "x86_64")]
         match self.isa {
-            Isa::Avx2 => return simd::evaluate_avx2::<PARTIALS>(self, sinkage_m, slip),
+            Isa::Avx2 => return simd::evaluate_avx2::<PARTIALS, DIG>(self, sinkage_m, slip, dig),
             Isa::Baseline => {}
         }
-        self.evaluate_inline::<PARTIALS>(sinkage_m, slip)
+        self.evaluate_inline::<PARTIALS, DIG>(sinkage_m, slip, dig)
     }
 
     /// The quadrature pass: forces, and their partials if `PARTIALS`.
     #[inline(always)]
-    pub(super) fn evaluate_inline<const PARTIALS: bool>(
+    pub(super) fn evaluate_inline<const PARTIALS: bool, const DIG: bool>(
         &self,
         sinkage_m: f64,
         slip: f64,
+        dig: f64,
     ) -> (ContactForces, ForcePartials) {
-        if self.soil.sinkage_exponent == 1.0 {
-            self.evaluate_with::<PARTIALS, true>(sinkage_m, slip)
+        // The exponent's own ∂/∂λ (slip-sinkage at the instantaneous slip) is a third variant:
+        // it costs a logarithm per node, which the others must not pay.
+        let exponent_slip = !DIG && self.soil.slip_sinkage_exponent != 0.0 && slip != 0.0;
+        if exponent_slip {
+            self.evaluate_with::<PARTIALS, false, DIG, true>(sinkage_m, slip, dig)
+        } else if self.exponent_at(if DIG { dig } else { slip }).0 == 1.0 {
+            self.evaluate_with::<PARTIALS, true, DIG, false>(sinkage_m, slip, dig)
         } else {
-            self.evaluate_with::<PARTIALS, false>(sinkage_m, slip)
+            self.evaluate_with::<PARTIALS, false, DIG, false>(sinkage_m, slip, dig)
         }
     }
 
     #[inline(always)]
-    pub(super) fn evaluate_with<const PARTIALS: bool, const LINEAR: bool>(
+    pub(super) fn evaluate_with<
+        const PARTIALS: bool,
+        const LINEAR: bool,
+        const DIG: bool,
+        const EXPONENT_SLIP: bool,
+    >(
         &self,
         sinkage_m: f64,
         slip: f64,
+        dig: f64,
     ) -> (ContactForces, ForcePartials) {
         let r = self.wheel.radius_m;
         let in_range = (0.0..=r).contains(&sinkage_m);
@@ -171,7 +212,7 @@ impl WongReece {
             // No penetration: no contact. (The peak-angle fraction is still reported as 0 rad.)
             return (ContactForces::default(), ForcePartials::default());
         }
-        let g = self.geometry(z, slip);
+        let g = self.geometry_at(z, slip, DIG.then_some(dig));
         let soil = &self.soil;
         // ∂/∂z and ∂/∂λ of the geometry ([0] = z, [1] = λ).
         let d_theta1_dz = if g.sin_theta1 > 0.0 {
@@ -193,8 +234,11 @@ impl WongReece {
 
         let (theta1, theta2, theta_m) = (g.theta1, g.theta2, g.theta_m);
         let (cos1, sin1, rho) = (g.cos_theta1, g.sin_theta1, g.velocity_ratio);
-        let k = self.stress_coefficient;
-        let n = soil.sinkage_exponent;
+        let k = g.stress_coefficient;
+        let n = g.exponent;
+        // ∂σ/∂λ through the slip-dependent exponent: σ = (k_c/b + k_φ)(r depth)^n, so
+        // ∂σ/∂n = σ ln(r depth), times ∂n/∂λ (only with slip-sinkage on).
+        let dn_dslip = g.exponent_dslip;
         let tan_phi = self.tan_phi;
         let cohesion = soil.cohesion_pa;
         let inv_shear_modulus = 1.0 / soil.shear_modulus_m;
@@ -275,7 +319,7 @@ impl WongReece {
                 for (p, d_sum) in d_sums.iter_mut().enumerate() {
                     let d_theta_front = d_theta_m[p] + a * (d_theta1[p] - d_theta_m[p]);
                     let d_depth = -(sin_f * d_theta_front) - d_cos1[p];
-                    let d_sigma = if LINEAR {
+                    let mut d_sigma = if LINEAR {
                         k * d_depth * positive
                     } else {
                         n * sigma
@@ -283,6 +327,10 @@ impl WongReece {
                             * positive
                             * depth.max(f64::MIN_POSITIVE).map(f64::recip)
                     };
+                    if EXPONENT_SLIP && p == 1 {
+                        let log_depth = (depth.max(f64::MIN_POSITIVE) * r).map(f64::ln);
+                        d_sigma += dn_dslip * sigma * log_depth * positive;
+                    }
                     let d_strength = tan_phi * d_sigma;
                     let d_thetas = [
                         d_theta_front,
@@ -406,6 +454,13 @@ impl WongReece {
     }
 
     pub(super) fn geometry(&self, z: f64, slip: f64) -> ContactGeometry {
+        self.geometry_at(z, slip, None)
+    }
+
+    /// [`Self::geometry`] with the sinkage exponent at the slip `dig` if given (and then no
+    /// ∂n/∂λ), else at `slip`.
+    #[inline(always)]
+    pub(super) fn geometry_at(&self, z: f64, slip: f64, dig: Option<f64>) -> ContactGeometry {
         let r = self.wheel.radius_m;
         let cos_theta1 = 1.0 - z / r;
         let theta1 = cos_theta1.acos();
@@ -421,6 +476,15 @@ impl WongReece {
             (1.0 / 1e-12, 0.0)
         };
         let peak_share = self.soil.a0 + self.soil.a1 * slip;
+        let (exponent, exponent_dslip) = match dig {
+            Some(s) => (self.exponent_at(s).0, 0.0),
+            None => self.exponent_at(slip),
+        };
+        let stress_coefficient = if self.soil.slip_sinkage_exponent == 0.0 {
+            self.stress_coefficient
+        } else {
+            self.modulus * r.powf(exponent)
+        };
         ContactGeometry {
             theta1,
             theta2,
@@ -431,7 +495,29 @@ impl WongReece {
             peak_share,
             velocity_ratio,
             velocity_ratio_dslip,
+            exponent,
+            stress_coefficient,
+            exponent_dslip,
         }
+    }
+
+    /// The sinkage exponent n + n₁ |λ| at slip λ (clamped to the model's slip range) and its
+    /// derivative n₁ sgn λ (0 at λ = 0).
+    #[inline(always)]
+    pub(super) fn exponent_at(&self, slip: f64) -> (f64, f64) {
+        let n1 = self.soil.slip_sinkage_exponent;
+        if n1 == 0.0 {
+            return (self.soil.sinkage_exponent, 0.0);
+        }
+        let s = slip.clamp(-SLIP_LIMIT, SLIP_LIMIT);
+        let d = if s > 0.0 {
+            n1
+        } else if s < 0.0 {
+            -n1
+        } else {
+            0.0
+        };
+        (self.soil.sinkage_exponent + n1 * s.abs(), d)
     }
 
     /// Wong–Reece normal stress σ(θ), Pa. `rear` selects the [θ2, θm) branch.
@@ -449,10 +535,10 @@ impl WongReece {
             cos_theta
         };
         let depth = (cos_equiv - g.cos_theta1).max(0.0);
-        let n = self.soil.sinkage_exponent;
+        let n = g.exponent;
         // n = 1 is both presets; skipping powf there halves the cost of a node.
         let shape = if n == 1.0 { depth } else { depth.powf(n) };
-        self.stress_coefficient * shape
+        g.stress_coefficient * shape
     }
 
     /// Janosi–Hanamoto shear stress τ(θ), Pa, given σ(θ).

@@ -50,11 +50,13 @@ fn any_model() -> impl Strategy<Value = WongReece> {
         0.05f64..=0.5,
         prop::sample::select(vec![1.0, 0.8, 1.3]),
         prop::sample::select(vec![4usize, 8, 13]),
+        prop::sample::select(vec![0.0, 0.78]),
     )
-        .prop_map(|(preset, rebound, radius_m, width_m, n, points)| {
+        .prop_map(|(preset, rebound, radius_m, width_m, n, points, n1)| {
             let mut soil = preset.params();
             soil.rebound_ratio = if rebound { 0.9 } else { 0.0 };
             soil.sinkage_exponent = n;
+            soil.slip_sinkage_exponent = n1;
             WongReece::new(Wheel { radius_m, width_m }, soil, points).unwrap()
         })
 }
@@ -67,17 +69,27 @@ fn every_instruction_set_gives_the_same_bits() {
     if !std::arch::is_x86_feature_detected!("avx2") {
         return;
     }
-    for preset in crate::physics::soil::SoilPreset::ALL {
+    for (preset, n1) in crate::physics::soil::SoilPreset::ALL
+        .into_iter()
+        .flat_map(|p| [(p, 0.0), (p, 0.78)])
+    {
         let mut soil = preset.params();
         soil.rebound_ratio = 0.9;
+        soil.slip_sinkage_exponent = n1;
         let m = WongReece::fast(Wheel::default(), soil).unwrap();
         for i in 0..200 {
             let z = m.wheel.radius_m * (i as f64 + 0.5) / 200.0;
             let slip = -1.0 + 2.0 * ((i * 37) % 200) as f64 / 199.0;
+            let dig = ((i * 53) % 200) as f64 / 199.0;
             assert_eq!(
-                m.evaluate_inline::<true>(z, slip),
-                simd::evaluate_avx2::<true>(&m, z, slip),
+                m.evaluate_inline::<true, false>(z, slip, 0.0),
+                simd::evaluate_avx2::<true, false>(&m, z, slip, 0.0),
                 "z {z}, slip {slip}"
+            );
+            assert_eq!(
+                m.evaluate_inline::<true, true>(z, slip, dig),
+                simd::evaluate_avx2::<true, true>(&m, z, slip, dig),
+                "z {z}, slip {slip}, digging slip {dig}"
             );
         }
     }
@@ -273,4 +285,35 @@ fn brent_finds_a_cubic_root() {
     let f = |x: f64| x * x * x - 2.0;
     let root = brent(f, 0.0, 2.0, f(0.0), f(2.0), 1e-14).unwrap();
     assert!((root - 2f64.cbrt()).abs() < 1e-13);
+}
+
+/// Slip-sinkage (docs/physics.md, "Slip-sinkage"): with n(λ) = n + n₁|λ| the static sinkage grows
+/// with the slip as the exponent's rise says, and is the plain model's at zero slip. Expected
+/// numbers: the plain model's own sinkage at n = 1 + n₁ λ (an independent evaluation, the soil's
+/// exponent overridden), which the slip-dependent exponent must reproduce.
+#[test]
+fn slip_sinkage_is_the_plain_model_at_the_slip_s_exponent() {
+    let wheel = Wheel::default();
+    let soil = SoilParams {
+        slip_sinkage_exponent: 0.78,
+        ..SoilParams::default()
+    };
+    let m = WongReece::converged(wheel, soil).unwrap();
+    let plain = WongReece::converged(wheel, SoilParams::default()).unwrap();
+    let load = 32.4;
+    let z0 = m.solve_sinkage(load, 0.0).unwrap().sinkage_m;
+    assert_eq!(z0, plain.solve_sinkage(load, 0.0).unwrap().sinkage_m);
+    for slip in [0.3, 0.6, -0.4] {
+        let at = SoilParams {
+            sinkage_exponent: 1.0 + 0.78 * f64::abs(slip),
+            ..SoilParams::default()
+        };
+        let fixed = WongReece::converged(wheel, at).unwrap();
+        let z = m.solve_sinkage(load, slip).unwrap().sinkage_m;
+        let want = fixed.solve_sinkage(load, slip).unwrap().sinkage_m;
+        assert!((z - want).abs() < 1e-12, "slip {slip}: {z} vs {want}");
+    }
+    // Held at λ = 1 the wheel digs in: more than four times its static sinkage.
+    let z1 = m.solve_sinkage(load, 1.0).unwrap().sinkage_m;
+    assert!(z1 > 4.0 * z0, "{z1} vs {z0}");
 }
