@@ -72,6 +72,7 @@ mod config;
 mod contact;
 mod integrator;
 mod kinematics;
+mod memory;
 mod placement;
 mod ruts;
 mod state;
@@ -84,6 +85,7 @@ pub use config::{
     RoverConfig,
 };
 use kinematics::Geometry;
+pub use memory::{SoilMemories, SoilMemory};
 pub use ruts::{RUT_CELL_M, RUT_CELLS, RUT_LOOKAHEAD_M, RutTrail, max_rut_wheelbase_m};
 use state::JacobianCache;
 pub use state::{Energy, Pose, RoverOutputs, RoverSnapshot, RoverState, WheelOutput};
@@ -124,6 +126,8 @@ pub struct Rover {
     jacobian: Option<JacobianCache>,
     /// The ruts along the track, with [`RoverConfig::ruts`].
     ruts: Option<RutTrail>,
+    /// The soil's memory under each wheel, with slip-sinkage on any soil ([`Rover::memory`]).
+    memory: Option<SoilMemories>,
 }
 
 /// The largest physics step accepted, s.
@@ -170,6 +174,7 @@ impl Rover {
             static_sinkage_m,
             jacobian: None,
             ruts: None,
+            memory: None,
         };
         rover.reset(x0_m)?;
         Ok(rover)
@@ -211,6 +216,20 @@ impl Rover {
     /// The ruts along the track (with [`RoverConfig::ruts`], else `None`).
     pub fn ruts(&self) -> Option<&RutTrail> {
         self.ruts.as_ref()
+    }
+
+    /// The soil's memory under each wheel (slip-sinkage: where it last yielded, see
+    /// docs/physics.md, “Slip-sinkage”), present when a soil of the terrain has
+    /// [`crate::physics::soil::SoilParams::slip_sinkage_exponent`] > 0.
+    pub fn memory(&self) -> Option<&SoilMemories> {
+        self.memory.as_ref()
+    }
+
+    /// Whether the rover keeps a soil memory: some soil of its terrain has slip-sinkage.
+    fn has_memory(&self) -> bool {
+        self.models
+            .iter()
+            .any(|m| m.soil().slip_sinkage_exponent > 0.0)
     }
 
     /// Static sinkage used to place the rover, m.
