@@ -29,21 +29,28 @@ CASES: list[tuple[str, str, list[int]]] = [
 ]
 
 
-def measure(scenario: str, controller: str, seeds: list[int], ruts: bool) -> dict[str, Any]:
-    energy, distance, slips, sinks = [], [], [], []
+def measure(
+    scenario: str, controller: str, seeds: list[int], overrides: dict[str, Any]
+) -> dict[str, Any]:
+    """The controller's episodes on the scenario with the config `overrides` (e.g. `{"rover":
+    {"ruts": True}}`): mean energy per metre and distance, each wheel's mean slip and sinkage over
+    the second half, and the deepest sinkage any wheel reached."""
+    energy, distance, slips, sinks, deepest = [], [], [], [], []
     for seed in seeds:
-        series, metrics = baselines.rollout(scenario, controller, seed=seed, rover={"ruts": ruts})
+        series, metrics = baselines.rollout(scenario, controller, seed=seed, **overrides)
         half = len(series["time_s"]) // 2
         energy.append(metrics["energy_per_m"])
         distance.append(metrics["distance_m"])
         slips.append(series["slip"][half:].mean(axis=0))
         sinks.append(series["sinkage_m"][half:].mean(axis=0))
+        deepest.append(series["sinkage_m"].max())
     return {
         "energy_per_m": float(np.mean(energy)),
         "distance_m": float(np.mean(distance)),
         "episodes": len(seeds),
         "slip": np.mean(slips, axis=0).round(3).tolist(),
         "sinkage_mm": (1000 * np.mean(sinks, axis=0)).round(1).tolist(),
+        "deepest_mm": round(1000 * float(np.max(deepest)), 1),
     }
 
 
@@ -69,7 +76,7 @@ def rows() -> list[dict[str, Any]]:
     for scenario, controller, seeds in CASES:
         for ruts in (False, True):
             row: dict[str, Any] = {"scenario": scenario, "controller": controller, "ruts": ruts}
-            row.update(measure(scenario, controller, seeds, ruts))
+            row.update(measure(scenario, controller, seeds, {"rover": {"ruts": ruts}}))
             out.append(row)
     return out
 

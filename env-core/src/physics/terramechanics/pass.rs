@@ -87,7 +87,7 @@ pub(super) enum Isa {
 
 impl Isa {
     pub(super) fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
+        #[cfg(all(target_arch = "x86_64", not(feature = "baseline-pass")))]
         {
             if std::arch::is_x86_feature_detected!("avx2") {
                 return Isa::Avx2;
