@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -81,15 +82,24 @@ def rows() -> list[dict[str, Any]]:
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def cli(
+    doc: str,
+    rows_of: Callable[[], list[dict[str, Any]]],
+    table_of: Callable[[list[dict[str, Any]]], str],
+) -> None:
+    """The command line of such a script: prints the table; `--json PATH` writes the rows."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--json", help="write the numbers to this file")
     args = parser.parse_args()
-    rows_ = rows()
-    print(table(rows_))
+    rows_ = rows_of()
+    print(table_of(rows_))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows_, f, indent=2)
+
+
+def main() -> None:
+    cli(__doc__, rows, table)
 
 
 if __name__ == "__main__":

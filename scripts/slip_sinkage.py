@@ -11,11 +11,9 @@ numbers.
 
 from __future__ import annotations
 
-import argparse
-import json
 from typing import Any
 
-from multipass import CASES, measure
+from multipass import CASES, cli, measure
 
 #: The slip-sinkage coefficient of the runs with it (docs/validation.md, "Slip-sinkage").
 N1 = 0.78
@@ -60,14 +58,7 @@ def rows() -> list[dict[str, Any]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--json", help="write the numbers to this file")
-    args = parser.parse_args()
-    rows_ = rows()
-    print(table(rows_))
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(rows_, f, indent=2)
+    cli(__doc__, rows, table)
 
 
 if __name__ == "__main__":

@@ -560,6 +560,30 @@ fn following_wheels_ride_in_the_lead_wheels_rut_and_the_rover_spends_less() {
     );
 }
 
+/// Drives a rover of `cfg` on `t` for 10 s under the paper's speed hold, sends its snapshot
+/// through JSON (which must contain `marker`) into a fresh rover, drives both for 10 s more and
+/// checks that their states are equal bit for bit. Returns both rovers and the snapshot.
+fn snapshot_round_trip(
+    cfg: RoverConfig,
+    t: &Arc<Terrain>,
+    marker: &str,
+) -> (Rover, Rover, bekker_env_core::rover::RoverSnapshot) {
+    let mut a = Rover::new(cfg, t.clone(), 0.0).unwrap();
+    let mut hold = SpeedHold::paper(5.0);
+    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
+    let json = serde_json::to_string(&a.snapshot()).unwrap();
+    assert!(json.contains(marker), "{marker} not in the snapshot");
+    let mut b = Rover::new(cfg, t.clone(), 0.0).unwrap();
+    let snapshot = serde_json::from_str(&json).unwrap();
+    b.check_snapshot(&snapshot).unwrap();
+    b.restore(snapshot);
+    let mut hold_b = hold;
+    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
+    run(&mut b, 10.0, DT, |r| hold_b.torques(r.outputs(), DT));
+    assert_eq!(a.state(), b.state());
+    (a, b, snapshot)
+}
+
 /// A snapshot with ruts, through JSON and into a fresh rover, continues bit for bit; a rover
 /// without ruts refuses it, and one with ruts refuses a snapshot without.
 #[test]
@@ -569,19 +593,7 @@ fn a_snapshot_with_ruts_continues_bit_for_bit_and_is_refused_by_a_rover_without(
         ..RoverConfig::default()
     };
     let t = slope_terrain();
-    let mut a = Rover::new(with, t.clone(), 0.0).unwrap();
-    let mut hold = SpeedHold::paper(5.0);
-    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
-    let json = serde_json::to_string(&a.snapshot()).unwrap();
-    assert!(json.contains("depth_m"));
-    let mut b = Rover::new(with, t.clone(), 0.0).unwrap();
-    let snapshot = serde_json::from_str(&json).unwrap();
-    b.check_snapshot(&snapshot).unwrap();
-    b.restore(snapshot);
-    let mut hold_b = hold;
-    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
-    run(&mut b, 10.0, DT, |r| hold_b.torques(r.outputs(), DT));
-    assert_eq!(a.state(), b.state());
+    let (a, b, snapshot) = snapshot_round_trip(with, &t, "depth_m");
     assert_eq!(a.ruts(), b.ruts());
     let without = Rover::new(RoverConfig::default(), t.clone(), 0.0).unwrap();
     let err = without.check_snapshot(&snapshot).unwrap_err().to_string();
@@ -675,20 +687,8 @@ fn a_snapshot_with_the_soil_memory_continues_bit_for_bit() {
             "soil": {"slip_sinkage_exponent": 0.78}}"#,
     );
     let cfg = RoverConfig::default();
-    let mut a = Rover::new(cfg, t.clone(), 0.0).unwrap();
-    let mut hold = SpeedHold::paper(5.0);
-    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
+    let (a, b, snapshot) = snapshot_round_trip(cfg, &t, "digging_slip");
     assert!(a.memory().unwrap().iter().all(|m| m.digging_slip > 0.0));
-    let json = serde_json::to_string(&a.snapshot()).unwrap();
-    assert!(json.contains("digging_slip"));
-    let mut b = Rover::new(cfg, t.clone(), 0.0).unwrap();
-    let snapshot = serde_json::from_str(&json).unwrap();
-    b.check_snapshot(&snapshot).unwrap();
-    b.restore(snapshot);
-    let mut hold_b = hold;
-    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
-    run(&mut b, 10.0, DT, |r| hold_b.torques(r.outputs(), DT));
-    assert_eq!(a.state(), b.state());
     assert_eq!(a.memory(), b.memory());
     let without = Rover::new(cfg, slope_terrain(), 0.0).unwrap();
     assert!(without.memory().is_none());
