@@ -319,13 +319,8 @@ proptest! {
         seed in 0u64..1000,
         torques in prop::collection::vec(prop::array::uniform3(-5.0f64..=5.0), 20),
         ruts in any::<bool>(),
-        sinks in any::<bool>(),
     ) {
-        let mut value: serde_json::Value = serde_json::from_str(&terrain_json).unwrap();
-        if sinks {
-            value["soil"] = serde_json::json!({"slip_sinkage_exponent": 0.78});
-        }
-        let cfg: TerrainConfig = serde_json::from_value(value).unwrap();
+        let cfg: TerrainConfig = serde_json::from_str(&terrain_json).unwrap();
         let t = Arc::new(cfg.build(seed).unwrap());
         let rcfg = RoverConfig { ruts, ..RoverConfig::default() };
         let r = rcfg.wheel.radius_m;
@@ -560,30 +555,6 @@ fn following_wheels_ride_in_the_lead_wheels_rut_and_the_rover_spends_less() {
     );
 }
 
-/// Drives a rover of `cfg` on `t` for 10 s under the paper's speed hold, sends its snapshot
-/// through JSON (which must contain `marker`) into a fresh rover, drives both for 10 s more and
-/// checks that their states are equal bit for bit. Returns both rovers and the snapshot.
-fn snapshot_round_trip(
-    cfg: RoverConfig,
-    t: &Arc<Terrain>,
-    marker: &str,
-) -> (Rover, Rover, bekker_env_core::rover::RoverSnapshot) {
-    let mut a = Rover::new(cfg, t.clone(), 0.0).unwrap();
-    let mut hold = SpeedHold::paper(5.0);
-    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
-    let json = serde_json::to_string(&a.snapshot()).unwrap();
-    assert!(json.contains(marker), "{marker} not in the snapshot");
-    let mut b = Rover::new(cfg, t.clone(), 0.0).unwrap();
-    let snapshot = serde_json::from_str(&json).unwrap();
-    b.check_snapshot(&snapshot).unwrap();
-    b.restore(snapshot);
-    let mut hold_b = hold;
-    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
-    run(&mut b, 10.0, DT, |r| hold_b.torques(r.outputs(), DT));
-    assert_eq!(a.state(), b.state());
-    (a, b, snapshot)
-}
-
 /// A snapshot with ruts, through JSON and into a fresh rover, continues bit for bit; a rover
 /// without ruts refuses it, and one with ruts refuses a snapshot without.
 #[test]
@@ -593,7 +564,19 @@ fn a_snapshot_with_ruts_continues_bit_for_bit_and_is_refused_by_a_rover_without(
         ..RoverConfig::default()
     };
     let t = slope_terrain();
-    let (a, b, snapshot) = snapshot_round_trip(with, &t, "depth_m");
+    let mut a = Rover::new(with, t.clone(), 0.0).unwrap();
+    let mut hold = SpeedHold::paper(5.0);
+    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
+    let json = serde_json::to_string(&a.snapshot()).unwrap();
+    assert!(json.contains("depth_m"));
+    let mut b = Rover::new(with, t.clone(), 0.0).unwrap();
+    let snapshot = serde_json::from_str(&json).unwrap();
+    b.check_snapshot(&snapshot).unwrap();
+    b.restore(snapshot);
+    let mut hold_b = hold;
+    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
+    run(&mut b, 10.0, DT, |r| hold_b.torques(r.outputs(), DT));
+    assert_eq!(a.state(), b.state());
     assert_eq!(a.ruts(), b.ruts());
     let without = Rover::new(RoverConfig::default(), t.clone(), 0.0).unwrap();
     let err = without.check_snapshot(&snapshot).unwrap_err().to_string();
@@ -605,98 +588,24 @@ fn a_snapshot_with_ruts_continues_bit_for_bit_and_is_refused_by_a_rover_without(
     assert!(err.contains("holds no ruts"), "{err}");
 }
 
-/// The rover at the paper's speed hold (full stall torque) for 40 s with soil `soil` (a JSON
-/// object) and ruts if `ruts`, then 30 s with the motors off; `profile` is the terrain's profile.
-/// Returns each wheel's sinkage at the end of the drive and at the end, and the rear wheel's
-/// slip at the end of the drive.
-fn dig_then_rest(profile: &str, soil: &str, ruts: bool) -> ([f64; 3], [f64; 3], f64) {
-    let t = terrain(&format!(r#"{{"profile": {profile}, "soil": {soil}}}"#));
-    let cfg = RoverConfig {
-        ruts,
-        ..RoverConfig::default()
-    };
-    let mut rover = Rover::new(cfg, t, 0.0).unwrap();
-    let mut hold = SpeedHold::paper(cfg.motor_torque_limit_nm);
-    run(&mut rover, 40.0, DT, |r| hold.torques(r.outputs(), DT));
-    let dug = rover.outputs().wheels.map(|w| w.sinkage_m);
-    let slip = rover.outputs().wheels[2].slip;
-    run(&mut rover, 30.0, DT, |_| [0.0; 3]);
-    rover.refresh_outputs();
-    (dug, rover.outputs().wheels.map(|w| w.sinkage_m), slip)
-}
-
-/// Slip-sinkage (docs/physics.md, “Slip-sinkage”). Against a 40 cm rigid wall the full stall
-/// torque spins the wheels at a slip near 1 and, with n₁ = 0.78 (the fit to Ding et al.'s smooth
-/// wheel, docs/validation.md), the rear wheel, the most loaded, digs to 3–8 times the plain
-/// model's sinkage under the same drive (5.1 times measured; Ding et al. 2010 measured 3–7
-/// times the static sinkage at a slip of 0.6). On the paper's soil a 15° slope is then beyond
-/// the rover: the wheels dig in at slip ≈ 1 to 4–8 times the static sinkage (the plain model
-/// climbs at 0.6–0.9 and 0.8–1.4 times), and with the motors off for 30 s they stay in their
-/// holes (the soil's memory; the instantaneous law would throw them out with several times the
-/// load): every wheel keeps more than 60% of its dug sinkage. The same with ruts.
+/// Slip-sinkage is a single-wheel law for now (docs/physics.md, “Slip-sinkage”): a rover on a
+/// soil with it, base or patch, is a config error naming that soil's field.
 #[test]
-fn with_slip_sinkage_a_spinning_wheel_digs_in_and_stays_in_its_hole() {
-    let wall = r#"{"family": "step", "start_m": 1.0, "height_m": 0.4, "face_angle_deg": 90.0,
-        "rigid": true}"#;
-    let sinks = r#"{"slip_sinkage_exponent": 0.78}"#;
-    let (plain, _, plain_slip) = dig_then_rest_wall(wall, "{}");
-    let (dug, _, slip) = dig_then_rest_wall(wall, sinks);
-    assert!(plain_slip > 0.3 && slip > 0.3, "slips {plain_slip}, {slip}");
-    let ratio = dug[2] / plain[2];
-    assert!(
-        (3.0..8.0).contains(&ratio),
-        "rear wheel: {ratio} × the plain model's sinkage"
-    );
-    let slope = r#"{"family": "slope", "angle_deg": 15.0, "run_in_m": 0.5}"#;
-    let z0 = Rover::new(
-        RoverConfig::default(),
-        terrain(r#"{"profile": {"family": "flat"}}"#),
-        0.0,
-    )
-    .unwrap()
-    .static_sinkage_m();
-    for ruts in [false, true] {
-        let (dug, rested, _) = dig_then_rest(slope, sinks, ruts);
-        for (a, b) in dug.iter().zip(&rested) {
-            assert!((4.0..8.0).contains(&(a / z0)), "ruts {ruts}: dug {dug:?}");
-            assert!(
-                b > &(0.6 * a),
-                "ruts {ruts}: {dug:?} dug, {rested:?} at rest"
-            );
-        }
+fn a_soil_with_slip_sinkage_is_refused_naming_its_field() {
+    for (json, field) in [
+        (
+            r#"{"profile": {"family": "flat"}, "soil": {"slip_sinkage_exponent": 0.78}}"#,
+            "terrain.soil.slip_sinkage_exponent",
+        ),
+        (
+            r#"{"profile": {"family": "flat"}, "patches": [{"x_start_m": 1.0, "x_end_m": 2.0,
+                "soil": {"slip_sinkage_exponent": 0.5}}]}"#,
+            "terrain.patches[0].soil.slip_sinkage_exponent",
+        ),
+    ] {
+        let err = Rover::new(RoverConfig::default(), terrain(json), 0.0)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains(field), "{err}");
     }
-}
-
-/// Full stall torque against the wall for 40 s: each wheel's sinkage and slip, and the rear
-/// wheel's slip.
-fn dig_then_rest_wall(profile: &str, soil: &str) -> ([f64; 3], [f64; 3], f64) {
-    let t = terrain(&format!(r#"{{"profile": {profile}, "soil": {soil}}}"#));
-    let cfg = RoverConfig::default();
-    let mut rover = Rover::new(cfg, t, 0.0).unwrap();
-    run(&mut rover, 40.0, DT, |_| [cfg.motor_torque_limit_nm; 3]);
-    let w = rover.outputs().wheels;
-    (w.map(|w| w.sinkage_m), w.map(|w| w.slip), w[2].slip)
-}
-
-/// A snapshot with slip-sinkage's soil memory, through JSON and into a fresh rover, continues bit
-/// for bit; a rover without slip-sinkage refuses it, and one with it refuses a snapshot without.
-#[test]
-fn a_snapshot_with_the_soil_memory_continues_bit_for_bit() {
-    let t = terrain(
-        r#"{"profile": {"family": "slope", "angle_deg": 8.0, "run_in_m": 0.5},
-            "soil": {"slip_sinkage_exponent": 0.78}}"#,
-    );
-    let cfg = RoverConfig::default();
-    let (a, b, snapshot) = snapshot_round_trip(cfg, &t, "digging_slip");
-    assert!(a.memory().unwrap().iter().all(|m| m.digging_slip > 0.0));
-    assert_eq!(a.memory(), b.memory());
-    let without = Rover::new(cfg, slope_terrain(), 0.0).unwrap();
-    assert!(without.memory().is_none());
-    let err = without.check_snapshot(&snapshot).unwrap_err().to_string();
-    assert!(err.contains("slip-sinkage"), "{err}");
-    let err = b
-        .check_snapshot(&without.snapshot())
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("holds no soil memory"), "{err}");
 }

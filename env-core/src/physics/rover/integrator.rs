@@ -147,18 +147,6 @@ impl Rover {
             ruts.follow(kin.axles[0].pos_w.x, r);
             ruts.record(&marks, &back, r);
         }
-        if let Some(memory) = self.memory.as_mut() {
-            // The wheel's deepest soil contact and its rim's travel in the step.
-            for (i, m) in memory.iter_mut().enumerate() {
-                let link_rate = if i == 0 {
-                    v[ITHETA]
-                } else {
-                    v[ITHETA] + v[IBETA]
-                };
-                let rim = h * r * (v[IOMEGA + i] - link_rate);
-                m.update(marks.soil[i], rim, r);
-            }
-        }
         Ok(())
     }
 

@@ -72,7 +72,6 @@ mod config;
 mod contact;
 mod integrator;
 mod kinematics;
-mod memory;
 mod placement;
 mod ruts;
 mod state;
@@ -85,7 +84,6 @@ pub use config::{
     RoverConfig,
 };
 use kinematics::Geometry;
-pub use memory::{SoilMemories, SoilMemory};
 pub use ruts::{RUT_CELL_M, RUT_CELLS, RUT_LOOKAHEAD_M, RutTrail, max_rut_wheelbase_m};
 use state::JacobianCache;
 pub use state::{Energy, Pose, RoverOutputs, RoverSnapshot, RoverState, WheelOutput};
@@ -126,8 +124,6 @@ pub struct Rover {
     jacobian: Option<JacobianCache>,
     /// The ruts along the track, with [`RoverConfig::ruts`].
     ruts: Option<RutTrail>,
-    /// The soil's memory under each wheel, with slip-sinkage on any soil ([`Rover::memory`]).
-    memory: Option<SoilMemories>,
 }
 
 /// The largest physics step accepted, s.
@@ -148,6 +144,26 @@ impl Rover {
     /// Builds a rover on `terrain`, placed at rest with its rocker pivot at x = `x0_m`.
     pub fn new(config: RoverConfig, terrain: Arc<Terrain>, x0_m: f64) -> Result<Self> {
         config.validate("rover")?;
+        // Slip-sinkage is a single-wheel law for now (docs/physics.md, “Slip-sinkage”).
+        if let Some(i) = terrain
+            .soils()
+            .iter()
+            .position(|s| s.slip_sinkage_exponent != 0.0)
+        {
+            let path = match i {
+                0 => "terrain.soil.slip_sinkage_exponent".to_string(),
+                i => format!("terrain.patches[{}].soil.slip_sinkage_exponent", i - 1),
+            };
+            return Err(CoreError::config(
+                path,
+                format!(
+                    "{}: slip-sinkage is a single-wheel law for now (bekker.terramechanics); the \
+                     rover does not take it (docs/physics.md, \"Slip-sinkage\"), so its soils \
+                     must have 0",
+                    terrain.soils()[i].slip_sinkage_exponent
+                ),
+            ));
+        }
         let models = terrain
             .soils()
             .iter()
@@ -174,7 +190,6 @@ impl Rover {
             static_sinkage_m,
             jacobian: None,
             ruts: None,
-            memory: None,
         };
         rover.reset(x0_m)?;
         Ok(rover)
@@ -216,20 +231,6 @@ impl Rover {
     /// The ruts along the track (with [`RoverConfig::ruts`], else `None`).
     pub fn ruts(&self) -> Option<&RutTrail> {
         self.ruts.as_ref()
-    }
-
-    /// The soil's memory under each wheel (slip-sinkage: where it last yielded, see
-    /// docs/physics.md, “Slip-sinkage”), present when a soil of the terrain has
-    /// [`crate::physics::soil::SoilParams::slip_sinkage_exponent`] > 0.
-    pub fn memory(&self) -> Option<&SoilMemories> {
-        self.memory.as_ref()
-    }
-
-    /// Whether the rover keeps a soil memory: some soil of its terrain has slip-sinkage.
-    fn has_memory(&self) -> bool {
-        self.models
-            .iter()
-            .any(|m| m.soil().slip_sinkage_exponent > 0.0)
     }
 
     /// Static sinkage used to place the rover, m.
