@@ -57,8 +57,11 @@ fn the_rover_is_placed_on_every_accepted_slope() {
 /// Finding 3: at a 50 ms physics step with torques reversed at every step, the `rough`
 /// scenario's wheels chattered up to 258 rad/s (50× the 5 rad/s no-load speed) and threw the
 /// rover over in 1.2 s, reported as an ordinary tip-over. The scenario now refuses the step
-/// (allowed up to 10 ms), and a rover stepped that way directly reports `Diverged` before it
-/// tips, its state left as it was before the failing step.
+/// (allowed up to 10 ms). Stepped that way directly, the rover splits the steps whose
+/// linearisation does not hold (`Rover::step`'s step control) and stays upright and on the
+/// ground for the 10 s; at 100 ms steps the halves (down to 1.6 ms) no longer hold it, and it
+/// reports `Diverged` before it tips (at step 48, measured), its state left as it was before
+/// the failing step.
 #[test]
 fn a_non_physical_state_is_diverged_never_an_ending() {
     let (field, _) = refused_field(built(
@@ -68,31 +71,41 @@ fn a_non_physical_state_is_diverged_never_an_ending() {
     assert_eq!(field, "control.physics_dt_s");
 
     // The episode the issue ran: the `rough` scenario's first reset with seed 0 (its drawn
-    // soil and terrain), stepped at 50 ms directly (`Rover::step` accepts up to 200 ms).
+    // soil and terrain), stepped directly (`Rover::step` accepts up to 200 ms).
     let mut env = Env::new(ScenarioConfig::builtin("rough").unwrap()).unwrap();
     let mut obs = vec![0.0; env.observation_spec().len()];
     env.reset(Some(0), &mut obs).unwrap();
     let sc = env.episode_scenario().clone();
-    let terrain = Arc::clone(env.rover().terrain());
-    let mut rover = Rover::new(sc.rover, terrain, sc.start_x_m).unwrap();
     let tip = sc.episode.tipover_pitch_deg.to_radians();
-    let mut diverged = None;
-    for k in 0..200 {
-        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-        let before = *rover.state();
-        match rover.step(&[5.0 * sign; NUM_WHEELS], 0.05) {
-            Ok(()) => assert!(
-                rover.state().pose.pitch_rad.abs() <= tip,
-                "tipped over at step {k} without a divergence being reported"
-            ),
-            Err(e) => {
-                assert_eq!(*rover.state(), before, "the failing step changed the state");
-                diverged = Some(e);
-                break;
+    let run = |dt: f64| {
+        let terrain = Arc::clone(env.rover().terrain());
+        let mut rover = Rover::new(sc.rover.clone(), terrain, sc.start_x_m).unwrap();
+        for k in 0..200 {
+            let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+            let before = *rover.state();
+            match rover.step(&[5.0 * sign; NUM_WHEELS], dt) {
+                Ok(()) => assert!(
+                    rover.state().pose.pitch_rad.abs() <= tip,
+                    "{dt} s: tipped over at step {k} without a divergence being reported"
+                ),
+                Err(e) => {
+                    assert_eq!(*rover.state(), before, "the failing step changed the state");
+                    return (Some(e), rover);
+                }
             }
         }
-    }
-    let err = diverged.expect("the 50 ms alternating run no longer diverges");
+        (None, rover)
+    };
+    let (err, rover) = run(0.05);
+    assert!(err.is_none(), "{err:?}");
+    let pose = rover.state().pose;
+    assert!(
+        pose.pitch_rad.abs() < 0.1 && pose.bogie_rad.abs() < 0.1 && pose.x_m.abs() < 1.0,
+        "{pose:?}"
+    );
+    let err = run(0.1)
+        .0
+        .expect("the 100 ms alternating run no longer diverges");
     assert!(matches!(err, CoreError::Diverged { .. }), "{err}");
     assert!(err.to_string().contains("spins at"), "{err}");
 }

@@ -3,19 +3,92 @@
 
 use super::state::{JacobianCache, Pose, RoverOutputs, RoverState, WheelOutput};
 use super::{
-    IBETA, IOMEGA, ITHETA, IX, IZ, Mat7, NUM_DOF, NUM_WHEELS, RUNAWAY_SPEED, Rover,
-    SPIN_RUNAWAY_FACTOR, Vec7,
+    IBETA, IOMEGA, ITHETA, IX, IZ, MAX_STEP_HALVINGS, Mat7, NUM_DOF, NUM_WHEELS, RUNAWAY_SPEED,
+    Rover, SPIN_RUNAWAY_FACTOR, STEP_AMPLIFICATION_LIMIT, Vec7,
 };
 use crate::error::{CoreError, Result};
 use crate::physics::terrain::{MAX_CONTACTS, WheelContact};
 
+/// Why one linearly implicit step was not taken.
+enum StepFailure {
+    /// The step's velocity change exceeds [`STEP_AMPLIFICATION_LIMIT`] times the explicit one: the
+    /// linearisation does not hold over the step (see [`Rover::integrate`]).
+    Amplified,
+    /// A state no physical rover reaches ([`CoreError::Diverged`]) or a singular system.
+    Diverged(CoreError),
+}
+
 impl Rover {
-    /// One step of the linearly implicit Euler scheme (see the module docs) from the current
-    /// state under the clamped torques `u`; on success it stores the new state, its outputs and
-    /// the partials used, on an error it changes nothing. (It writes them in place at the end
-    /// rather than returning them: they are ≈ 1.8 KB, and their copies cost a few per cent of a
-    /// step.)
+    /// One physics step of `h` seconds under the clamped torques `u`: one step of the linearly
+    /// implicit Euler scheme (see the module docs), or, where that step is rejected, two of half
+    /// the length each (and so on, down to h/2^[`MAX_STEP_HALVINGS`]). On success it stores the
+    /// new state, its outputs and the partials used; on an error it changes nothing.
+    ///
+    /// A step is rejected when it diverges ([`CoreError::Diverged`]) or when its velocity change
+    /// Δv exceeds [`STEP_AMPLIFICATION_LIMIT`] times the explicit one in the mass metric:
+    /// ‖Δv‖_M > C ‖M⁻¹ b‖_M with b = h (Q + h K v) the step's right-hand side. Where D and K
+    /// are dissipative and restoring the implicit step only shrinks the explicit one (for a
+    /// linear damped oscillator by the factor m/(m + hc + h²k)); an amplified one means that the
+    /// partials have a direction of growth the step cannot follow (M − hD − h²K nearly singular),
+    /// e.g. a deep contact linearised inside the slip's regularisation |v_t| < v_eps, where its
+    /// partials are of order W/v_eps and swing with the sign of v_t. The shorter steps re-linearise
+    /// on the way. At the shortest step an amplified step is taken (a divergence is still an
+    /// error). The choice depends only on the state and the torques, so trajectories stay
+    /// deterministic.
     pub(super) fn integrate(&mut self, u: &[f64; NUM_WHEELS], h: f64) -> Result<()> {
+        let error = match self.try_step(u, h, true) {
+            Ok(()) => return Ok(()),
+            Err(StepFailure::Diverged(e @ CoreError::Diverged { .. })) => Some(e),
+            Err(StepFailure::Diverged(e)) => return Err(e),
+            Err(StepFailure::Amplified) => None,
+        };
+        self.split_steps += 1;
+        let (state, outputs, jacobian, ruts) = (self.state, self.outputs, self.jacobian, self.ruts);
+        match self.split_step(u, h, 1) {
+            Ok(()) => {
+                // The halves' times summed, exactly.
+                self.state.time_s = state.time_s + h;
+                Ok(())
+            }
+            Err(e) => {
+                (self.state, self.outputs, self.jacobian, self.ruts) =
+                    (state, outputs, jacobian, ruts);
+                Err(error.unwrap_or(e))
+            }
+        }
+    }
+
+    /// Two steps of h/2 (see [`Self::integrate`]), each split again where rejected, `depth` the
+    /// halvings so far. On an error the state is left part way.
+    fn split_step(&mut self, u: &[f64; NUM_WHEELS], h: f64, depth: u32) -> Result<()> {
+        let half = 0.5 * h;
+        let splittable = depth < MAX_STEP_HALVINGS;
+        for _ in 0..2 {
+            match self.try_step(u, half, splittable) {
+                Ok(()) => {}
+                Err(StepFailure::Diverged(e @ CoreError::Diverged { .. })) if !splittable => {
+                    return Err(e);
+                }
+                Err(StepFailure::Diverged(CoreError::Diverged { .. }) | StepFailure::Amplified) => {
+                    self.split_step(u, half, depth + 1)?;
+                }
+                Err(StepFailure::Diverged(e)) => return Err(e),
+            }
+        }
+        Ok(())
+    }
+
+    /// One step of the linearly implicit Euler scheme (see the module docs) from the current
+    /// state under the clamped torques `u`; with `check`, refused if amplified (see
+    /// [`Self::integrate`]). On success it stores the new state, its outputs and the partials
+    /// used, on an error it changes nothing. (It writes them in place at the end rather than
+    /// returning them: they are ≈ 1.8 KB, and their copies cost a few per cent of a step.)
+    fn try_step(
+        &mut self,
+        u: &[f64; NUM_WHEELS],
+        h: f64,
+        check: bool,
+    ) -> std::result::Result<(), StepFailure> {
         let s = &self.state;
         let v = Vec7::from_column_slice(&s.velocity);
         let kin = self.kinematics(&s.pose, &v);
@@ -59,6 +132,7 @@ impl Rover {
         let mass = self.mass_matrix(&kin);
         let mut system = mass - h * d - (h * h) * k;
         let mut rhs = h * (q + h * (k * v));
+        let explicit_rhs = rhs;
         for i in 0..NUM_WHEELS {
             if self.brakes[i] {
                 let row = IOMEGA + i;
@@ -74,13 +148,35 @@ impl Rover {
         let dv = system
             .lu()
             .solve(&rhs)
-            .ok_or_else(|| diverged("singular implicit system".into()))?;
+            .ok_or_else(|| StepFailure::Diverged(diverged("singular implicit system".into())))?;
         let v_new = v + dv;
         if let Some(i) = v_new
             .iter()
             .position(|x| !x.is_finite() || x.abs() > RUNAWAY_SPEED)
         {
-            return Err(diverged(format!("velocity component {i} = {}", v_new[i])));
+            return Err(StepFailure::Diverged(diverged(format!(
+                "velocity component {i} = {}",
+                v_new[i]
+            ))));
+        }
+        if check {
+            // ‖Δv‖_M against ‖M⁻¹ b‖_M (b^T M⁻¹ b = ‖M⁻¹ b‖²_M), a locked wheel's row left out
+            // of both (its Δv is −ω, not a response to forces).
+            let mut free_dv = dv;
+            let mut free_rhs = explicit_rhs;
+            for i in 0..NUM_WHEELS {
+                if self.brakes[i] {
+                    free_dv[IOMEGA + i] = 0.0;
+                    free_rhs[IOMEGA + i] = 0.0;
+                }
+            }
+            let step_sq = free_dv.dot(&(mass * free_dv));
+            let explicit_sq = mass
+                .cholesky()
+                .map_or(f64::INFINITY, |m| free_rhs.dot(&m.solve(&free_rhs)));
+            if step_sq > STEP_AMPLIFICATION_LIMIT * STEP_AMPLIFICATION_LIMIT * explicit_sq {
+                return Err(StepFailure::Amplified);
+            }
         }
         // No motor spins a wheel beyond its no-load speed ω0, and the soil rolls it at most at the
         // speed of its axle over the ground (plus the turning of the link that carries it); a
@@ -98,13 +194,13 @@ impl Rover {
             let bound =
                 SPIN_RUNAWAY_FACTOR * (w0 + axle.velocity(&v_new).norm() / r + link_rate.abs());
             if spin.abs() > bound {
-                return Err(diverged(format!(
+                return Err(StepFailure::Diverged(diverged(format!(
                     "wheel {i} spins at {spin:.4} rad/s, more than {SPIN_RUNAWAY_FACTOR} × \
                      (the motor's no-load speed {w0} rad/s + its axle's rolling rate + its \
                      link's rate) = {bound:.4} rad/s: the step is unstable for this \
                      configuration (a shorter control.physics_dt_s, a larger \
                      rover.wheel_spin_inertia_kg_m2 or a less cohesive soil may help)"
-                )));
+                ))));
             }
         }
         let pose = Pose {

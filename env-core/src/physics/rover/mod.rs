@@ -56,6 +56,17 @@
 //! its row by ωᵢ' = 0. Everything is fixed-size
 //! (nalgebra `SMatrix`): a step allocates nothing.
 //!
+//! Step control: the linearisation can fail to hold over a step. A deep contact (tens of mm)
+//! linearised inside the slip regularisation |v_t| < v_eps has partials of order W/v_eps that
+//! reverse with v_t, and M − hD − h²K can come close to singular; one such step threw a rover
+//! on soft soil (k_φ/20) from rest to 2.3 m/s. So a step is rejected when it diverges or when
+//! ‖Δv‖_M exceeds [`STEP_AMPLIFICATION_LIMIT`] ‖M⁻¹ b‖_M, b the right-hand side above (the
+//! explicit step's Δv; a dissipative, restoring linearisation only shrinks it), and is taken
+//! as two half steps instead, each split again if rejected, to at most
+//! [`MAX_STEP_HALVINGS`] halvings (at the shortest, an amplified step is taken; a divergence is
+//! an error). The torques are held over the halves. The choice is a function of the state, so
+//! runs stay deterministic; an accepted step is the plain scheme's, bit for bit.
+//!
 //! # Energy (docs/physics.md, “Motors and energy”)
 //! E⁺ = ∫ Σ max(uᵢ ωᵢ, 0) dt (motor mechanical output, no regeneration), E_abs = ∫ Σ |uᵢ ωᵢ| dt and
 //! E_net = ∫ Σ uᵢ ωᵢ dt, integrated with the end-of-step ωᵢ (the implicit scheme's rates).
@@ -124,12 +135,21 @@ pub struct Rover {
     jacobian: Option<JacobianCache>,
     /// The ruts along the track, with [`RoverConfig::ruts`].
     ruts: Option<RutTrail>,
+    /// Physics steps the step control has split since the rover was built (a diagnostic, not
+    /// part of the state; see [`Self::step`]).
+    split_steps: u64,
 }
 
 /// The largest physics step accepted, s.
 pub const MAX_PHYSICS_DT_S: f64 = 0.2;
 const BOGIE_LIMIT_STIFFNESS_NM_RAD: f64 = 2000.0;
 const BOGIE_LIMIT_DAMPING_NMS_RAD: f64 = 100.0;
+/// A physics step whose velocity change exceeds this many times the explicit one (in the mass
+/// metric) is split in two (see `Rover::integrate`). The shipped scenarios' steps stay below 2
+/// (also under random torques); the steps that blow up reach hundreds.
+pub const STEP_AMPLIFICATION_LIMIT: f64 = 8.0;
+/// A rejected physics step is halved at most this many times (to h/64).
+pub const MAX_STEP_HALVINGS: u32 = 6;
 /// A generalised speed beyond this is a runaway state (m/s or rad/s).
 const RUNAWAY_SPEED: f64 = 1e3;
 /// A wheel spinning this many times faster than its motor's no-load speed plus its rolling rate
@@ -190,6 +210,7 @@ impl Rover {
             static_sinkage_m,
             jacobian: None,
             ruts: None,
+            split_steps: 0,
         };
         rover.reset(x0_m)?;
         Ok(rover)
@@ -238,6 +259,12 @@ impl Rover {
         self.static_sinkage_m
     }
 
+    /// How many physics steps the step control has split into shorter ones since the rover was
+    /// built (see [`Self::step`]): a diagnostic, not part of the state.
+    pub fn split_steps(&self) -> u64 {
+        self.split_steps
+    }
+
     /// World positions of the front, middle and rear axles, m.
     pub fn axle_positions(&self) -> [[f64; 2]; NUM_WHEELS] {
         self.axle_positions_at(&self.state.pose)
@@ -245,7 +272,12 @@ impl Rover {
 
     /// Advances the state by one physics step of `dt_s` seconds with motor torques `torques_nm`
     /// (N·m, forward positive), each clamped to the motor's envelope at the wheel's current spin
-    /// ([`Self::torque_bounds`]). On error the state is unchanged.
+    /// ([`Self::torque_bounds`]) and held over the step. On error the state is unchanged.
+    ///
+    /// Step control: a step whose linearly implicit solution diverges or is amplified more than
+    /// [`STEP_AMPLIFICATION_LIMIT`] times over the explicit one is taken as two half steps (each
+    /// split again if it has to be, down to dt/2^[`MAX_STEP_HALVINGS`]); see the module docs,
+    /// “Integration”. [`Self::split_steps`] counts them.
     ///
     /// A state no physical rover reaches is [`CoreError::Diverged`]: a non-finite or runaway
     /// generalised speed (beyond 1000 m/s or rad/s), or a wheel spinning more than
