@@ -79,7 +79,7 @@ fn a_non_physical_state_is_diverged_never_an_ending() {
     let tip = sc.episode.tipover_pitch_deg.to_radians();
     let run = |dt: f64| {
         let terrain = Arc::clone(env.rover().terrain());
-        let mut rover = Rover::new(sc.rover.clone(), terrain, sc.start_x_m).unwrap();
+        let mut rover = Rover::new(sc.rover, terrain, sc.start_x_m).unwrap();
         for k in 0..200 {
             let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
             let before = *rover.state();

@@ -609,3 +609,59 @@ fn a_soil_with_slip_sinkage_is_refused_naming_its_field() {
         assert!(err.contains(field), "{err}");
     }
 }
+
+/// Random reversing torques (each wheel's uniform in [−5, 5] N·m, redrawn every 0.5 s) for
+/// `seconds` on `terrain`, from seed `seed`: the rover, or the step that failed.
+fn random_torque_run(terrain: &Arc<Terrain>, seed: u64, seconds: f64) -> Result<Rover, String> {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut rover = Rover::new(RoverConfig::default(), Arc::clone(terrain), 0.0).unwrap();
+    let mut u = [0.0; NUM_WHEELS];
+    for k in 0..(seconds / DT).round() as usize {
+        if k % 100 == 0 {
+            u = [0; NUM_WHEELS].map(|_| rng.random_range(-5.0..=5.0));
+        }
+        rover
+            .step(&u, DT)
+            .map_err(|e| format!("seed {seed}, step {k}: {e}"))?;
+    }
+    Ok(rover)
+}
+
+/// The step control (docs/physics.md, “Integration”): on soil twenty times softer than
+/// `lunar-nominal` (k_c and k_φ / 20: a static sinkage of 69 mm, against 10 mm) the wheels
+/// chatter in their deep contacts under reversing torques, and a plain linearly implicit step
+/// linearised there can throw the rover from rest to metres per second: without the step
+/// control seed 13 of these episodes diverges at 5.3 s (measured). With it none fails, and
+/// steps were split in them.
+#[test]
+fn split_steps_hold_deep_contacts_under_reversing_torques() {
+    let soft =
+        terrain(r#"{"profile": {"family": "flat"}, "soil": {"k_c": 70.0, "k_phi": 41000.0}}"#);
+    let mut split = 0;
+    for seed in 0..24 {
+        let rover = random_torque_run(&soft, seed, 20.0).unwrap_or_else(|e| panic!("{e}"));
+        split += rover.split_steps();
+    }
+    assert!(split > 0, "no step was split");
+}
+
+/// On the shipped soils the step control never acts: under the same random reversing torques
+/// no step of `lunar-nominal` flat ground, a ditch or a slope is split, so those trajectories
+/// are the plain linearly implicit scheme's, bit for bit.
+#[test]
+fn on_the_shipped_soils_no_step_is_split() {
+    for json in [
+        r#"{"profile": {"family": "flat"}}"#,
+        r#"{"profile": {"family": "slope", "run_in_m": 0.8, "angle_deg": 15.0}}"#,
+        r#"{"profile": {"family": "ditch", "start_m": 0.9, "depth_m": 0.1,
+            "top_width_m": 0.6, "wall_angle_deg": 45.0}}"#,
+        r#"{"profile": {"family": "flat"}, "soil": {"preset": "regolith-simulant"}}"#,
+    ] {
+        let t = terrain(json);
+        for seed in 0..4 {
+            let rover = random_torque_run(&t, seed, 20.0).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(rover.split_steps(), 0, "{json}, seed {seed}");
+        }
+    }
+}

@@ -170,12 +170,17 @@ impl Rover {
                     free_rhs[IOMEGA + i] = 0.0;
                 }
             }
+            // By Cauchy–Schwarz in the M metric b^T M⁻¹ b ≥ (Δv^T b)²/‖Δv‖²_M, so a step with
+            // ‖Δv‖²_M ≤ C |Δv^T b| passes without the factorisation (nearly every step: a
+            // dissipative step has ‖Δv‖²_M ≤ Δv^T b).
             let step_sq = free_dv.dot(&(mass * free_dv));
-            let explicit_sq = mass
-                .cholesky()
-                .map_or(f64::INFINITY, |m| free_rhs.dot(&m.solve(&free_rhs)));
-            if step_sq > STEP_AMPLIFICATION_LIMIT * STEP_AMPLIFICATION_LIMIT * explicit_sq {
-                return Err(StepFailure::Amplified);
+            if step_sq > STEP_AMPLIFICATION_LIMIT * free_dv.dot(&free_rhs).abs() {
+                let explicit_sq = mass
+                    .cholesky()
+                    .map_or(f64::INFINITY, |m| free_rhs.dot(&m.solve(&free_rhs)));
+                if step_sq > STEP_AMPLIFICATION_LIMIT * STEP_AMPLIFICATION_LIMIT * explicit_sq {
+                    return Err(StepFailure::Amplified);
+                }
             }
         }
         // No motor spins a wheel beyond its no-load speed ω0, and the soil rolls it at most at the
