@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -29,21 +30,28 @@ CASES: list[tuple[str, str, list[int]]] = [
 ]
 
 
-def measure(scenario: str, controller: str, seeds: list[int], ruts: bool) -> dict[str, Any]:
-    energy, distance, slips, sinks = [], [], [], []
+def measure(
+    scenario: str, controller: str, seeds: list[int], overrides: dict[str, Any]
+) -> dict[str, Any]:
+    """The controller's episodes on the scenario with the config `overrides` (e.g. `{"rover":
+    {"ruts": True}}`): mean energy per metre and distance, each wheel's mean slip and sinkage over
+    the second half, and the deepest sinkage any wheel reached."""
+    energy, distance, slips, sinks, deepest = [], [], [], [], []
     for seed in seeds:
-        series, metrics = baselines.rollout(scenario, controller, seed=seed, rover={"ruts": ruts})
+        series, metrics = baselines.rollout(scenario, controller, seed=seed, **overrides)
         half = len(series["time_s"]) // 2
         energy.append(metrics["energy_per_m"])
         distance.append(metrics["distance_m"])
         slips.append(series["slip"][half:].mean(axis=0))
         sinks.append(series["sinkage_m"][half:].mean(axis=0))
+        deepest.append(series["sinkage_m"].max())
     return {
         "energy_per_m": float(np.mean(energy)),
         "distance_m": float(np.mean(distance)),
         "episodes": len(seeds),
         "slip": np.mean(slips, axis=0).round(3).tolist(),
         "sinkage_mm": (1000 * np.mean(sinks, axis=0)).round(1).tolist(),
+        "deepest_mm": round(1000 * float(np.max(deepest)), 1),
     }
 
 
@@ -69,20 +77,29 @@ def rows() -> list[dict[str, Any]]:
     for scenario, controller, seeds in CASES:
         for ruts in (False, True):
             row: dict[str, Any] = {"scenario": scenario, "controller": controller, "ruts": ruts}
-            row.update(measure(scenario, controller, seeds, ruts))
+            row.update(measure(scenario, controller, seeds, {"rover": {"ruts": ruts}}))
             out.append(row)
     return out
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def cli(
+    doc: str,
+    rows_of: Callable[[], list[dict[str, Any]]],
+    table_of: Callable[[list[dict[str, Any]]], str],
+) -> None:
+    """The command line of such a script: prints the table; `--json PATH` writes the rows."""
+    parser = argparse.ArgumentParser(description=doc.splitlines()[0])
     parser.add_argument("--json", help="write the numbers to this file")
     args = parser.parse_args()
-    rows_ = rows()
-    print(table(rows_))
+    rows_ = rows_of()
+    print(table_of(rows_))
     if args.json:
         with open(args.json, "w") as f:
             json.dump(rows_, f, indent=2)
+
+
+def main() -> None:
+    cli(__doc__, rows, table)
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """docs/validation.md quotes the single-wheel validation tables exactly as
-scripts/single_wheel_validation.py prints them from the installed model, and the multipass table
-as scripts/multipass.py prints it (so a change of the model that moves a number fails here until
-the page is regenerated)."""
+scripts/single_wheel_validation.py prints them from the installed model, and the multipass and
+slip-sinkage tables as scripts/multipass.py and scripts/slip_sinkage.py print them (so a change
+of the model that moves a number fails here until the page is regenerated)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 
 import multipass  # noqa: E402
 import single_wheel_validation as validation  # noqa: E402
+import slip_sinkage  # noqa: E402
 
 
 def test_the_validation_page_quotes_the_current_tables() -> None:
@@ -37,3 +38,11 @@ def test_the_validation_page_quotes_the_current_multipass_table() -> None:
     page = (ROOT / "docs" / "validation.md").read_text()
     block = multipass.table(multipass.rows())
     assert block in page, f"docs/validation.md does not quote the current multipass table:\n{block}"
+
+
+def test_the_validation_page_quotes_the_current_slip_sinkage_table() -> None:
+    page = (ROOT / "docs" / "validation.md").read_text()
+    block = slip_sinkage.table(slip_sinkage.rows())
+    assert block in page, (
+        f"docs/validation.md does not quote the current slip-sinkage table:\n{block}"
+    )

@@ -96,8 +96,12 @@ fn stepping_the_rover_allocates_nothing() {
         r#"{"profile": {"family": "step", "start_m": 0.8, "height_m": 0.06, "face_angle_deg": 90, "rigid": true}}"#,
         r#"{"profile": {"family": "rough", "length_m": 10.0, "rocks_per_m": 2.0, "rigid_rock_fraction": 0.5}}"#,
     ] {
-        for ruts in [false, true] {
-            let cfg: TerrainConfig = serde_json::from_str(json).unwrap();
+        for (ruts, sinks) in [(false, false), (true, false), (false, true), (true, true)] {
+            let mut value: serde_json::Value = serde_json::from_str(json).unwrap();
+            if sinks {
+                value["soil"] = serde_json::json!({"slip_sinkage_exponent": 0.78});
+            }
+            let cfg: TerrainConfig = serde_json::from_value(value).unwrap();
             let rover_cfg = RoverConfig {
                 ruts,
                 ..RoverConfig::default()
@@ -113,7 +117,7 @@ fn stepping_the_rover_allocates_nothing() {
             assert_eq!(
                 after - before,
                 0,
-                "{json} (ruts {ruts}): {} allocations in 4000 steps",
+                "{json} (ruts {ruts}, slip-sinkage {sinks}): {} allocations in 4000 steps",
                 after - before
             );
             assert!(rover.state().pose.x_m > 0.1, "it drove");

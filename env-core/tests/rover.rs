@@ -312,15 +312,22 @@ proptest! {
     /// rejects non-finite and runaway states, so this is the finiteness check), the positive
     /// energy never decreases, and the mechanism stays physical: no wheel sinks a full radius
     /// into the ground (no tunnelling), every axle stays above the ground's surface minus r, and
-    /// the bogie stays within a few degrees of its end stop.
+    /// the bogie stays within a few degrees of its end stop; with ruts, with slip-sinkage
+    /// (n₁ = 0.78), or both. (Before the step control, slip-sinkage with these reversing torques
+    /// failed this test within 24 cases; with it, 400 cases passed.)
     #[test]
     fn random_terrains_and_torques_never_break_the_state(
         terrain_json in any_terrain(),
         seed in 0u64..1000,
         torques in prop::collection::vec(prop::array::uniform3(-5.0f64..=5.0), 20),
         ruts in any::<bool>(),
+        sinks in any::<bool>(),
     ) {
-        let cfg: TerrainConfig = serde_json::from_str(&terrain_json).unwrap();
+        let mut value: serde_json::Value = serde_json::from_str(&terrain_json).unwrap();
+        if sinks {
+            value["soil"] = serde_json::json!({"slip_sinkage_exponent": 0.78});
+        }
+        let cfg: TerrainConfig = serde_json::from_value(value).unwrap();
         let t = Arc::new(cfg.build(seed).unwrap());
         let rcfg = RoverConfig { ruts, ..RoverConfig::default() };
         let r = rcfg.wheel.radius_m;
@@ -555,6 +562,30 @@ fn following_wheels_ride_in_the_lead_wheels_rut_and_the_rover_spends_less() {
     );
 }
 
+/// Drives a rover of `cfg` on `t` for 10 s under the paper's speed hold, sends its snapshot
+/// through JSON (which must contain `marker`) into a fresh rover, drives both for 10 s more and
+/// checks that their states are equal bit for bit. Returns both rovers and the snapshot.
+fn snapshot_round_trip(
+    cfg: RoverConfig,
+    t: &Arc<Terrain>,
+    marker: &str,
+) -> (Rover, Rover, bekker_env_core::rover::RoverSnapshot) {
+    let mut a = Rover::new(cfg, t.clone(), 0.0).unwrap();
+    let mut hold = SpeedHold::paper(5.0);
+    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
+    let json = serde_json::to_string(&a.snapshot()).unwrap();
+    assert!(json.contains(marker), "{marker} not in the snapshot");
+    let mut b = Rover::new(cfg, t.clone(), 0.0).unwrap();
+    let snapshot = serde_json::from_str(&json).unwrap();
+    b.check_snapshot(&snapshot).unwrap();
+    b.restore(snapshot);
+    let mut hold_b = hold;
+    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
+    run(&mut b, 10.0, DT, |r| hold_b.torques(r.outputs(), DT));
+    assert_eq!(a.state(), b.state());
+    (a, b, snapshot)
+}
+
 /// A snapshot with ruts, through JSON and into a fresh rover, continues bit for bit; a rover
 /// without ruts refuses it, and one with ruts refuses a snapshot without.
 #[test]
@@ -564,19 +595,7 @@ fn a_snapshot_with_ruts_continues_bit_for_bit_and_is_refused_by_a_rover_without(
         ..RoverConfig::default()
     };
     let t = slope_terrain();
-    let mut a = Rover::new(with, t.clone(), 0.0).unwrap();
-    let mut hold = SpeedHold::paper(5.0);
-    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
-    let json = serde_json::to_string(&a.snapshot()).unwrap();
-    assert!(json.contains("depth_m"));
-    let mut b = Rover::new(with, t.clone(), 0.0).unwrap();
-    let snapshot = serde_json::from_str(&json).unwrap();
-    b.check_snapshot(&snapshot).unwrap();
-    b.restore(snapshot);
-    let mut hold_b = hold;
-    run(&mut a, 10.0, DT, |r| hold.torques(r.outputs(), DT));
-    run(&mut b, 10.0, DT, |r| hold_b.torques(r.outputs(), DT));
-    assert_eq!(a.state(), b.state());
+    let (a, b, snapshot) = snapshot_round_trip(with, &t, "depth_m");
     assert_eq!(a.ruts(), b.ruts());
     let without = Rover::new(RoverConfig::default(), t.clone(), 0.0).unwrap();
     let err = without.check_snapshot(&snapshot).unwrap_err().to_string();
@@ -588,26 +607,108 @@ fn a_snapshot_with_ruts_continues_bit_for_bit_and_is_refused_by_a_rover_without(
     assert!(err.contains("holds no ruts"), "{err}");
 }
 
-/// Slip-sinkage is a single-wheel law for now (docs/physics.md, “Slip-sinkage”): a rover on a
-/// soil with it, base or patch, is a config error naming that soil's field.
+/// The rover at the paper's speed hold (full stall torque) for 40 s with soil `soil` (a JSON
+/// object) and ruts if `ruts`, then 30 s with the motors off; `profile` is the terrain's profile.
+/// Returns each wheel's sinkage at the end of the drive and at the end, and the rocker pivot's x
+/// at the end of the drive.
+fn dig_then_rest(profile: &str, soil: &str, ruts: bool) -> ([f64; 3], [f64; 3], f64) {
+    let t = terrain(&format!(r#"{{"profile": {profile}, "soil": {soil}}}"#));
+    let cfg = RoverConfig {
+        ruts,
+        ..RoverConfig::default()
+    };
+    let mut rover = Rover::new(cfg, t, 0.0).unwrap();
+    let mut hold = SpeedHold::paper(cfg.motor_torque_limit_nm);
+    run(&mut rover, 40.0, DT, |r| hold.torques(r.outputs(), DT));
+    let dug = rover.outputs().wheels.map(|w| w.sinkage_m);
+    let x = rover.state().pose.x_m;
+    run(&mut rover, 30.0, DT, |_| [0.0; 3]);
+    rover.refresh_outputs();
+    (dug, rover.outputs().wheels.map(|w| w.sinkage_m), x)
+}
+
+/// Slip-sinkage (docs/physics.md, “Slip-sinkage”). Against a 40 cm rigid wall the full stall
+/// torque spins the front and middle wheels at a slip of 1 (the rear one, the most loaded,
+/// creeps) and, with n₁ = 0.78 (the fit to Ding et al.'s smooth wheel, docs/validation.md), the
+/// rear wheel digs to 3–8 times the plain model's sinkage under the same drive (5.1 times
+/// measured). On the paper's soil a 15° slope is then beyond the rover under the speed hold: the
+/// wheels dig in to 4–8 times the static sinkage and the rover stops more than half a metre
+/// short of where the plain model has climbed to in 40 s (2.09 m against 0.93 m measured), and
+/// with the motors off for 30 s they stay in their holes (the soil's memory; the instantaneous
+/// law would throw them out with several times the load): every wheel keeps more than 60% of
+/// its dug sinkage. The same with ruts.
 #[test]
-fn a_soil_with_slip_sinkage_is_refused_naming_its_field() {
-    for (json, field) in [
-        (
-            r#"{"profile": {"family": "flat"}, "soil": {"slip_sinkage_exponent": 0.78}}"#,
-            "terrain.soil.slip_sinkage_exponent",
-        ),
-        (
-            r#"{"profile": {"family": "flat"}, "patches": [{"x_start_m": 1.0, "x_end_m": 2.0,
-                "soil": {"slip_sinkage_exponent": 0.5}}]}"#,
-            "terrain.patches[0].soil.slip_sinkage_exponent",
-        ),
-    ] {
-        let err = Rover::new(RoverConfig::default(), terrain(json), 0.0)
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains(field), "{err}");
+fn with_slip_sinkage_a_spinning_wheel_digs_in_and_stays_in_its_hole() {
+    let wall = r#"{"family": "step", "start_m": 1.0, "height_m": 0.4, "face_angle_deg": 90.0,
+        "rigid": true}"#;
+    let sinks = r#"{"slip_sinkage_exponent": 0.78}"#;
+    let (plain, plain_slips, _) = dig_then_rest_wall(wall, "{}");
+    let (dug, slips, _) = dig_then_rest_wall(wall, sinks);
+    for s in [plain_slips, slips] {
+        assert!(s[0] > 0.99 && s[1] > 0.99 && s[2] > 0.3, "slips {s:?}");
     }
+    let ratio = dug[2] / plain[2];
+    assert!(
+        (3.0..8.0).contains(&ratio),
+        "rear wheel: {ratio} × the plain model's sinkage"
+    );
+    let slope = r#"{"family": "slope", "angle_deg": 15.0, "run_in_m": 0.5}"#;
+    let z0 = Rover::new(
+        RoverConfig::default(),
+        terrain(r#"{"profile": {"family": "flat"}}"#),
+        0.0,
+    )
+    .unwrap()
+    .static_sinkage_m();
+    let (_, _, climbed) = dig_then_rest(slope, "{}", false);
+    for ruts in [false, true] {
+        let (dug, rested, x) = dig_then_rest(slope, sinks, ruts);
+        assert!(
+            x < climbed - 0.5,
+            "ruts {ruts}: at {x} m against {climbed} m"
+        );
+        for (a, b) in dug.iter().zip(&rested) {
+            assert!((4.0..8.0).contains(&(a / z0)), "ruts {ruts}: dug {dug:?}");
+            assert!(
+                b > &(0.6 * a),
+                "ruts {ruts}: {dug:?} dug, {rested:?} at rest"
+            );
+        }
+    }
+}
+
+/// Full stall torque against the wall for 40 s: each wheel's sinkage and slip, and the rear
+/// wheel's slip.
+fn dig_then_rest_wall(profile: &str, soil: &str) -> ([f64; 3], [f64; 3], f64) {
+    let t = terrain(&format!(r#"{{"profile": {profile}, "soil": {soil}}}"#));
+    let cfg = RoverConfig::default();
+    let mut rover = Rover::new(cfg, t, 0.0).unwrap();
+    run(&mut rover, 40.0, DT, |_| [cfg.motor_torque_limit_nm; 3]);
+    let w = rover.outputs().wheels;
+    (w.map(|w| w.sinkage_m), w.map(|w| w.slip), w[2].slip)
+}
+
+/// A snapshot with slip-sinkage's soil memory, through JSON and into a fresh rover, continues bit
+/// for bit; a rover without slip-sinkage refuses it, and one with it refuses a snapshot without.
+#[test]
+fn a_snapshot_with_the_soil_memory_continues_bit_for_bit() {
+    let t = terrain(
+        r#"{"profile": {"family": "slope", "angle_deg": 8.0, "run_in_m": 0.5},
+            "soil": {"slip_sinkage_exponent": 0.78}}"#,
+    );
+    let cfg = RoverConfig::default();
+    let (a, b, snapshot) = snapshot_round_trip(cfg, &t, "digging_slip");
+    assert!(a.memory().unwrap().iter().all(|m| m.digging_slip > 0.0));
+    assert_eq!(a.memory(), b.memory());
+    let without = Rover::new(cfg, slope_terrain(), 0.0).unwrap();
+    assert!(without.memory().is_none());
+    let err = without.check_snapshot(&snapshot).unwrap_err().to_string();
+    assert!(err.contains("slip-sinkage"), "{err}");
+    let err = b
+        .check_snapshot(&without.snapshot())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("holds no soil memory"), "{err}");
 }
 
 /// Random reversing torques (each wheel's uniform in [−5, 5] N·m, redrawn every 0.5 s) for
@@ -662,6 +763,73 @@ fn on_the_shipped_soils_no_step_is_split() {
         for seed in 0..4 {
             let rover = random_torque_run(&t, seed, 20.0).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(rover.split_steps(), 0, "{json}, seed {seed}");
+        }
+    }
+}
+
+/// Slip-sinkage under the step control: with n₁ = 0.78 the wheels dig in to several times their
+/// static sinkage under random reversing torques (an untrained policy's), and on flat ground, a
+/// slope, a ditch and rough ground none of these 20 s runs fails (before the step control 2–8%
+/// of such episodes diverged). `scripts/random_torques.py` measures the same in the env.
+#[test]
+fn with_slip_sinkage_random_reversing_torques_never_diverge() {
+    let mut deepest: f64 = 0.0;
+    for profile in [
+        r#"{"family": "flat"}"#,
+        r#"{"family": "slope", "run_in_m": 0.8, "angle_deg": 15.0}"#,
+        r#"{"family": "ditch", "start_m": 0.9, "depth_m": 0.1, "top_width_m": 0.6,
+            "wall_angle_deg": 45.0}"#,
+        r#"{"family": "rough", "amplitude_m": 0.02, "wavelength_m": 0.5, "rocks_per_m": 1.0,
+            "rock_height_m": 0.06, "flat_start_m": 0.8, "length_m": 10.0}"#,
+    ] {
+        let t = terrain(&format!(
+            r#"{{"profile": {profile}, "soil": {{"slip_sinkage_exponent": 0.78}}}}"#
+        ));
+        for seed in 0..6 {
+            let rover = random_torque_run(&t, seed, 20.0).unwrap_or_else(|e| panic!("{e}"));
+            let memory = rover.memory().unwrap();
+            deepest = memory
+                .iter()
+                .fold(deepest, |d, m| d.max(m.plastic_sinkage_m));
+        }
+    }
+    let z0 = Rover::new(RoverConfig::default(), Arc::new(Terrain::flat()), 0.0)
+        .unwrap()
+        .static_sinkage_m();
+    assert!(
+        deepest > 3.0 * z0,
+        "deepest hole {deepest} m, static {z0} m"
+    );
+}
+
+/// The rover takes slip-sinkage only where a wheel under its static load digs at most half its
+/// radius at full slip (`MAX_DIGGING_SINKAGE_RATIO`): on `lunar-nominal`, n₁ = 0.78 digs to 63 mm
+/// and is taken; n₁ = 1.0 digs to 85 mm, more than 75 mm, and is a config error naming the
+/// soil's field, in the base soil or in a patch.
+#[test]
+fn slip_sinkage_deeper_than_half_the_radius_is_refused() {
+    let build = |json: &str| Rover::new(RoverConfig::default(), terrain(json), 0.0).map(|_| ());
+    build(r#"{"profile": {"family": "flat"}, "soil": {"slip_sinkage_exponent": 0.78}}"#).unwrap();
+    for (json, field) in [
+        (
+            r#"{"profile": {"family": "flat"}, "soil": {"slip_sinkage_exponent": 1.0}}"#,
+            "terrain.soil.slip_sinkage_exponent",
+        ),
+        (
+            r#"{"profile": {"family": "flat"}, "patches": [{"x_start_m": 1.0, "x_end_m": 2.0,
+                "soil": {"slip_sinkage_exponent": 1.0}}]}"#,
+            "terrain.patches[0].soil.slip_sinkage_exponent",
+        ),
+    ] {
+        match build(json) {
+            Err(bekker_env_core::error::CoreError::InvalidConfig { field: f, reason }) => {
+                assert_eq!(f, field);
+                assert!(
+                    reason.contains("85.") && reason.contains("half its radius"),
+                    "{reason}"
+                );
+            }
+            other => panic!("{json}: expected a config error, got {other:?}"),
         }
     }
 }

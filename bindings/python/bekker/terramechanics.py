@@ -110,8 +110,8 @@ def soil_parameters(soil: SoilLike = "lunar-nominal") -> dict[str, float]:
     Fields: ``sinkage_exponent`` n (–), ``k_c`` (N/m^(n+1)), ``k_phi`` (N/m^(n+2)),
     ``cohesion_pa`` (Pa), ``friction_angle_deg`` (deg), ``shear_modulus_m`` K (m), ``a0``, ``a1``
     (–), ``rebound_ratio`` κ (–), ``reload_stiffness_pa_m`` k_e (Pa/m; used only with
-    ``rover.ruts``), ``slip_sinkage_exponent`` n₁ (–; the exponent at slip λ is n + n₁|λ|, 0 is
-    off; single-wheel only: a rover refuses it).
+    ``rover.ruts`` and slip-sinkage), ``slip_sinkage_exponent`` n₁ (–; the exponent at slip λ
+    is n + n₁|λ|, 0 is off).
 
     Raises:
         ConfigError: an unknown preset or field, or a value out of its range.

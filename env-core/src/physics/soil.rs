@@ -67,8 +67,9 @@ pub struct SoilParams {
     pub rebound_ratio: f64,
     /// Elastic reload stiffness k_e of soil already compacted, per unit area, Pa/m: the slope of
     /// Wong's unloading–reloading line (*Theory of Ground Vehicles*, §2.4.3), the `elastic_K` of
-    /// Chrono's Soil Contact Model. Used only with ruts ([`RoverConfig::ruts`]): a wheel in a rut
-    /// of depth d reloads over a rebound depth p(d)/k_e. Default 4·10⁷ (Chrono's soft-soil
+    /// Chrono's Soil Contact Model. Used only with ruts ([`RoverConfig::ruts`]) and slip-sinkage
+    /// ([`Self::slip_sinkage_exponent`]): a wheel in a rut of depth d, or in the hole it dug,
+    /// reloads over a rebound depth p(d)/k_e. Default 4·10⁷ (Chrono's soft-soil
     /// value: 0.2 mm of rebound at the default rover's 10 mm static sinkage on `lunar-nominal`). Allowed [1e5, 1e10],
     /// and at least the virgin loading slope n (k_c/b + k_φ) zⁿ⁻¹ at the rut's depth (it is
     /// raised to that slope where lower, as Chrono's SCM does).
@@ -79,9 +80,10 @@ pub struct SoilParams {
     /// n(λ) = n + n₁ |λ| (Ding, Gao, Deng & Tao 2010, *Wheel slip-sinkage and its prediction
     /// model of lunar rover*, J. Cent. South Univ. Technol. 17:129–135), so a wheel that spins
     /// digs in. Default 0 (off: the sinkage depends on the slip only through the shear). Allowed
-    /// [0, 1.5], with n + n₁ ≤ 2.5; the value fitted to Ding et al.'s smooth wheel:
-    /// docs/validation.md. A single-wheel law for now ([`crate::physics::terramechanics`]): a
-    /// rover refuses a soil with n₁ > 0 (docs/physics.md, “Slip-sinkage”).
+    /// [0, 1.5], with n + n₁ ≤ 2.5; the rover takes it only where a wheel under its static load
+    /// digs at most half its radius at full slip (`MAX_DIGGING_SINKAGE_RATIO` of
+    /// [`crate::physics::rover`]). `slip-sinkage` values fitted to Ding et al.'s measurements:
+    /// docs/validation.md.
     #[serde(default)]
     pub slip_sinkage_exponent: f64,
 }
@@ -322,16 +324,16 @@ pub struct SoilSpec {
     /// preset's (0: θ2 = 0, no rebound contact). Allowed [0, 1] (Ishigami uses about 0.9).
     pub rebound_ratio: Option<f64>,
     /// Elastic reload stiffness k_e of compacted soil, Pa/m, the slope of the reload line of a
-    /// wheel in a rut (used only with `rover.ruts`). Default: the preset's (4·10⁷, Chrono SCM's
+    /// wheel in a rut or in the hole it dug (used only with `rover.ruts` and slip-sinkage). Default: the preset's (4·10⁷, Chrono SCM's
     /// soft soil, for both presets). Allowed [1e5, 1e10].
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schemars(extend("x-unit" = "Pa/m", "default" = null))]
     pub reload_stiffness_pa_m: Option<f64>,
     /// Slip-sinkage coefficient n₁ of the slip-dependent sinkage exponent n(λ) = n + n₁ |λ| (Ding
-    /// et al. 2010), dimensionless. Default 0 (off). Allowed [0, 1.5], with n + n₁ ≤ 2.5. The
-    /// value fitted to Ding et al.'s smooth-wheel test for the default wheel on `lunar-nominal`
-    /// is 0.78 (docs/validation.md, "Slip-sinkage"). A single-wheel law for now
-    /// (`bekker.terramechanics`): a rover refuses a soil with n₁ > 0.
+    /// et al. 2010), dimensionless. Default 0 (off). Allowed [0, 1.5], with n + n₁ ≤ 2.5, and in
+    /// the rover only where a wheel under its static load digs at most half its radius at full
+    /// slip (docs/physics.md, “Slip-sinkage”). The value fitted to Ding et al.'s smooth-wheel test for the default wheel on `lunar-nominal`
+    /// is 0.78 (docs/validation.md, "Slip-sinkage").
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schemars(extend("default" = null))]
     pub slip_sinkage_exponent: Option<f64>,

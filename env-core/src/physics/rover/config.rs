@@ -161,6 +161,44 @@ pub(crate) fn static_sinkage(model: &WongReece, load_n: f64) -> Result<f64> {
     }
 }
 
+/// With slip-sinkage, the deepest a wheel under its static load may sink at full slip on virgin
+/// soil, as a fraction of its radius: the rover refuses a soil whose `slip_sinkage_exponent`
+/// digs it deeper (docs/physics.md, “Slip-sinkage”).
+pub const MAX_DIGGING_SINKAGE_RATIO: f64 = 0.5;
+
+/// With slip-sinkage on `model`'s soil (n₁ > 0), the wheel carrying `load_n` at full slip
+/// (λ = 1: the exponent n + n₁, the deepest the digging slip takes it) must sink at most
+/// [`MAX_DIGGING_SINKAGE_RATIO`] of its radius on virgin soil; else a config error naming `path`
+/// (the soil's `slip_sinkage_exponent`). Where the wheels dig deeper, the rover under random
+/// reversing torques diverges in a share of its episodes that grows with the depth (measured with
+/// `scripts/random_torques.py`'s runs before this bound existed: on `lunar-nominal`, n₁ = 0.78 digs to 63 mm = 0.42 r and no
+/// episode failed; n₁ = 1.0 digs to 85 mm = 0.57 r and up to 8% of the `rough` episodes
+/// diverged). Ding et al. (2010) measured up to 7 times the static sinkage at a slip of 0.6.
+pub(crate) fn check_digging_sinkage(model: &WongReece, load_n: f64, path: &str) -> Result<()> {
+    let n1 = model.soil().slip_sinkage_exponent;
+    if n1 <= 0.0 {
+        return Ok(());
+    }
+    let r = model.wheel().radius_m;
+    let limit = MAX_DIGGING_SINKAGE_RATIO * r;
+    let depth = match model.solve_sinkage(load_n, 1.0) {
+        Ok(solution) => solution.sinkage_m,
+        Err(CoreError::LoadExceedsCapacity { .. }) => f64::INFINITY,
+        Err(e) => return Err(e),
+    };
+    if depth > limit {
+        return Err(CoreError::config(
+            path,
+            format!(
+                "{n1}: at full slip a wheel carrying its static load ({load_n:.4} N) would dig to                  {:.1} mm, deeper than half its radius ({:.1} mm), where the rover's contacts                  are not held (docs/physics.md, “Slip-sinkage”); a smaller n₁ or a stiffer soil                  keeps it shallower",
+                depth * 1e3,
+                limit * 1e3
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The largest physics step per motor time constant, h/τ_m (see
 /// [`RoverConfig::check_spin_stability`]).
 pub const MAX_STEP_PER_MOTOR_TIME_CONSTANT: f64 = 2.0;

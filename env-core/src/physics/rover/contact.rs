@@ -2,6 +2,7 @@
 //! unloading, wall extension) and its partials, and the generalised forces of every contact.
 
 use super::kinematics::{Kinematics, ger_sparse};
+use super::memory::{SoilMark, rebound_depth_m};
 use super::ruts::RutMarks;
 use super::state::{ContactKey, Pose, Stiffnesses, WheelOutput};
 use super::{
@@ -27,6 +28,12 @@ pub(super) struct ContactWrench {
     /// The contact reloads soil compacted by a wheel before it: z below the rut's depth, on its
     /// reload line (less than a rebound depth above it).
     pub(super) in_rut: bool,
+    /// The soil's memory under the wheel bounds the load (slip-sinkage, [`super::memory`]): the
+    /// contact is on the memory's elastic reload line, below the yield.
+    pub(super) elastic: bool,
+    /// The normal load before damping where the soil yielded here (virgin soil, below any rut and
+    /// on no reload line), N; what the memory records.
+    pub(super) yield_n: Option<f64>,
 }
 
 impl ContactWrench {
@@ -64,19 +71,23 @@ struct Rut {
 }
 
 impl Rut {
-    fn new(model: &WongReece, depth_m: f64) -> Self {
-        let soil = model.soil();
-        let b = model.wheel().width_m;
-        let n = soil.sinkage_exponent;
-        let modulus = soil.k_c / b + soil.k_phi;
-        // Bekker's pressure at the rut's depth, and the virgin loading slope there (its tangent,
-        // and for n < 1 its secant, so that the rebound depth never exceeds the rut's).
-        let pressure = modulus * if n == 1.0 { depth_m } else { depth_m.powf(n) };
-        let loading_slope = n.max(1.0) * pressure / depth_m;
-        let reload = soil.reload_stiffness_pa_m.max(loading_slope);
+    /// The rut of depth `depth_m` for a wheel of `model` with digging slip `dig` (slip-sinkage):
+    /// its rolled resistance is of the soil the wheel's forces are of, at the digging slip's
+    /// exponent (then evaluated directly, not from the zero-slip table); its rebound depth is the
+    /// virgin soil's (see [`rebound_depth_m`] and docs/physics.md, “Slip-sinkage”).
+    fn new(model: &WongReece, depth_m: f64, dig: Option<f64>) -> Self {
+        let resistance = match dig {
+            Some(dig) => {
+                -model
+                    .forces_digging_unchecked::<false>(depth_m, 0.0, dig)
+                    .0
+                    .drawbar_pull_n
+            }
+            None => model.zero_slip_resistance(depth_m),
+        };
         Self {
-            rebound_m: pressure / reload,
-            compaction_resistance_n: model.zero_slip_resistance(depth_m).max(0.0),
+            rebound_m: rebound_depth_m(model, depth_m, None),
+            compaction_resistance_n: resistance.max(0.0),
         }
     }
 }
@@ -131,6 +142,11 @@ impl Rover {
     /// along the elastic reload line, whose slope W(d)/δ (at the current slip) is then the
     /// stiffness returned and damped with; with `rut_m` = 0 the law is the virgin soil's, bit for
     /// bit.
+    ///
+    /// With the soil's memory `memory` = (W_p, z_p, δ) (slip-sinkage, [`super::memory`]) the load
+    /// is at most the memory's elastic reload line W_p max(0, 1 + (z − z_p)/δ): where that is
+    /// below the wrench's load, the load is the line's and DP and T scale with it, and the line's
+    /// slope W_p/δ is the stiffness returned; with `None` the law is the one without, bit for bit.
     #[allow(clippy::too_many_arguments)]
     pub(super) fn contact_law<const PARTIALS: bool>(
         &self,
@@ -141,6 +157,8 @@ impl Rover {
         v_n: f64,
         stiffness: Option<f64>,
         rut_m: f64,
+        memory: Option<(f64, f64, f64)>,
+        dig: Option<f64>,
     ) -> (ContactWrench, WrenchPartials, f64) {
         let eps = self.config.slip_velocity_epsilon_m_s;
         let r = self.config.wheel.radius_m;
@@ -159,7 +177,7 @@ impl Rover {
         // In a rut, below its depth, the forces are those at the rut's depth (then scaled along
         // the reload line); its compaction resistance is credited to the drawbar pull.
         let rut = if rut_m > 0.0 {
-            Some(Rut::new(model, rut_m))
+            Some(Rut::new(model, rut_m, dig))
         } else {
             None
         };
@@ -169,7 +187,10 @@ impl Rover {
         // Each Wong–Reece evaluation as (W, DP, T) and its (∂/∂z, ∂/∂λ) pairs.
         let eval = |slip: f64| {
             if PARTIALS {
-                let (f, p) = model.forces_and_partials_unchecked(z_eval, slip);
+                let (f, p) = match dig {
+                    Some(dig) => model.forces_digging_unchecked::<true>(z_eval, slip, dig),
+                    None => model.forces_and_partials_unchecked(z_eval, slip),
+                };
                 (
                     [
                         f.normal_force_n,
@@ -184,7 +205,10 @@ impl Rover {
                     f.entry_angle_rad,
                 )
             } else {
-                let f = model.forces_unchecked(z_eval, slip);
+                let f = match dig {
+                    Some(dig) => model.forces_digging_unchecked::<false>(z_eval, slip, dig).0,
+                    None => model.forces_unchecked(z_eval, slip),
+                };
                 (
                     [
                         f.normal_force_n,
@@ -254,6 +278,38 @@ impl Rover {
                 wrench[q] *= s;
             }
         }
+        let mut elastic = false;
+        if let Some((load, plastic, rebound)) = memory {
+            // The memory's reload line W_e = W_p max(0, 1 + (z − z_p)/δ), where it is below the
+            // load: W = W_e, and DP, T scale by W_e/W (quotient rule for their partials). (A
+            // wheel above its hole's floor, W_e = 0, carries nothing however little the virgin
+            // soil would. Beyond z = r the line is taken at r, where the wall extension below
+            // continues it.)
+            let line = load * (1.0 + (z.min(r) - plastic) / rebound);
+            if line < wrench[0] {
+                elastic = true;
+                reload_stiffness = Some(load / rebound);
+                if line > 0.0 {
+                    let w0 = wrench[0];
+                    let ratio = line / w0;
+                    let dw0 = d[0];
+                    let dline = [if z < r { load / rebound } else { 0.0 }, 0.0, 0.0];
+                    for q in 1..3 {
+                        for x in 0..3 {
+                            d[q][x] = ratio * d[q][x]
+                                + wrench[q] * (dline[x] * w0 - line * dw0[x]) / (w0 * w0);
+                        }
+                        wrench[q] *= ratio;
+                    }
+                    d[0] = dline;
+                    wrench[0] = line;
+                } else {
+                    wrench = [0.0; 3];
+                    d = [[0.0; 3]; 3];
+                }
+            }
+        }
+        let yield_n = (!in_rut && !elastic).then_some(wrench[0].max(0.0));
         let stiffness = stiffness.unwrap_or_else(|| {
             reload_stiffness.unwrap_or_else(|| model.zero_slip_stiffness(z_eval))
         });
@@ -269,7 +325,7 @@ impl Rover {
         let damping = 2.0 * self.config.contact_damping_ratio * (stiffness.max(0.0) * m_eff).sqrt();
         // A wheel above the reload line of its rut does not touch the rut's floor: no force, and
         // no damping either (the damping acts on the soil the wheel is pressing).
-        let normal = if in_rut && w <= 0.0 {
+        let normal = if (in_rut || elastic) && w <= 0.0 {
             0.0
         } else {
             (w - damping * v_n).max(0.0)
@@ -304,6 +360,8 @@ impl Rover {
             unloading,
             damping_ns_m: damping,
             in_rut: on_reload_line,
+            elastic,
+            yield_n,
         };
         (wrench, partials, stiffness)
     }
@@ -343,6 +401,8 @@ impl Rover {
             unloading: false,
             damping_ns_m: damping,
             in_rut: false,
+            elastic: false,
+            yield_n: None,
         };
         let mut partials = WrenchPartials::default();
         let mut dvn = (0.0, 0.0);
@@ -494,13 +554,41 @@ impl Rover {
                     .ruts
                     .as_ref()
                     .map_or(0.0, |ruts| ruts.rut_under(contact.point_w[0], r));
+                // Slip-sinkage: the wheel's digging slip sets the exponent of its contacts, and
+                // its soil memory bounds the deepest one's load.
+                let soil_memory = self
+                    .memory
+                    .as_ref()
+                    .filter(|_| model.soil().slip_sinkage_exponent > 0.0)
+                    .map(|m| m[i]);
+                let dig = soil_memory.map(|m| m.digging_slip);
+                let memory = soil_memory
+                    .filter(|_| k == 0)
+                    .and_then(|m| m.reload_line(r, contact.point_w[0]));
                 let (w, dw, stiffness) = if jac.is_some() {
-                    self.contact_law::<true>(model, z, v_t, rim, v_n, known, rut)
+                    self.contact_law::<true>(model, z, v_t, rim, v_n, known, rut, memory, dig)
                 } else {
-                    self.contact_law::<false>(model, z, v_t, rim, v_n, known, rut)
+                    self.contact_law::<false>(model, z, v_t, rim, v_n, known, rut, memory, dig)
                 };
                 stiffnesses[i][k] = stiffness;
                 key.in_rut[i][k] = w.in_rut;
+                if k == 0 {
+                    key.elastic[i] = w.elastic;
+                }
+                if let (0, Some(_)) = (k, soil_memory) {
+                    // Where the soil yielded, the reload line it leaves (its rebound depth taken
+                    // at the virgin exponent: see docs/physics.md, “Slip-sinkage”).
+                    let zc = z.min(r);
+                    marks.soil[i] = Some(SoilMark {
+                        x_m: contact.point_w[0],
+                        sinkage_m: zc,
+                        slip: w.slip,
+                        speed_m_s: rim.abs(),
+                        yielded: w
+                            .yield_n
+                            .map(|load| (load, rebound_depth_m(model, zc, None))),
+                    });
+                }
                 marks.contacts[i][k] = (contact.point_w[0], z);
                 key.soils[i][k] = contact.soil_index;
                 key.normal_x[i][k] = n.x;

@@ -43,7 +43,13 @@ impl Rover {
             Err(StepFailure::Amplified) => None,
         };
         self.split_steps += 1;
-        let (state, outputs, jacobian, ruts) = (self.state, self.outputs, self.jacobian, self.ruts);
+        let (state, outputs, jacobian, ruts, memory) = (
+            self.state,
+            self.outputs,
+            self.jacobian,
+            self.ruts,
+            self.memory,
+        );
         match self.split_step(u, h, 1) {
             Ok(()) => {
                 // The halves' times summed, exactly.
@@ -51,8 +57,13 @@ impl Rover {
                 Ok(())
             }
             Err(e) => {
-                (self.state, self.outputs, self.jacobian, self.ruts) =
-                    (state, outputs, jacobian, ruts);
+                (
+                    self.state,
+                    self.outputs,
+                    self.jacobian,
+                    self.ruts,
+                    self.memory,
+                ) = (state, outputs, jacobian, ruts, memory);
                 Err(error.unwrap_or(e))
             }
         }
@@ -247,6 +258,12 @@ impl Rover {
             // hand; the lag of one step's travel is inside the window's margin ahead).
             ruts.follow(kin.axles[0].pos_w.x, r);
             ruts.record(&marks, &back, r);
+        }
+        if let Some(memory) = self.memory.as_mut() {
+            // What each wheel's deepest soil contact did in the step.
+            for (m, mark) in memory.iter_mut().zip(marks.soil) {
+                m.update(mark, h, r);
+            }
         }
         Ok(())
     }

@@ -83,6 +83,7 @@ mod config;
 mod contact;
 mod integrator;
 mod kinematics;
+mod memory;
 mod placement;
 mod ruts;
 mod state;
@@ -91,10 +92,11 @@ mod tests;
 
 pub(crate) use config::static_sinkage;
 pub use config::{
-    JACOBIAN_INTERVAL_DEFAULT, MAX_SOIL_SPIN_CHANGE_RAD_S, MAX_STEP_PER_MOTOR_TIME_CONSTANT,
-    RoverConfig,
+    JACOBIAN_INTERVAL_DEFAULT, MAX_DIGGING_SINKAGE_RATIO, MAX_SOIL_SPIN_CHANGE_RAD_S,
+    MAX_STEP_PER_MOTOR_TIME_CONSTANT, RoverConfig,
 };
 use kinematics::Geometry;
+pub use memory::{SoilMemories, SoilMemory};
 pub use ruts::{RUT_CELL_M, RUT_CELLS, RUT_LOOKAHEAD_M, RutTrail, max_rut_wheelbase_m};
 use state::JacobianCache;
 pub use state::{Energy, Pose, RoverOutputs, RoverSnapshot, RoverState, WheelOutput};
@@ -135,6 +137,8 @@ pub struct Rover {
     jacobian: Option<JacobianCache>,
     /// The ruts along the track, with [`RoverConfig::ruts`].
     ruts: Option<RutTrail>,
+    /// The soil's memory under each wheel, with slip-sinkage on any soil ([`Rover::memory`]).
+    memory: Option<SoilMemories>,
     /// Physics steps the step control has split since the rover was built (a diagnostic, not
     /// part of the state; see [`Self::step`]).
     split_steps: u64,
@@ -164,26 +168,6 @@ impl Rover {
     /// Builds a rover on `terrain`, placed at rest with its rocker pivot at x = `x0_m`.
     pub fn new(config: RoverConfig, terrain: Arc<Terrain>, x0_m: f64) -> Result<Self> {
         config.validate("rover")?;
-        // Slip-sinkage is a single-wheel law for now (docs/physics.md, “Slip-sinkage”).
-        if let Some(i) = terrain
-            .soils()
-            .iter()
-            .position(|s| s.slip_sinkage_exponent != 0.0)
-        {
-            let path = match i {
-                0 => "terrain.soil.slip_sinkage_exponent".to_string(),
-                i => format!("terrain.patches[{}].soil.slip_sinkage_exponent", i - 1),
-            };
-            return Err(CoreError::config(
-                path,
-                format!(
-                    "{}: slip-sinkage is a single-wheel law for now (bekker.terramechanics); the \
-                     rover does not take it (docs/physics.md, \"Slip-sinkage\"), so its soils \
-                     must have 0",
-                    terrain.soils()[i].slip_sinkage_exponent
-                ),
-            ));
-        }
         let models = terrain
             .soils()
             .iter()
@@ -199,6 +183,13 @@ impl Rover {
         }
         let load = config.side_mass_kg() * config.gravity_m_s2 / NUM_WHEELS as f64;
         let static_sinkage_m = static_sinkage(&models[0], load)?;
+        for (i, model) in models.iter().enumerate() {
+            let path = match i {
+                0 => "terrain.soil.slip_sinkage_exponent".to_string(),
+                i => format!("terrain.patches[{}].soil.slip_sinkage_exponent", i - 1),
+            };
+            config::check_digging_sinkage(model, load, &path)?;
+        }
         let mut rover = Self {
             geometry: Geometry::new(&config),
             config,
@@ -210,6 +201,7 @@ impl Rover {
             static_sinkage_m,
             jacobian: None,
             ruts: None,
+            memory: None,
             split_steps: 0,
         };
         rover.reset(x0_m)?;
@@ -252,6 +244,20 @@ impl Rover {
     /// The ruts along the track (with [`RoverConfig::ruts`], else `None`).
     pub fn ruts(&self) -> Option<&RutTrail> {
         self.ruts.as_ref()
+    }
+
+    /// The soil's memory under each wheel (slip-sinkage: where it last yielded, see
+    /// docs/physics.md, “Slip-sinkage”), present when a soil of the terrain has
+    /// [`crate::physics::soil::SoilParams::slip_sinkage_exponent`] > 0.
+    pub fn memory(&self) -> Option<&SoilMemories> {
+        self.memory.as_ref()
+    }
+
+    /// Whether the rover keeps a soil memory: some soil of its terrain has slip-sinkage.
+    fn has_memory(&self) -> bool {
+        self.models
+            .iter()
+            .any(|m| m.soil().slip_sinkage_exponent > 0.0)
     }
 
     /// Static sinkage used to place the rover, m.

@@ -4,7 +4,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::state::{Pose, RoverState};
-use super::{NUM_WHEELS, Rover, RutTrail};
+use super::{NUM_WHEELS, Rover, RutTrail, SoilMemories};
 use crate::error::{CoreError, Result};
 use crate::physics::terrain::{MAX_CONTACTS, WheelContact};
 
@@ -82,6 +82,8 @@ impl Rover {
             trail
         });
         self.mark_ruts();
+        // And the soil under the wheels has no memory of being pressed (slip-sinkage).
+        self.memory = self.has_memory().then(SoilMemories::default);
         self.outputs = self.evaluate_outputs();
         Ok(())
     }

@@ -42,6 +42,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::NUM_WHEELS;
+use super::memory::SoilMark;
 use crate::error::{CoreError, Result};
 use crate::physics::terrain::{COORDINATE_LIMIT_M, MAX_CONTACTS};
 
@@ -70,11 +71,14 @@ pub fn max_rut_wheelbase_m(r_m: f64) -> f64 {
 }
 
 /// Where each soil contact of an evaluation was: (contact point x, penetration) per wheel and
-/// contact, the first `counts[wheel]` of them; what the step records in the ruts.
+/// contact, the first `counts[wheel]` of them; what the step records in the ruts. Also each
+/// wheel's deepest contact on a soil with slip-sinkage, what the step records in the soil's
+/// memory ([`super::memory`]).
 #[derive(Debug, Clone, Copy, Default)]
 pub(super) struct RutMarks {
     pub(super) contacts: [[(f64, f64); MAX_CONTACTS]; NUM_WHEELS],
     pub(super) counts: [usize; NUM_WHEELS],
+    pub(super) soil: [Option<SoilMark>; NUM_WHEELS],
 }
 
 /// ⌊x⌋ as an integer, for |x| well inside the i64 range (coordinates are bounded by

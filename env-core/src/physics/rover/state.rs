@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Mat7, NUM_DOF, NUM_WHEELS, Rover, RutTrail};
+use super::{Mat7, NUM_DOF, NUM_WHEELS, Rover, RutTrail, SoilMemories};
 use crate::error::{CoreError, Result};
 use crate::physics::terrain::MAX_CONTACTS;
 
@@ -126,6 +126,9 @@ pub struct RoverSnapshot {
     /// The ruts along the track (with `rover.ruts`; absent without).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     ruts: Option<RutTrail>,
+    /// The soil's memory under each wheel (with slip-sinkage; absent without).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    memory: Option<SoilMemories>,
 }
 
 /// The stiff partials D, K and the contact stiffnesses of one evaluation, and their age.
@@ -162,6 +165,10 @@ pub(super) struct ContactKey {
     /// virgin soil's by one to two orders of magnitude).
     #[serde(default, skip_serializing_if = "all_false")]
     pub(super) in_rut: [[bool; MAX_CONTACTS]; NUM_WHEELS],
+    /// Which wheels' deepest contacts are on the elastic reload line of the soil's memory
+    /// (slip-sinkage; the same difference in stiffness).
+    #[serde(default, skip_serializing_if = "none_true")]
+    pub(super) elastic: [bool; NUM_WHEELS],
 }
 
 // Without rigid obstacles the state serialises as it did before they existed.
@@ -175,6 +182,10 @@ fn all_zero(value: &[usize; NUM_WHEELS]) -> bool {
 
 fn all_false(value: &[[bool; MAX_CONTACTS]; NUM_WHEELS]) -> bool {
     value.iter().flatten().all(|&v| !v)
+}
+
+fn none_true(value: &[bool; NUM_WHEELS]) -> bool {
+    value.iter().all(|&v| !v)
 }
 
 fn all_zero_f(value: &[[f64; MAX_CONTACTS]; NUM_WHEELS]) -> bool {
@@ -194,6 +205,7 @@ impl ContactKey {
             && self.rock_counts == other.rock_counts
             && self.rock_counts.iter().all(|&c| c == 0)
             && self.in_rut == other.in_rut
+            && self.elastic == other.elastic
             && (0..NUM_WHEELS).all(|i| {
                 (0..self.counts[i]).all(|k| {
                     (self.normal_x[i][k] - other.normal_x[i][k]).abs() <= Self::TILT_TOLERANCE
@@ -221,6 +233,8 @@ impl Rover {
         }
         self.state = state;
         self.jacobian = None;
+        // The wheels are somewhere else: the soil under them has not been pressed.
+        self.memory = self.has_memory().then(SoilMemories::default);
         let (r, front_x) = (
             self.config.wheel.radius_m,
             self.axle_positions_at(&state.pose)[0][0],
@@ -240,6 +254,7 @@ impl Rover {
             brakes: self.brakes,
             jacobian: self.jacobian,
             ruts: self.ruts,
+            memory: self.memory,
         }
     }
 
@@ -251,6 +266,7 @@ impl Rover {
         self.brakes = snapshot.brakes;
         self.jacobian = snapshot.jacobian;
         self.ruts = snapshot.ruts;
+        self.memory = snapshot.memory;
     }
 
     /// Checks a snapshot from outside (a saved state) before [`Self::restore`]: every number
@@ -329,6 +345,23 @@ impl Rover {
                     self.config.ruts
                 ),
             ));
+        }
+        if snapshot.memory.is_some() != self.has_memory() {
+            return Err(CoreError::input(
+                "state",
+                format!(
+                    "the rover state {} soil memory, but this rover's soils {} slip-sinkage",
+                    if snapshot.memory.is_some() {
+                        "holds a"
+                    } else {
+                        "holds no"
+                    },
+                    if self.has_memory() { "have" } else { "have no" }
+                ),
+            ));
+        }
+        for (i, m) in snapshot.memory.iter().flatten().enumerate() {
+            m.check(i, self.config.wheel.radius_m)?;
         }
         if let Some(ruts) = &snapshot.ruts {
             let front_x = self.axle_positions_at(&snapshot.state.pose)[0][0];

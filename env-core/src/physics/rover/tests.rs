@@ -138,39 +138,72 @@ fn assert_central_difference(
 
 /// The contact law's analytic partials in z, v_t and r ω against central differences of the
 /// law itself (damping coefficient fixed), in each of its regimes, away from their kinks: on
-/// virgin soil and in a rut (on its reload line, and beyond its depth with the compaction credit).
+/// virgin soil, in a rut (on its reload line, and beyond its depth with the compaction credit),
+/// and with slip-sinkage on the elastic line of the soil's memory and below it at the yield.
 #[test]
 fn contact_partials_match_central_differences() {
     let rover = rover_on(r#"{"profile": {"family": "flat"}}"#);
     let model = &rover.models[0];
+    // The same soil with slip-sinkage n₁ = 0.78 (docs/validation.md, "Slip-sinkage").
+    let sunk =
+        rover_on(r#"{"profile": {"family": "flat"}, "soil": {"slip_sinkage_exponent": 0.78}}"#);
+    let sinking = &sunk.models[0];
     let r = rover.config.wheel.radius_m;
     let eps = rover.config.slip_velocity_epsilon_m_s;
     let k = model.zero_slip_stiffness(0.01);
+    // A memory of soil that yielded 10.1 mm deep under 5 N: its reload line is 0.21 mm deep, so
+    // at 10 mm it carries about half that, below the yield at any slip; under 2 kN it is far
+    // above the yield, which then holds.
+    let rebound = super::memory::rebound_depth_m(sinking, 0.0101, None);
+    let (light, heavy) = (
+        Some((5.0, 0.0101, rebound)),
+        Some((2000.0, 0.0101, rebound)),
+    );
+    // A hole a tenth of its rebound depth deeper than r: a wheel pressed into a wall on the
+    // memory's line, where the wall extension continues it.
+    let wall_rebound = super::memory::rebound_depth_m(sinking, r, None);
+    let wall = Some((5.0, r + 0.1 * wall_rebound, wall_rebound));
     // The reload line of a rut 8 mm deep is δ = p(d)/k_e deep: states halfway along it.
     let rut = 0.008;
     let on_reload = rut - 0.5 * rut * (1400.0 / 0.15 + 820_000.0) / 4e7;
-    // (z, v_t, r ω, v_n, rut depth)
+    // (z, v_t, r ω, v_n, rut depth, slip-sinkage, memory)
     let states = [
-        (0.010, 0.05, 0.07, 0.0, 0.0),         // driving
-        (0.010, 0.05, 0.03, 0.0, 0.0),         // braking
-        (0.010, 0.0004, 0.0002, 0.0, 0.0),     // inside the blend, at rest
-        (0.010, -0.0003, 0.03, 0.0, 0.0),      // inside the blend, spinning
-        (0.010, -0.05, -0.06, 0.0, 0.0),       // backwards
-        (0.012, 0.05, 0.07, 0.004, 0.0),       // lifting off: unloading
-        (1.05 * r, 0.05, 0.07, -0.001, 0.0),   // beyond z = r (a wall)
-        (0.008, 0.02, -0.01, 0.0, 0.0),        // spinning against the motion (slip clamped)
-        (on_reload, 0.05, 0.07, 0.0, rut),     // in a rut, reloading, driving
-        (on_reload, 0.0004, 0.0002, 0.0, rut), // in a rut, inside the blend
-        (on_reload, -0.05, -0.06, 0.0, rut),   // in a rut, backwards
-        (on_reload, 0.05, 0.07, 0.001, rut),   // in a rut, lifting off
-        (0.010, 0.05, 0.07, 0.0, 0.006),       // deeper than the rut: virgin, with the credit
-        (0.010, 0.0004, 0.0002, 0.0, 0.006),   // the same inside the blend
+        (0.010, 0.05, 0.07, 0.0, 0.0, false, None),     // driving
+        (0.010, 0.05, 0.03, 0.0, 0.0, false, None),     // braking
+        (0.010, 0.0004, 0.0002, 0.0, 0.0, false, None), // inside the blend, at rest
+        (0.010, -0.0003, 0.03, 0.0, 0.0, false, None),  // inside the blend, spinning
+        (0.010, -0.05, -0.06, 0.0, 0.0, false, None),   // backwards
+        (0.012, 0.05, 0.07, 0.004, 0.0, false, None),   // lifting off: unloading
+        (1.05 * r, 0.05, 0.07, -0.001, 0.0, false, None), // beyond z = r (a wall)
+        (0.008, 0.02, -0.01, 0.0, 0.0, false, None),    // spinning against the motion (clamped)
+        (on_reload, 0.05, 0.07, 0.0, rut, false, None), // in a rut, reloading, driving
+        (on_reload, 0.0004, 0.0002, 0.0, rut, false, None), // in a rut, inside the blend
+        (on_reload, -0.05, -0.06, 0.0, rut, false, None), // in a rut, backwards
+        (on_reload, 0.05, 0.07, 0.001, rut, false, None), // in a rut, lifting off
+        (0.010, 0.05, 0.07, 0.0, 0.006, false, None),   // deeper than the rut: virgin, credit
+        (0.010, 0.0004, 0.0002, 0.0, 0.006, false, None), // the same inside the blend
+        (0.010, 0.05, 0.07, 0.0, 0.0, true, None),      // slip-sinkage, driving
+        (0.010, -0.05, -0.06, 0.0, 0.0, true, None),    // slip-sinkage, backwards
+        (0.010, 0.0004, 0.0002, 0.0, 0.0, true, None),  // slip-sinkage, inside the blend
+        (0.010, 0.05, 0.07, 0.0, 0.0, true, light),     // on the memory's reload line, driving
+        (0.010, 0.0004, 0.0002, 0.0, 0.0, true, light), // the same inside the blend
+        (0.010, -0.05, -0.06, 0.0, 0.0, true, light),   // the same backwards
+        (0.010, 0.05, 0.07, 0.001, 0.0, true, light),   // the same lifting off
+        (0.010, 0.05, 0.07, 0.0, 0.0, true, heavy),     // under the memory's line: at the yield
+        (on_reload, 0.05, 0.07, 0.0, rut, true, light), // in a rut and on the memory's line
+        (1.05 * r, 0.05, 0.07, -0.001, 0.0, true, wall), // on the memory's line beyond z = r
     ];
-    for (n, &(z, vt, rim, vn, d)) in states.iter().enumerate() {
-        let (w, p, _) = rover.contact_law::<true>(model, z, vt, rim, vn, Some(k), d);
+    for (n, &(z, vt, rim, vn, d, sinks, memory)) in states.iter().enumerate() {
+        let model = if sinks { sinking } else { model };
+        // With a memory, the rover's law: the exponent at a digging slip held fixed; without,
+        // the instantaneous slip's (with its ∂n/∂λ).
+        let dig = memory.map(|_| 0.5);
+        let (w, p, _) = rover.contact_law::<true>(model, z, vt, rim, vn, Some(k), d, memory, dig);
         assert_eq!(w.in_rut, z < d, "state {n}");
+        assert_eq!(w.elastic, memory.is_some_and(|m| m.0 == 5.0), "state {n}");
         let at = |z: f64, vt: f64, rim: f64| {
-            let (w, _, _) = rover.contact_law::<false>(model, z, vt, rim, vn, Some(k), d);
+            let (w, _, _) =
+                rover.contact_law::<false>(model, z, vt, rim, vn, Some(k), d, memory, dig);
             [w.normal_n, w.tangential_n, w.torque_nm / r]
         };
         let size = w.normal_n.abs() + w.tangential_n.abs() + w.torque_nm.abs() / r;
@@ -312,7 +345,7 @@ fn the_rut_law_reloads_and_credits_the_compaction() {
     let k = model.zero_slip_stiffness(0.01);
     let law = |z: f64, vt: f64, rim: f64, d: f64| {
         rover
-            .contact_law::<false>(model, z, vt, rim, 0.0, Some(k), d)
+            .contact_law::<false>(model, z, vt, rim, 0.0, Some(k), d, None, None)
             .0
     };
     let d = 0.008;
@@ -347,7 +380,17 @@ fn the_rut_law_reloads_and_credits_the_compaction() {
     }
     // Without a known stiffness the reload line's slope is the one returned (and damped with):
     // the analytic ∂N/∂z there.
-    let (w, p, k) = rover.contact_law::<true>(model, d - 0.5 * rebound, 0.05, 0.07, 0.0, None, d);
+    let (w, p, k) = rover.contact_law::<true>(
+        model,
+        d - 0.5 * rebound,
+        0.05,
+        0.07,
+        0.0,
+        None,
+        d,
+        None,
+        None,
+    );
     assert!(w.in_rut);
     assert!((k - p.normal[0]).abs() < 1e-9 * k, "{k} vs {}", p.normal[0]);
     assert!(
@@ -361,4 +404,68 @@ fn the_rut_law_reloads_and_credits_the_compaction() {
         let ratio = bekker / model.zero_slip_resistance(depth);
         assert!((1.29..1.53).contains(&ratio), "{depth}: {ratio}");
     }
+}
+
+/// The soil's memory under a wheel (slip-sinkage, docs/physics.md “Slip-sinkage”): its elastic
+/// reload line W_p max(0, 1 + (z − z_p)/δ) bounds the load, continuous with the yield where they
+/// meet; DP and T scale with the load; a memory whose line is above the yield changes nothing,
+/// bit for bit.
+#[test]
+fn the_soil_memory_bounds_the_load_by_its_reload_line() {
+    let rover =
+        rover_on(r#"{"profile": {"family": "flat"}, "soil": {"slip_sinkage_exponent": 0.78}}"#);
+    let model = &rover.models[0];
+    let k = model.zero_slip_stiffness(0.01);
+    let law = |z: f64, memory: Option<(f64, f64, f64)>| {
+        rover
+            .contact_law::<false>(model, z, 0.05, 0.1, 0.0, Some(k), 0.0, memory, None)
+            .0
+    };
+    // Slip 0.5: the yield at 20 mm, and a memory of yielding there under that load.
+    let yielded = law(0.02, None);
+    assert!(yielded.yield_n.is_some() && !yielded.elastic);
+    let w_p = yielded.normal_n;
+    let rebound = super::memory::rebound_depth_m(model, 0.02, None);
+    // δ = (k_c/b + k_φ) z_p / k_e for n = 1 (lunar-nominal): 0.41 mm at 20 mm.
+    assert!((rebound - (1400.0 / 0.15 + 820_000.0) * 0.02 / 4e7).abs() < 1e-15);
+    let memory = Some((w_p, 0.02, rebound));
+    // At z_p the line meets the yield: no step in the load.
+    let at = law(0.02, memory);
+    assert!((at.normal_n - w_p).abs() < 1e-9 * w_p);
+    // Half a rebound depth above it the line carries half the load, and DP and T scale with it.
+    let half = law(0.02 - 0.5 * rebound, memory);
+    let virgin = law(0.02 - 0.5 * rebound, None);
+    assert!(half.elastic && half.yield_n.is_none());
+    assert!(
+        (half.normal_n - 0.5 * w_p).abs() < 1e-9 * w_p,
+        "{}",
+        half.normal_n
+    );
+    let ratio = half.normal_n / virgin.normal_n;
+    assert!((half.tangential_n - ratio * virgin.tangential_n).abs() < 1e-9);
+    assert!((half.torque_nm - ratio * virgin.torque_nm).abs() < 1e-9);
+    // A rebound depth above it the wheel is off the soil.
+    assert_eq!(law(0.02 - 1.001 * rebound, memory).normal_n, 0.0);
+    // Deeper than z_p the yield is below the line: the law without memory, bit for bit.
+    let deeper = law(0.021, memory);
+    let plain = law(0.021, None);
+    assert!(!deeper.elastic);
+    assert_eq!(
+        (deeper.normal_n, deeper.tangential_n, deeper.torque_nm),
+        (plain.normal_n, plain.tangential_n, plain.torque_nm)
+    );
+    // The slip drops to 0 at the dug depth: the yield there is the virgin soil's at n = 1,
+    // several times the load, but the memory holds the wheel at its load.
+    let no_memory = rover
+        .contact_law::<false>(model, 0.02, 0.05, 0.05, 0.0, Some(k), 0.0, None, None)
+        .0;
+    let held = rover
+        .contact_law::<false>(model, 0.02, 0.05, 0.05, 0.0, Some(k), 0.0, memory, None)
+        .0;
+    assert!(
+        no_memory.normal_n > 3.0 * w_p,
+        "{} vs {w_p}",
+        no_memory.normal_n
+    );
+    assert!((held.normal_n - w_p).abs() < 1e-9 * w_p);
 }

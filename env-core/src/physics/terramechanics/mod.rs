@@ -207,7 +207,7 @@ impl WongReece {
     /// construction. Sinkage is clamped to [0, r] and slip to [−1, 1]; NaN inputs give NaN
     /// outputs. Allocates nothing. See [`Self::forces_and_partials_unchecked`] for the method.
     pub fn forces_unchecked(&self, sinkage_m: f64, slip: f64) -> ContactForces {
-        self.evaluate::<false>(sinkage_m, slip).0
+        self.evaluate::<false>(sinkage_m, slip, None).0
     }
 
     /// The forces of [`Self::forces_unchecked`] and their partial derivatives with respect to the
@@ -229,7 +229,21 @@ impl WongReece {
         sinkage_m: f64,
         slip: f64,
     ) -> (ContactForces, ForcePartials) {
-        self.evaluate::<true>(sinkage_m, slip)
+        self.evaluate::<true>(sinkage_m, slip, None)
+    }
+
+    /// [`Self::forces_and_partials_unchecked`] (or, without `PARTIALS`, the forces alone, the
+    /// partials zero) with slip-sinkage's exponent taken at the slip `dig`, held fixed, rather
+    /// than at `slip` (n = n + n₁ |dig|, no ∂/∂λ through it): the rover's law, whose digging
+    /// slip is a state that follows the slip as the rim turns ([`crate::physics::rover`]).
+    /// Without slip-sinkage (n₁ = 0) the same bits as the others.
+    pub fn forces_digging_unchecked<const PARTIALS: bool>(
+        &self,
+        sinkage_m: f64,
+        slip: f64,
+        dig: f64,
+    ) -> (ContactForces, ForcePartials) {
+        self.evaluate::<PARTIALS>(sinkage_m, slip, Some(dig))
     }
 
     /// Normal and shear stress (σ, τ) in Pa at angle θ (rad) for sinkage z (m) and slip λ, for

@@ -107,24 +107,30 @@ pub(super) mod simd {
     use super::{ContactForces, ForcePartials, Isa, WongReece};
 
     #[target_feature(enable = "avx2")]
-    fn avx2<const P: bool>(m: &WongReece, z: f64, slip: f64) -> (ContactForces, ForcePartials) {
-        m.evaluate_inline::<P>(z, slip)
-    }
-
-    #[inline]
-    pub(in crate::physics::terramechanics) fn evaluate_avx2<const P: bool>(
+    fn avx2<const P: bool, const DIG: bool>(
         m: &WongReece,
         z: f64,
         slip: f64,
+        dig: f64,
+    ) -> (ContactForces, ForcePartials) {
+        m.evaluate_inline::<P, DIG>(z, slip, dig)
+    }
+
+    #[inline]
+    pub(in crate::physics::terramechanics) fn evaluate_avx2<const P: bool, const DIG: bool>(
+        m: &WongReece,
+        z: f64,
+        slip: f64,
+        dig: f64,
     ) -> (ContactForces, ForcePartials) {
         debug_assert_eq!(m.isa, Isa::Avx2);
         // `m.isa` is `Avx2` only when the CPU reported AVX2 (`Isa::detect`); the check is repeated
         // here (a cached atomic load) so that this function is sound on its own.
         if !std::arch::is_x86_feature_detected!("avx2") {
-            return m.evaluate_inline::<P>(z, slip);
+            return m.evaluate_inline::<P, DIG>(z, slip, dig);
         }
         // SAFETY: the CPU has AVX2 (checked just above).
-        unsafe { avx2::<P>(m, z, slip) }
+        unsafe { avx2::<P, DIG>(m, z, slip, dig) }
     }
 }
 
@@ -134,36 +140,54 @@ pub(super) const LANES: usize = 8;
 impl WongReece {
     /// The quadrature pass, compiled for the widest vector instructions the CPU has (checked once,
     /// at construction). Every variant gives the same bits (see [`crate::physics::fastmath`]).
+    /// With slip-sinkage the sinkage exponent is the one at the slip `dig` if given (held fixed:
+    /// no ∂/∂λ through it), else at `slip`.
     #[inline]
     pub(super) fn evaluate<const PARTIALS: bool>(
         &self,
         sinkage_m: f64,
         slip: f64,
+        dig: Option<f64>,
+    ) -> (ContactForces, ForcePartials) {
+        // Two monomorphisations, so that the pass without a digging slip is the one it was.
+        match dig {
+            None => self.evaluate_isa::<PARTIALS, false>(sinkage_m, slip, 0.0),
+            Some(dig) => self.evaluate_isa::<PARTIALS, true>(sinkage_m, slip, dig),
+        }
+    }
+
+    #[inline]
+    fn evaluate_isa<const PARTIALS: bool, const DIG: bool>(
+        &self,
+        sinkage_m: f64,
+        slip: f64,
+        dig: f64,
     ) -> (ContactForces, ForcePartials) {
         #[cfg(target_arch = "x86_64")]
         match self.isa {
-            Isa::Avx2 => return simd::evaluate_avx2::<PARTIALS>(self, sinkage_m, slip),
+            Isa::Avx2 => return simd::evaluate_avx2::<PARTIALS, DIG>(self, sinkage_m, slip, dig),
             Isa::Baseline => {}
         }
-        self.evaluate_inline::<PARTIALS>(sinkage_m, slip)
+        self.evaluate_inline::<PARTIALS, DIG>(sinkage_m, slip, dig)
     }
 
     /// The quadrature pass: forces, and their partials if `PARTIALS`.
     #[inline(always)]
-    pub(super) fn evaluate_inline<const PARTIALS: bool>(
+    pub(super) fn evaluate_inline<const PARTIALS: bool, const DIG: bool>(
         &self,
         sinkage_m: f64,
         slip: f64,
+        dig: f64,
     ) -> (ContactForces, ForcePartials) {
-        // Slip-sinkage away from zero slip is a third variant: its exponent's ∂/∂λ costs a
-        // logarithm per node, which the others must not pay. (At zero slip, or without it, the
-        // exponent is the soil's n.)
-        if self.soil.slip_sinkage_exponent != 0.0 && slip != 0.0 {
-            self.evaluate_with::<PARTIALS, false, true>(sinkage_m, slip)
-        } else if self.soil.sinkage_exponent == 1.0 {
-            self.evaluate_with::<PARTIALS, true, false>(sinkage_m, slip)
+        // The exponent's own ∂/∂λ (slip-sinkage at the instantaneous slip) is a third variant:
+        // it costs a logarithm per node, which the others must not pay.
+        let exponent_slip = !DIG && self.soil.slip_sinkage_exponent != 0.0 && slip != 0.0;
+        if exponent_slip {
+            self.evaluate_with::<PARTIALS, false, DIG, true>(sinkage_m, slip, dig)
+        } else if self.exponent_at(if DIG { dig } else { slip }).0 == 1.0 {
+            self.evaluate_with::<PARTIALS, true, DIG, false>(sinkage_m, slip, dig)
         } else {
-            self.evaluate_with::<PARTIALS, false, false>(sinkage_m, slip)
+            self.evaluate_with::<PARTIALS, false, DIG, false>(sinkage_m, slip, dig)
         }
     }
 
@@ -171,11 +195,13 @@ impl WongReece {
     pub(super) fn evaluate_with<
         const PARTIALS: bool,
         const LINEAR: bool,
+        const DIG: bool,
         const EXPONENT_SLIP: bool,
     >(
         &self,
         sinkage_m: f64,
         slip: f64,
+        dig: f64,
     ) -> (ContactForces, ForcePartials) {
         let r = self.wheel.radius_m;
         let in_range = (0.0..=r).contains(&sinkage_m);
@@ -186,7 +212,7 @@ impl WongReece {
             // No penetration: no contact. (The peak-angle fraction is still reported as 0 rad.)
             return (ContactForces::default(), ForcePartials::default());
         }
-        let g = self.geometry(z, slip);
+        let g = self.geometry_at(z, slip, DIG.then_some(dig));
         let soil = &self.soil;
         // ∂/∂z and ∂/∂λ of the geometry ([0] = z, [1] = λ).
         let d_theta1_dz = if g.sin_theta1 > 0.0 {
@@ -427,8 +453,14 @@ impl WongReece {
         sqrt_grid_interpolate(table, s) * scale
     }
 
-    #[inline(always)]
     pub(super) fn geometry(&self, z: f64, slip: f64) -> ContactGeometry {
+        self.geometry_at(z, slip, None)
+    }
+
+    /// [`Self::geometry`] with the sinkage exponent at the slip `dig` if given (and then no
+    /// ∂n/∂λ), else at `slip`.
+    #[inline(always)]
+    pub(super) fn geometry_at(&self, z: f64, slip: f64, dig: Option<f64>) -> ContactGeometry {
         let r = self.wheel.radius_m;
         let cos_theta1 = 1.0 - z / r;
         let theta1 = cos_theta1.acos();
@@ -444,8 +476,11 @@ impl WongReece {
             (1.0 / 1e-12, 0.0)
         };
         let peak_share = self.soil.a0 + self.soil.a1 * slip;
-        let (exponent, exponent_dslip) = self.exponent_at(slip);
-        let stress_coefficient = if exponent == self.soil.sinkage_exponent {
+        let (exponent, exponent_dslip) = match dig {
+            Some(s) => (self.exponent_at(s).0, 0.0),
+            None => self.exponent_at(slip),
+        };
+        let stress_coefficient = if self.soil.slip_sinkage_exponent == 0.0 {
             self.stress_coefficient
         } else {
             self.modulus * r.powf(exponent)

@@ -80,10 +80,16 @@ fn every_instruction_set_gives_the_same_bits() {
         for i in 0..200 {
             let z = m.wheel.radius_m * (i as f64 + 0.5) / 200.0;
             let slip = -1.0 + 2.0 * ((i * 37) % 200) as f64 / 199.0;
+            let dig = ((i * 53) % 200) as f64 / 199.0;
             assert_eq!(
-                m.evaluate_inline::<true>(z, slip),
-                simd::evaluate_avx2::<true>(&m, z, slip),
-                "z {z}, slip {slip}, n1 {n1}"
+                m.evaluate_inline::<true, false>(z, slip, 0.0),
+                simd::evaluate_avx2::<true, false>(&m, z, slip, 0.0),
+                "z {z}, slip {slip}"
+            );
+            assert_eq!(
+                m.evaluate_inline::<true, true>(z, slip, dig),
+                simd::evaluate_avx2::<true, true>(&m, z, slip, dig),
+                "z {z}, slip {slip}, digging slip {dig}"
             );
         }
     }
