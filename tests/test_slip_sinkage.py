@@ -76,7 +76,10 @@ def test_a_soil_the_wheels_would_dig_into_beyond_half_their_radius_is_refused(
     # load digs at most r/2 at full slip (beyond it random torques diverge it).
     with pytest.raises(bekker.ConfigError, match=field + r".*half its radius"):
         RoverEnv("flat", terrain=terrain)
-    # The single-wheel law has no such bound: n1 = 1.0 sinks the wheel 85 mm at full slip.
+
+
+def test_the_single_wheel_law_has_no_depth_bound() -> None:
+    # n1 = 1.0, which the rover refuses, sinks the single wheel 85 mm at full slip.
     deep = tm.solve_sinkage(32.4, 1.0, soil={"slip_sinkage_exponent": 1.0})
     assert float(deep.sinkage_m) == pytest.approx(0.0855, abs=5e-4)
 
@@ -96,6 +99,12 @@ def test_the_single_wheel_law_reproduces_the_fit_to_the_smooth_wheel() -> None:
     z1 = float(tm.solve_sinkage(32.4, 1.0, soil=soil).sinkage_m)
     assert z1 / z0 == pytest.approx(6.32, abs=0.01)
     assert plain == pytest.approx(1.04, abs=0.01)
+    # The same fit on regolith-simulant (moduli within 3% of lunar-nominal's) is n1 = 0.79.
+    regolith = {"preset": "regolith-simulant", "slip_sinkage_exponent": 0.79}
+    ratio = float(tm.solve_sinkage(32.4, 0.6, soil=regolith).sinkage_m) / float(
+        tm.solve_sinkage(32.4, 0.0, soil=regolith).sinkage_m
+    )
+    assert ratio == pytest.approx(3.50, abs=0.03)
 
 
 def test_spinning_wheels_dig_in_on_the_paper_slope() -> None:

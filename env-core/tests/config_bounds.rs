@@ -82,14 +82,18 @@ fn a_non_physical_state_is_diverged_never_an_ending() {
         let mut rover = Rover::new(sc.rover, terrain, sc.start_x_m).unwrap();
         for k in 0..200 {
             let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
-            let before = *rover.state();
+            let before = rover.snapshot();
             match rover.step(&[5.0 * sign; NUM_WHEELS], dt) {
                 Ok(()) => assert!(
                     rover.state().pose.pitch_rad.abs() <= tip,
                     "{dt} s: tipped over at step {k} without a divergence being reported"
                 ),
                 Err(e) => {
-                    assert_eq!(*rover.state(), before, "the failing step changed the state");
+                    assert_eq!(
+                        rover.snapshot(),
+                        before,
+                        "the failing step changed the state"
+                    );
                     return (Some(e), rover);
                 }
             }

@@ -40,6 +40,8 @@ static GLOBAL: Counting = Counting;
 fn main() {
     stepping_the_rover_allocates_nothing();
     println!("test stepping_the_rover_allocates_nothing ... ok");
+    a_split_step_allocates_nothing();
+    println!("test a_split_step_allocates_nothing ... ok");
     a_vector_step_of_256_sub_envs_allocates_nothing();
     println!("test a_vector_step_of_256_sub_envs_allocates_nothing ... ok");
     async_send_and_recv_allocate_nothing();
@@ -123,6 +125,40 @@ fn stepping_the_rover_allocates_nothing() {
             assert!(rover.state().pose.x_m > 0.1, "it drove");
         }
     }
+}
+
+/// The step control's split steps allocate nothing either: on soil twenty times softer than
+/// `lunar-nominal` under random reversing torques (the case of `tests/rover.rs`'s
+/// `split_steps_hold_deep_contacts_under_reversing_torques`), where steps are split.
+fn a_split_step_allocates_nothing() {
+    use rand::{RngExt, SeedableRng};
+    let cfg: TerrainConfig = serde_json::from_str(
+        r#"{"profile": {"family": "flat"}, "soil": {"k_c": 70.0, "k_phi": 41000.0}}"#,
+    )
+    .unwrap();
+    let terrain = Arc::new(cfg.build(0).unwrap());
+    let mut split = 0;
+    for seed in 0..24 {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut rover = Rover::new(RoverConfig::default(), Arc::clone(&terrain), 0.0).unwrap();
+        let mut u = [0.0; 3];
+        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        for k in 0..4000 {
+            if k % 100 == 0 {
+                u = [0; 3].map(|_| rng.random_range(-5.0..=5.0));
+            }
+            rover.step(&u, 0.005).unwrap();
+        }
+        let after = ALLOCATIONS.load(Ordering::SeqCst);
+        assert_eq!(
+            after - before,
+            0,
+            "seed {seed}: {} allocations",
+            after - before
+        );
+        split += rover.split_steps();
+    }
+    assert!(split > 0, "no step was split");
 }
 
 fn a_vector_step_of_256_sub_envs_allocates_nothing() {

@@ -314,7 +314,7 @@ proptest! {
     /// into the ground (no tunnelling), every axle stays above the ground's surface minus r, and
     /// the bogie stays within a few degrees of its end stop; with ruts, with slip-sinkage
     /// (n₁ = 0.78), or both. (Before the step control, slip-sinkage with these reversing torques
-    /// failed this test within 24 cases; with it, 400 cases passed.)
+    /// failed this test within its 24 cases; with it, a one-off run of 400 cases passed.)
     #[test]
     fn random_terrains_and_torques_never_break_the_state(
         terrain_json in any_terrain(),
@@ -642,8 +642,8 @@ fn with_slip_sinkage_a_spinning_wheel_digs_in_and_stays_in_its_hole() {
     let wall = r#"{"family": "step", "start_m": 1.0, "height_m": 0.4, "face_angle_deg": 90.0,
         "rigid": true}"#;
     let sinks = r#"{"slip_sinkage_exponent": 0.78}"#;
-    let (plain, plain_slips, _) = dig_then_rest_wall(wall, "{}");
-    let (dug, slips, _) = dig_then_rest_wall(wall, sinks);
+    let (plain, plain_slips) = dig_then_rest_wall(wall, "{}");
+    let (dug, slips) = dig_then_rest_wall(wall, sinks);
     for s in [plain_slips, slips] {
         assert!(s[0] > 0.99 && s[1] > 0.99 && s[2] > 0.3, "slips {s:?}");
     }
@@ -677,15 +677,14 @@ fn with_slip_sinkage_a_spinning_wheel_digs_in_and_stays_in_its_hole() {
     }
 }
 
-/// Full stall torque against the wall for 40 s: each wheel's sinkage and slip, and the rear
-/// wheel's slip.
-fn dig_then_rest_wall(profile: &str, soil: &str) -> ([f64; 3], [f64; 3], f64) {
+/// Full stall torque against the wall for 40 s: each wheel's sinkage and slip.
+fn dig_then_rest_wall(profile: &str, soil: &str) -> ([f64; 3], [f64; 3]) {
     let t = terrain(&format!(r#"{{"profile": {profile}, "soil": {soil}}}"#));
     let cfg = RoverConfig::default();
     let mut rover = Rover::new(cfg, t, 0.0).unwrap();
     run(&mut rover, 40.0, DT, |_| [cfg.motor_torque_limit_nm; 3]);
     let w = rover.outputs().wheels;
-    (w.map(|w| w.sinkage_m), w.map(|w| w.slip), w[2].slip)
+    (w.map(|w| w.sinkage_m), w.map(|w| w.slip))
 }
 
 /// A snapshot with slip-sinkage's soil memory, through JSON and into a fresh rover, continues bit
@@ -748,8 +747,9 @@ fn split_steps_hold_deep_contacts_under_reversing_torques() {
 }
 
 /// On the shipped soils the step control never acts: under the same random reversing torques
-/// no step of `lunar-nominal` flat ground, a ditch or a slope is split, so those trajectories
-/// are the plain linearly implicit scheme's, bit for bit.
+/// no step of `lunar-nominal` flat ground, a ditch or a slope, of `regolith-simulant`, or of
+/// rough ground on the `rough` scenario's softest soil is split, so those trajectories are the
+/// plain linearly implicit scheme's, bit for bit.
 #[test]
 fn on_the_shipped_soils_no_step_is_split() {
     for json in [
@@ -758,6 +758,10 @@ fn on_the_shipped_soils_no_step_is_split() {
         r#"{"profile": {"family": "ditch", "start_m": 0.9, "depth_m": 0.1,
             "top_width_m": 0.6, "wall_angle_deg": 45.0}}"#,
         r#"{"profile": {"family": "flat"}, "soil": {"preset": "regolith-simulant"}}"#,
+        // The `rough` scenario's ground with its softest drawn soil (the low ends of its ranges).
+        r#"{"profile": {"family": "rough", "amplitude_m": 0.015, "wavelength_m": 0.5,
+            "rocks_per_m": 0.3, "rock_height_m": 0.05, "flat_start_m": 1.0, "length_m": 30.0},
+            "soil": {"cohesion_pa": 100.0, "friction_angle_deg": 30.0, "shear_modulus_m": 0.036}}"#,
     ] {
         let t = terrain(json);
         for seed in 0..4 {
@@ -774,6 +778,7 @@ fn on_the_shipped_soils_no_step_is_split() {
 #[test]
 fn with_slip_sinkage_random_reversing_torques_never_diverge() {
     let mut deepest: f64 = 0.0;
+    let mut split = 0;
     for profile in [
         r#"{"family": "flat"}"#,
         r#"{"family": "slope", "run_in_m": 0.8, "angle_deg": 15.0}"#,
@@ -787,6 +792,7 @@ fn with_slip_sinkage_random_reversing_torques_never_diverge() {
         ));
         for seed in 0..6 {
             let rover = random_torque_run(&t, seed, 20.0).unwrap_or_else(|e| panic!("{e}"));
+            split += rover.split_steps();
             let memory = rover.memory().unwrap();
             deepest = memory
                 .iter()
@@ -800,6 +806,8 @@ fn with_slip_sinkage_random_reversing_torques_never_diverge() {
         deepest > 3.0 * z0,
         "deepest hole {deepest} m, static {z0} m"
     );
+    // The step control held them: 25 steps of these runs were split (measured).
+    assert!(split > 0, "no step was split");
 }
 
 /// The rover takes slip-sinkage only where a wheel under its static load digs at most half its
@@ -832,4 +840,33 @@ fn slip_sinkage_deeper_than_half_the_radius_is_refused() {
             other => panic!("{json}: expected a config error, got {other:?}"),
         }
     }
+}
+
+/// A step whose split fails (100 ms steps, torques reversed at every step, on rough ground with
+/// ruts and slip-sinkage) is an error that leaves the whole snapshot as it was: the state, the
+/// ruts and the soil memory the halves had already moved are put back.
+#[test]
+fn a_failed_split_leaves_the_snapshot_unchanged() {
+    let t = terrain(
+        r#"{"profile": {"family": "rough", "amplitude_m": 0.02, "wavelength_m": 0.5,
+            "rocks_per_m": 1.0, "rock_height_m": 0.06, "flat_start_m": 0.8, "length_m": 10.0},
+            "soil": {"slip_sinkage_exponent": 0.78}}"#,
+    );
+    let cfg = RoverConfig {
+        ruts: true,
+        ..RoverConfig::default()
+    };
+    let mut rover = Rover::new(cfg, t, 0.0).unwrap();
+    let mut failed = None;
+    for k in 0..400 {
+        let sign = if k % 2 == 0 { 1.0 } else { -1.0 };
+        let before = rover.snapshot();
+        if let Err(e) = rover.step(&[5.0 * sign; NUM_WHEELS], 0.1) {
+            assert_eq!(rover.snapshot(), before, "step {k}: {e}");
+            failed = Some(e);
+            break;
+        }
+    }
+    let err = failed.expect("the 100 ms alternating run no longer diverges");
+    assert!(err.to_string().contains("diverged"), "{err}");
 }

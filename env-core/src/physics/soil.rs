@@ -332,8 +332,9 @@ pub struct SoilSpec {
     /// Slip-sinkage coefficient n₁ of the slip-dependent sinkage exponent n(λ) = n + n₁ |λ| (Ding
     /// et al. 2010), dimensionless. Default 0 (off). Allowed [0, 1.5], with n + n₁ ≤ 2.5, and in
     /// the rover only where a wheel under its static load digs at most half its radius at full
-    /// slip (docs/physics.md, “Slip-sinkage”). The value fitted to Ding et al.'s smooth-wheel test for the default wheel on `lunar-nominal`
-    /// is 0.78 (docs/validation.md, "Slip-sinkage").
+    /// slip (docs/physics.md, “Slip-sinkage”). The value fitted to Ding et al.'s smooth-wheel
+    /// test for the default wheel is 0.78 on `lunar-nominal` and 0.79 on `regolith-simulant`
+    /// (docs/validation.md, "Slip-sinkage").
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schemars(extend("default" = null))]
     pub slip_sinkage_exponent: Option<f64>,

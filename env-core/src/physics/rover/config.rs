@@ -171,9 +171,9 @@ pub const MAX_DIGGING_SINKAGE_RATIO: f64 = 0.5;
 /// [`MAX_DIGGING_SINKAGE_RATIO`] of its radius on virgin soil; else a config error naming `path`
 /// (the soil's `slip_sinkage_exponent`). Where the wheels dig deeper, the rover under random
 /// reversing torques diverges in a share of its episodes that grows with the depth (measured with
-/// `scripts/random_torques.py`'s runs before this bound existed: on `lunar-nominal`, n₁ = 0.78 digs to 63 mm = 0.42 r and no
-/// episode failed; n₁ = 1.0 digs to 85 mm = 0.57 r and up to 8% of the `rough` episodes
-/// diverged). Ding et al. (2010) measured up to 7 times the static sinkage at a slip of 0.6.
+/// `scripts/random_torques.py`'s runs before this bound existed: on `lunar-nominal`, n₁ = 0.78
+/// digs to 63 mm = 0.42 r and no episode failed; n₁ = 1.0 digs to 85 mm = 0.57 r and up to 8%
+/// of the `rough` episodes diverged). Ding et al. (2010) measured up to 7 times the static sinkage at a slip of 0.6.
 pub(crate) fn check_digging_sinkage(model: &WongReece, load_n: f64, path: &str) -> Result<()> {
     let n1 = model.soil().slip_sinkage_exponent;
     if n1 <= 0.0 {
@@ -181,22 +181,24 @@ pub(crate) fn check_digging_sinkage(model: &WongReece, load_n: f64, path: &str) 
     }
     let r = model.wheel().radius_m;
     let limit = MAX_DIGGING_SINKAGE_RATIO * r;
-    let depth = match model.solve_sinkage(load_n, 1.0) {
-        Ok(solution) => solution.sinkage_m,
-        Err(CoreError::LoadExceedsCapacity { .. }) => f64::INFINITY,
+    let sunk = match model.solve_sinkage(load_n, 1.0) {
+        Ok(solution) if solution.sinkage_m <= limit => return Ok(()),
+        Ok(solution) => format!("would dig to {:.1} mm", solution.sinkage_m * 1e3),
+        Err(CoreError::LoadExceedsCapacity { .. }) => {
+            "would sink without bound (the soil cannot carry it)".to_string()
+        }
         Err(e) => return Err(e),
     };
-    if depth > limit {
-        return Err(CoreError::config(
-            path,
-            format!(
-                "{n1}: at full slip a wheel carrying its static load ({load_n:.4} N) would dig to                  {:.1} mm, deeper than half its radius ({:.1} mm), where the rover's contacts                  are not held (docs/physics.md, “Slip-sinkage”); a smaller n₁ or a stiffer soil                  keeps it shallower",
-                depth * 1e3,
-                limit * 1e3
-            ),
-        ));
-    }
-    Ok(())
+    Err(CoreError::config(
+        path,
+        format!(
+            "{n1}: at full slip a wheel carrying its static load ({load_n:.4} N) {sunk}, deeper \
+             than half its radius ({:.1} mm), where the rover's contacts are not held \
+             (docs/physics.md, “Slip-sinkage”); a smaller n₁ or a stiffer soil keeps it \
+             shallower",
+            limit * 1e3
+        ),
+    ))
 }
 
 /// The largest physics step per motor time constant, h/τ_m (see

@@ -9,13 +9,41 @@ use super::{
 use crate::error::{CoreError, Result};
 use crate::physics::terrain::{MAX_CONTACTS, WheelContact};
 
-/// Why one linearly implicit step was not taken.
+/// Why one linearly implicit step was not taken. (Plain values: a rejected step allocates
+/// nothing; the message is written only for the error returned.)
+#[derive(Debug, Clone, Copy)]
 enum StepFailure {
     /// The step's velocity change exceeds [`STEP_AMPLIFICATION_LIMIT`] times the explicit one: the
     /// linearisation does not hold over the step (see [`Rover::integrate`]).
     Amplified,
-    /// A state no physical rover reaches ([`CoreError::Diverged`]) or a singular system.
-    Diverged(CoreError),
+    /// The implicit system is singular.
+    Singular,
+    /// Generalised speed `index` left the finite range or exceeded [`RUNAWAY_SPEED`].
+    Runaway { index: usize, value: f64 },
+    /// Wheel `wheel` spins at `spin` rad/s, beyond the runaway `bound`.
+    Spin { wheel: usize, spin: f64, bound: f64 },
+}
+
+impl StepFailure {
+    /// The [`CoreError::Diverged`] of a failure at simulated time `time_s` on a rover whose
+    /// motors' no-load speed is `w0` rad/s.
+    fn error(self, time_s: f64, w0: f64) -> CoreError {
+        let reason = match self {
+            Self::Amplified => "the step's velocity change is amplified beyond its explicit one \
+                                even at the shortest split step"
+                .to_string(),
+            Self::Singular => "singular implicit system".to_string(),
+            Self::Runaway { index, value } => format!("velocity component {index} = {value}"),
+            Self::Spin { wheel, spin, bound } => format!(
+                "wheel {wheel} spins at {spin:.4} rad/s, more than {SPIN_RUNAWAY_FACTOR} × (the \
+                 motor's no-load speed {w0} rad/s + its axle's rolling rate + its link's rate) = \
+                 {bound:.4} rad/s: the step is unstable for this configuration (a shorter \
+                 control.physics_dt_s, a larger rover.wheel_spin_inertia_kg_m2 or a less \
+                 cohesive soil may help)"
+            ),
+        };
+        CoreError::Diverged { time_s, reason }
+    }
 }
 
 impl Rover {
@@ -32,17 +60,17 @@ impl Rover {
     /// partials have a direction of growth the step cannot follow (M − hD − h²K nearly singular),
     /// e.g. a deep contact linearised inside the slip's regularisation |v_t| < v_eps, where its
     /// partials are of order W/v_eps and swing with the sign of v_t. The shorter steps re-linearise
-    /// on the way. At the shortest step an amplified step is taken (a divergence is still an
-    /// error). The choice depends only on the state and the torques, so trajectories stay
-    /// deterministic.
+    /// on the way: each evaluates fresh partials, whatever
+    /// [`super::RoverConfig::jacobian_interval`]. At the shortest step an amplified step is taken
+    /// (a divergence is still an error). The choice depends only on the state (with the partials
+    /// it keeps, which are in its snapshot) and the torques, so trajectories stay deterministic. A
+    /// rejected step allocates nothing.
     pub(super) fn integrate(&mut self, u: &[f64; NUM_WHEELS], h: f64) -> Result<()> {
-        let error = match self.try_step(u, h, true) {
+        let w0 = self.config.motor_no_load_speed_rad_s;
+        let first = match self.try_step(u, h, true, false) {
             Ok(()) => return Ok(()),
-            Err(StepFailure::Diverged(e @ CoreError::Diverged { .. })) => Some(e),
-            Err(StepFailure::Diverged(e)) => return Err(e),
-            Err(StepFailure::Amplified) => None,
+            Err(failure) => failure,
         };
-        self.split_steps += 1;
         let (state, outputs, jacobian, ruts, memory) = (
             self.state,
             self.outputs,
@@ -54,9 +82,10 @@ impl Rover {
             Ok(()) => {
                 // The halves' times summed, exactly.
                 self.state.time_s = state.time_s + h;
+                self.split_steps += 1;
                 Ok(())
             }
-            Err(e) => {
+            Err(failure) => {
                 (
                     self.state,
                     self.outputs,
@@ -64,26 +93,32 @@ impl Rover {
                     self.ruts,
                     self.memory,
                 ) = (state, outputs, jacobian, ruts, memory);
-                Err(error.unwrap_or(e))
+                // The whole step's own failure where it diverged; if it was only amplified,
+                // the halves' (at the step's time: the state is the step's start).
+                let reported = match first {
+                    StepFailure::Amplified => failure,
+                    diverged => diverged,
+                };
+                Err(reported.error(state.time_s, w0))
             }
         }
     }
 
     /// Two steps of h/2 (see [`Self::integrate`]), each split again where rejected, `depth` the
-    /// halvings so far. On an error the state is left part way.
-    fn split_step(&mut self, u: &[f64; NUM_WHEELS], h: f64, depth: u32) -> Result<()> {
+    /// halvings so far; each with fresh partials. On an error the state is left part way.
+    fn split_step(
+        &mut self,
+        u: &[f64; NUM_WHEELS],
+        h: f64,
+        depth: u32,
+    ) -> std::result::Result<(), StepFailure> {
         let half = 0.5 * h;
         let splittable = depth < MAX_STEP_HALVINGS;
         for _ in 0..2 {
-            match self.try_step(u, half, splittable) {
+            match self.try_step(u, half, splittable, true) {
                 Ok(()) => {}
-                Err(StepFailure::Diverged(e @ CoreError::Diverged { .. })) if !splittable => {
-                    return Err(e);
-                }
-                Err(StepFailure::Diverged(CoreError::Diverged { .. }) | StepFailure::Amplified) => {
-                    self.split_step(u, half, depth + 1)?;
-                }
-                Err(StepFailure::Diverged(e)) => return Err(e),
+                Err(_) if splittable => self.split_step(u, half, depth + 1)?,
+                Err(failure) => return Err(failure),
             }
         }
         Ok(())
@@ -91,19 +126,21 @@ impl Rover {
 
     /// One step of the linearly implicit Euler scheme (see the module docs) from the current
     /// state under the clamped torques `u`; with `check`, refused if amplified (see
-    /// [`Self::integrate`]). On success it stores the new state, its outputs and the partials
-    /// used, on an error it changes nothing. (It writes them in place at the end rather than
-    /// returning them: they are ≈ 1.8 KB, and their copies cost a few per cent of a step.)
+    /// [`Self::integrate`]); with `fresh`, never reusing stored partials. On success it stores
+    /// the new state, its outputs and the partials used, on an error it changes nothing. (It
+    /// writes them in place at the end rather than returning them: they are ≈ 1.8 KB, and their
+    /// copies cost a few per cent of a step.)
     fn try_step(
         &mut self,
         u: &[f64; NUM_WHEELS],
         h: f64,
         check: bool,
+        fresh: bool,
     ) -> std::result::Result<(), StepFailure> {
         let s = &self.state;
         let v = Vec7::from_column_slice(&s.velocity);
         let kin = self.kinematics(&s.pose, &v);
-        let fresh = || {
+        let evaluate = || {
             let mut d = Mat7::zeros();
             let mut k = Mat7::zeros();
             let (q, outputs, stiffness, contacts, marks) =
@@ -123,7 +160,7 @@ impl Rover {
         if let Some(c) = self
             .jacobian
             .as_ref()
-            .filter(|c| c.age < self.config.jacobian_interval)
+            .filter(|c| !fresh && c.age < self.config.jacobian_interval)
         {
             let (q, outputs, _, contacts, marks) =
                 self.forces(&kin, &s.pose, &v, u, None, Some(&c.normal_stiffness));
@@ -135,7 +172,7 @@ impl Rover {
         let (q, wheel_outputs, cache, marks) = match reused {
             Some(r) => r,
             None => {
-                let (q, outputs, cache, marks) = fresh();
+                let (q, outputs, cache, marks) = evaluate();
                 (q, outputs, &*fresh_cache.insert(cache), marks)
             }
         };
@@ -152,23 +189,16 @@ impl Rover {
                 rhs[row] = -v[row];
             }
         }
-        let diverged = |reason: String| CoreError::Diverged {
-            time_s: s.time_s,
-            reason,
-        };
-        let dv = system
-            .lu()
-            .solve(&rhs)
-            .ok_or_else(|| StepFailure::Diverged(diverged("singular implicit system".into())))?;
+        let dv = system.lu().solve(&rhs).ok_or(StepFailure::Singular)?;
         let v_new = v + dv;
         if let Some(i) = v_new
             .iter()
             .position(|x| !x.is_finite() || x.abs() > RUNAWAY_SPEED)
         {
-            return Err(StepFailure::Diverged(diverged(format!(
-                "velocity component {i} = {}",
-                v_new[i]
-            ))));
+            return Err(StepFailure::Runaway {
+                index: i,
+                value: v_new[i],
+            });
         }
         if check {
             // ‖Δv‖_M against ‖M⁻¹ b‖_M (b^T M⁻¹ b = ‖M⁻¹ b‖²_M), a locked wheel's row left out
@@ -210,13 +240,11 @@ impl Rover {
             let bound =
                 SPIN_RUNAWAY_FACTOR * (w0 + axle.velocity(&v_new).norm() / r + link_rate.abs());
             if spin.abs() > bound {
-                return Err(StepFailure::Diverged(diverged(format!(
-                    "wheel {i} spins at {spin:.4} rad/s, more than {SPIN_RUNAWAY_FACTOR} × \
-                     (the motor's no-load speed {w0} rad/s + its axle's rolling rate + its \
-                     link's rate) = {bound:.4} rad/s: the step is unstable for this \
-                     configuration (a shorter control.physics_dt_s, a larger \
-                     rover.wheel_spin_inertia_kg_m2 or a less cohesive soil may help)"
-                ))));
+                return Err(StepFailure::Spin {
+                    wheel: i,
+                    spin,
+                    bound,
+                });
             }
         }
         let pose = Pose {

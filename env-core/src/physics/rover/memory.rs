@@ -31,8 +31,8 @@
 //! the smaller of the virgin yield at the digging slip's exponent and the elastic reload from the
 //! memory, δ = p(z_p)/k_e the rebound depth of the reload line at z_p (as in a rut, Bekker's
 //! pressure at the soil's own exponent n₀: at the digging slip's the line would be up to 20 times
-//! stiffer, more than the 5 ms step held before the step control; docs/physics.md,
-//! “Slip-sinkage”). It is continuous (a minimum of two continuous curves). Where the elastic line is the smaller the
+//! stiffer, more than the 5 ms step held before the step control, not re-checked since;
+//! docs/physics.md, “Slip-sinkage”). It is continuous (a minimum of two continuous curves). Where the elastic line is the smaller the
 //! drawbar pull and the soil torque scale with it (the soil carries less than its yield load: the
 //! shear stresses fall with the normal ones, as in the unloading); a wheel more than δ above z_p
 //! is off the soil. Where the yield is the smaller (W_y ≤ W_e) the soil yields and the step moves

@@ -64,8 +64,10 @@
 //! explicit step's Δv; a dissipative, restoring linearisation only shrinks it), and is taken
 //! as two half steps instead, each split again if rejected, to at most
 //! [`MAX_STEP_HALVINGS`] halvings (at the shortest, an amplified step is taken; a divergence is
-//! an error). The torques are held over the halves. The choice is a function of the state, so
-//! runs stay deterministic; an accepted step is the plain scheme's, bit for bit.
+//! an error). The torques are held over the halves, and each half evaluates fresh partials. The
+//! choice is a function of the state (with the partials it keeps, which its snapshot holds) and
+//! the torques, so runs stay deterministic; an accepted step is the plain scheme's, bit for bit,
+//! and a rejected one allocates nothing.
 //!
 //! # Energy (docs/physics.md, “Motors and energy”)
 //! E⁺ = ∫ Σ max(uᵢ ωᵢ, 0) dt (motor mechanical output, no regeneration), E_abs = ∫ Σ |uᵢ ωᵢ| dt and
