@@ -90,6 +90,13 @@ fn async_send_and_recv_allocate_nothing() {
     }
 }
 
+/// The allocations `f` makes.
+fn allocations_in(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    f();
+    ALLOCATIONS.load(Ordering::SeqCst) - before
+}
+
 fn stepping_the_rover_allocates_nothing() {
     for json in [
         r#"{"profile": {"family": "slope", "angle_deg": 8.0}}"#,
@@ -110,17 +117,15 @@ fn stepping_the_rover_allocates_nothing() {
             };
             let mut rover = Rover::new(rover_cfg, Arc::new(cfg.build(3).unwrap()), 0.0).unwrap();
             let mut hold = SpeedHold::paper(5.0);
-            let before = ALLOCATIONS.load(Ordering::SeqCst);
-            for _ in 0..4000 {
-                let u = hold.torques(rover.outputs(), 0.005);
-                rover.step(&u, 0.005).unwrap();
-            }
-            let after = ALLOCATIONS.load(Ordering::SeqCst);
+            let allocations = allocations_in(|| {
+                for _ in 0..4000 {
+                    let u = hold.torques(rover.outputs(), 0.005);
+                    rover.step(&u, 0.005).unwrap();
+                }
+            });
             assert_eq!(
-                after - before,
-                0,
-                "{json} (ruts {ruts}, slip-sinkage {sinks}): {} allocations in 4000 steps",
-                after - before
+                allocations, 0,
+                "{json} (ruts {ruts}, slip-sinkage {sinks}): {allocations} allocations in 4000 steps"
             );
             assert!(rover.state().pose.x_m > 0.1, "it drove");
         }
@@ -142,20 +147,15 @@ fn a_split_step_allocates_nothing() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut rover = Rover::new(RoverConfig::default(), Arc::clone(&terrain), 0.0).unwrap();
         let mut u = [0.0; 3];
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
-        for k in 0..4000 {
-            if k % 100 == 0 {
-                u = [0; 3].map(|_| rng.random_range(-5.0..=5.0));
+        let allocations = allocations_in(|| {
+            for k in 0..4000 {
+                if k % 100 == 0 {
+                    u = [0; 3].map(|_| rng.random_range(-5.0..=5.0));
+                }
+                rover.step(&u, 0.005).unwrap();
             }
-            rover.step(&u, 0.005).unwrap();
-        }
-        let after = ALLOCATIONS.load(Ordering::SeqCst);
-        assert_eq!(
-            after - before,
-            0,
-            "seed {seed}: {} allocations",
-            after - before
-        );
+        });
+        assert_eq!(allocations, 0, "seed {seed}: {allocations} allocations");
         split += rover.split_steps();
     }
     assert!(split > 0, "no step was split");
