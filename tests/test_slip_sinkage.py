@@ -110,7 +110,7 @@ def test_the_single_wheel_law_reproduces_the_fit_to_the_smooth_wheel() -> None:
 def test_spinning_wheels_dig_in_on_the_paper_slope() -> None:
     # The SMC on the paper's slope (a timed run): with slip-sinkage the deepest wheel sinks to
     # several times the plain model's deepest (66 mm against 14 mm measured) and the climb costs
-    # more energy per metre (64 against 50 J/m), over about the same distance.
+    # more energy per metre (65 against 50 J/m), over about the same distance.
     runs = {
         sinks: baselines.rollout("paper-slope", "smc", seed=0, terrain=SINKS if sinks else {})
         for sinks in (False, True)

@@ -171,7 +171,8 @@ pub const MAX_DIGGING_SINKAGE_RATIO: f64 = 0.5;
 /// [`MAX_DIGGING_SINKAGE_RATIO`] of its radius on virgin soil; else a config error naming `path`
 /// (the soil's `slip_sinkage_exponent`). Where the wheels dig deeper, the rover under random
 /// reversing torques diverges in a share of its episodes that grows with the depth (measured with
-/// `scripts/random_torques.py`'s runs before this bound existed: on `lunar-nominal`, n₁ = 0.78
+/// `scripts/random_torques.py`'s runs before this bound existed, with the soil memory's reload
+/// line then at the virgin exponent: on `lunar-nominal`, n₁ = 0.78
 /// digs to 63 mm = 0.42 r and no episode failed; n₁ = 1.0 digs to 85 mm = 0.57 r and up to 8%
 /// of the `rough` episodes diverged). Ding et al. (2010) measured up to 7 times the static sinkage at a slip of 0.6.
 pub(crate) fn check_digging_sinkage(model: &WongReece, load_n: f64, path: &str) -> Result<()> {

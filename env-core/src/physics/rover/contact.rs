@@ -577,7 +577,7 @@ impl Rover {
                 }
                 if let (0, Some(_)) = (k, soil_memory) {
                     // Where the soil yielded, the reload line it leaves (its rebound depth taken
-                    // at the virgin exponent: see docs/physics.md, “Slip-sinkage”).
+                    // at the digging slip's exponent: see docs/physics.md, “Slip-sinkage”).
                     let zc = z.min(r);
                     marks.soil[i] = Some(SoilMark {
                         x_m: contact.point_w[0],
@@ -586,7 +586,7 @@ impl Rover {
                         speed_m_s: rim.abs(),
                         yielded: w
                             .yield_n
-                            .map(|load| (load, rebound_depth_m(model, zc, None))),
+                            .map(|load| (load, rebound_depth_m(model, zc, dig))),
                     });
                 }
                 marks.contacts[i][k] = (contact.point_w[0], z);

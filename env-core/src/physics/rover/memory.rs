@@ -29,10 +29,11 @@
 //! W = min(W_y(z, s), W_e(z)),  W_e(z) = W_p max(0, 1 + (z − z_p)/δ),
 //!
 //! the smaller of the virgin yield at the digging slip's exponent and the elastic reload from the
-//! memory, δ = p(z_p)/k_e the rebound depth of the reload line at z_p (as in a rut, Bekker's
-//! pressure at the soil's own exponent n₀: at the digging slip's the line would be up to 20 times
-//! stiffer, more than the 5 ms step held before the step control, not re-checked since;
-//! docs/physics.md, “Slip-sinkage”). It is continuous (a minimum of two continuous curves). Where the elastic line is the smaller the
+//! memory, δ = p(z_p)/k_e the rebound depth of the reload line at z_p, with Bekker's pressure at
+//! the exponent n₀ + n₁ s the soil yielded at (the pressure it was pressed with: up to 20 times
+//! lower than at n₀, so the line is that much stiffer than a rut's, which the step control
+//! holds; docs/physics.md, “Slip-sinkage”). It is continuous (a minimum of two continuous
+//! curves). Where the elastic line is the smaller the
 //! drawbar pull and the soil torque scale with it (the soil carries less than its yield load: the
 //! shear stresses fall with the normal ones, as in the unloading); a wheel more than δ above z_p
 //! is off the soil. Where the yield is the smaller (W_y ≤ W_e) the soil yields and the step moves
@@ -75,7 +76,7 @@ pub struct SoilMemory {
     /// The contact point's x where it yielded, m.
     pub x_m: f64,
     /// The rebound depth δ = p(z_p)/k_e of its reload line where it yielded, with Bekker's
-    /// pressure at the soil's own exponent (docs/physics.md, “Slip-sinkage”), m.
+    /// pressure at the digging slip's exponent n₀ + n₁ s (docs/physics.md, “Slip-sinkage”), m.
     pub rebound_m: f64,
 }
 
