@@ -168,14 +168,20 @@ pub const MAX_DIGGING_SINKAGE_RATIO: f64 = 0.5;
 
 /// With slip-sinkage on `model`'s soil (n₁ > 0), the wheel carrying `load_n` at full slip
 /// (λ = 1: the exponent n + n₁, the deepest the digging slip takes it) must sink at most
-/// [`MAX_DIGGING_SINKAGE_RATIO`] of its radius on virgin soil; else a config error naming `path`
-/// (the soil's `slip_sinkage_exponent`). Where the wheels dig deeper, the rover under random
+/// [`MAX_DIGGING_SINKAGE_RATIO`] of its radius on virgin soil; else a config error naming the
+/// soil's `slip_sinkage_exponent`, soil `soil_index` of the terrain (0 the base soil, then the
+/// patches'). Where the wheels dig deeper, the rover under random
 /// reversing torques diverges in a share of its episodes that grows with the depth (measured with
 /// `scripts/random_torques.py`'s runs before this bound existed, with the soil memory's reload
 /// line then at the virgin exponent: on `lunar-nominal`, n₁ = 0.78
 /// digs to 63 mm = 0.42 r and no episode failed; n₁ = 1.0 digs to 85 mm = 0.57 r and up to 8%
-/// of the `rough` episodes diverged). Ding et al. (2010) measured up to 7 times the static sinkage at a slip of 0.6.
-pub(crate) fn check_digging_sinkage(model: &WongReece, load_n: f64, path: &str) -> Result<()> {
+/// of the `rough` episodes diverged). Ding et al. (2010) measured up to 7 times the static
+/// sinkage at a slip of 0.6.
+pub(crate) fn check_digging_sinkage(
+    model: &WongReece,
+    load_n: f64,
+    soil_index: usize,
+) -> Result<()> {
     let n1 = model.soil().slip_sinkage_exponent;
     if n1 <= 0.0 {
         return Ok(());
@@ -189,6 +195,10 @@ pub(crate) fn check_digging_sinkage(model: &WongReece, load_n: f64, path: &str) 
             "would sink without bound (the soil cannot carry it)".to_string()
         }
         Err(e) => return Err(e),
+    };
+    let path = match soil_index {
+        0 => "terrain.soil.slip_sinkage_exponent".to_string(),
+        i => format!("terrain.patches[{}].soil.slip_sinkage_exponent", i - 1),
     };
     Err(CoreError::config(
         path,

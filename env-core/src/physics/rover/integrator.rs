@@ -71,35 +71,24 @@ impl Rover {
             Ok(()) => return Ok(()),
             Err(failure) => failure,
         };
-        let (state, outputs, jacobian, ruts, memory) = (
-            self.state,
-            self.outputs,
-            self.jacobian,
-            self.ruts,
-            self.memory,
-        );
+        let saved = self.snapshot();
+        let start_s = saved.state.time_s;
         match self.split_step(u, h, 1) {
             Ok(()) => {
                 // The halves' times summed, exactly.
-                self.state.time_s = state.time_s + h;
+                self.state.time_s = start_s + h;
                 self.split_steps += 1;
                 Ok(())
             }
             Err(failure) => {
-                (
-                    self.state,
-                    self.outputs,
-                    self.jacobian,
-                    self.ruts,
-                    self.memory,
-                ) = (state, outputs, jacobian, ruts, memory);
+                self.restore(saved);
                 // The whole step's own failure where it diverged; if it was only amplified,
                 // the halves' (at the step's time: the state is the step's start).
                 let reported = match first {
                     StepFailure::Amplified => failure,
                     diverged => diverged,
                 };
-                Err(reported.error(state.time_s, w0))
+                Err(reported.error(start_s, w0))
             }
         }
     }

@@ -186,11 +186,7 @@ impl Rover {
         let load = config.side_mass_kg() * config.gravity_m_s2 / NUM_WHEELS as f64;
         let static_sinkage_m = static_sinkage(&models[0], load)?;
         for (i, model) in models.iter().enumerate() {
-            let path = match i {
-                0 => "terrain.soil.slip_sinkage_exponent".to_string(),
-                i => format!("terrain.patches[{}].soil.slip_sinkage_exponent", i - 1),
-            };
-            config::check_digging_sinkage(model, load, &path)?;
+            config::check_digging_sinkage(model, load, i)?;
         }
         let mut rover = Self {
             geometry: Geometry::new(&config),
