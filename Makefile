@@ -15,7 +15,7 @@ CARGO_TEST := cargo test --workspace --exclude bekker-bindings --profile citest
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: help setup dev build wheel test test-steps wheel-background test-rust test-python test-wheel lint docs demo leaderboard step-climb passability train tune bench bench-ray soak clean
+.PHONY: help setup dev build wheel test test-steps wheel-background test-rust test-python test-wheel lint docs demo leaderboard step-climb passability generalisation train tune bench bench-ray soak clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -96,7 +96,7 @@ demo: build ## the main job: the paper's slope and ditch experiments with the ba
 SUITE ?= traction-v2
 SUITE_TAG := $(if $(filter traction-v2,$(SUITE)),,-$(SUITE))
 
-leaderboard: build ## every baseline, reference policy and the planner ceiling on traction-v2's test split → results/benchmark (≈ 6 min; SUITE=traction-v3: v3's → results/benchmark-traction-v3, ≈ 9 min)
+leaderboard: build ## every baseline, reference policy, the planner ceiling and the pretrained policies on traction-v2's test split → results/benchmark (≈ 6 min; SUITE=traction-v3: v3's → results/benchmark-traction-v3, ≈ 9 min)
 	$(PY) -m bekker evaluate --baselines all --suite $(SUITE) --out results/benchmark$(SUITE_TAG)
 
 step-climb: dev build ## the largest rigid step the rover climbs, simulated (200 and 50 m/h) against the independent quasi-static force balance → results/step_climb.json (≈ 40 s)
@@ -106,6 +106,10 @@ step-climb: dev build ## the largest rigid step the rover climbs, simulated (200
 passability: build ## which of traction-v2's test seeds the planner passes within the speed band (default, then thorough) → results/passability (≈ 5 min; 30 s after make leaderboard; SUITE=traction-v3: v3's → results/passability-traction-v3)
 	$(PY) scripts/passability.py --suite $(SUITE) --out results/passability$(SUITE_TAG) \
 	  --cache results/benchmark$(SUITE_TAG)/cache
+
+generalisation: build ## the pretrained policies and the SMCs on the held-out soil, terrain family and twice the sensing noise → results/generalisation.json (≈ 4 min)
+	mkdir -p results
+	$(PY) scripts/generalisation.py --suite $(SUITE) --json results/generalisation$(SUITE_TAG).json
 
 train: build ## the default training recipe (ARS, residual over the sensor-only SMC; 30 min) → results/train, then its leaderboard
 	$(PY) -m bekker train --minutes 30 --iterations 1000 --tasks ditch,step,rough,soft-patch,slope-12 \

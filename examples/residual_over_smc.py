@@ -1,12 +1,14 @@
 """Residual RL over the paper's SMC: ARS learns a linear correction added to the SMC's torques,
-on the sensor-only observation, then the correction is compared with the SMC on held-out seeds.
+on traction-v2's rover-sensing observation, then the correction is compared with the SMC on
+held-out seeds.
 
     python examples/residual_over_smc.py            # ≈ 3 min on 2 cores
 
 The zero residual is the base controller itself, so training starts from the SMC and keeps the best
 iterate by validation return (it can only match or beat its start on the validation split). Here
-the base is the SMC on sensors alone (``{"kind": "smc", "sensing": "sensors"}``), so nothing
-privileged is used; pass ``base_controller="smc"`` to learn over the privileged SMC instead.
+the base is the SMC on the rover's state estimator (``{"kind": "smc", "sensing": "estimated"}``,
+the trainers' default on traction-v2), so nothing privileged is used; pass
+``base_controller="smc"`` to learn over the privileged SMC instead.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from bekker import benchmark, train
 TASKS = ("ditch", "step", "slope-8")
 
 result = train.train(
+    suite="traction-v2",
     action_mode="residual",
     observation="sensors",
     tasks=TASKS,
@@ -37,9 +40,11 @@ print(
     f"validation return {result.initial_validation_return:.0f} → "
     f"{result.best_validation_return:.0f} ({result.env_steps:,} env steps, {result.wall_s:.0f} s)"
 )
-BASE = {"kind": "smc", "sensing": "sensors"}  # what the residual adds to
+BASE = {"kind": "smc", "sensing": "estimated"}  # what the residual adds to
 for policy, label in ((result.policy, "ARS residual"), (BASE, "the base SMC")):
-    r = benchmark.evaluate(policy, split="test", tasks=list(TASKS), label=label, progress=False)
+    r = benchmark.evaluate(
+        policy, "traction-v2", "test", tasks=list(TASKS), label=label, progress=False
+    )
     o = r.overall()
     print(
         f"{label:>14s}: goal rate {o['goal_rate']:.2f}, {o['energy_per_m']:.1f} J/m, "

@@ -83,6 +83,16 @@ def cli(*args):
         [sys.executable, "-m", "bekker", *args], capture_output=True, text=True, check=True
     ).stdout
 
+# The pretrained policies are inside the wheel and act on the env they were trained for.
+names = bekker.pretrained.names()
+assert names, "the wheel ships no pretrained policy"
+for name in names:
+    shipped = bekker.load_policy(f"pretrained/{name}")
+    assert os.path.realpath(bekker.pretrained.path(name)).startswith(os.path.realpath(sys.prefix))
+    scored = bekker.benchmark.evaluate(
+        shipped, shipped.metadata["suite"], "validation", tasks=["flat"], progress=False
+    )
+    assert np.isfinite(scored.overall()["return"]), name
 assert cli("--version").strip().endswith(bekker.__version__)
 schema = json.loads(cli("config", "--schema"))
 assert "terrain" in schema["properties"], sorted(schema)
@@ -117,7 +127,10 @@ def _check_wheel_file(wheel: Path) -> None:
         ]
     if not tags or not all(tag.startswith("cp310-abi3-") for tag in tags):
         raise SystemExit(f"{wheel.name}: WHEEL tags {tags}, expected cp310-abi3-*")
-    for part in ("bekker/distributed/__init__.py", "bekker/config.py", "bekker/py.typed"):
+    parts = ("bekker/distributed/__init__.py", "bekker/config.py", "bekker/py.typed")
+    if not any(n.startswith("bekker/pretrained/") and n.endswith(".npz") for n in names):
+        raise SystemExit(f"{wheel.name}: no pretrained policy (bekker/pretrained/*.npz) inside")
+    for part in parts:
         if part not in names:
             raise SystemExit(f"{wheel.name}: {part} is missing (an old wheel? run `make wheel`)")
 

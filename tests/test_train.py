@@ -16,8 +16,10 @@ import bekker
 from bekker import benchmark, train
 from bekker.cli import train as cli_train
 
-#: A small problem: torque mode from the zero policy (no torque: immobilised), the flat task.
+#: A small problem: torque mode from the zero policy (no torque: immobilised), traction-v1's flat
+#: task.
 SMALL = {
+    "suite": "traction-v1",
     "action_mode": "torque",
     "tasks": ("flat",),
     "validation_tasks": ("flat",),
@@ -98,10 +100,14 @@ def test_cma_es_and_an_mlp_run_and_residual_defaults_sense_nothing_privileged() 
     # CMA-ES moved the mean from the zero start.
     assert result.final_policy is not None
     assert any(np.any(w != 0) for w, _ in result.final_policy.layers)
-    # The sensor-only residual track adds to the SMC on sensors alone.
+    # The sensor-only residual track adds to the SMC on the rover's state estimator where the
+    # suite senses as a rover does (traction-v2, the default), to the SMC on sensors alone on
+    # traction-v1's ideal sensing.
     kwargs = train.TrainConfig(action_mode="residual", observation="sensors").env_kwargs()
-    assert kwargs["base_controller"] == {"kind": "smc", "sensing": "sensors"}
+    assert kwargs["base_controller"] == {"kind": "smc", "sensing": "estimated"}
     assert "privileged" not in kwargs["observation"]
+    v1 = train.TrainConfig(suite="traction-v1", action_mode="residual").env_kwargs()
+    assert v1["base_controller"] == {"kind": "smc", "sensing": "sensors"}
     priv = train.TrainConfig(action_mode="residual", observation="privileged").env_kwargs()
     assert priv["base_controller"] == "smc"
     assert all(priv["observation"]["privileged"].values())
@@ -285,6 +291,10 @@ def test_ppo_stopped_by_its_time_budget_reports_the_steps_it_ran() -> None:
         ({"time_budget_s": math.inf}, "time_budget_s"),
         ({"tasks": ()}, "tasks"),
         ({"tasks": "flat"}, "tasks"),
+        ({"history": (5, 10)}, "lags"),
+        ({"history": (0, 10, 10)}, "lags"),
+        ({"history": (0, 1000)}, "longest lag"),
+        ({"algo": "ppo", "history": (0, 10)}, "PPO trains memoryless"),
     ],
 )
 def test_bad_settings_are_named_before_any_work(setting: dict, match: str) -> None:
@@ -297,3 +307,5 @@ def test_the_cli_names_a_bad_hidden_or_base_controller() -> None:
         cli_train.main(["--policy", "mlp", "--hidden", "16,x", "--quiet"])
     with pytest.raises(bekker.InputError, match="--base-controller"):
         cli_train.main(["--base-controller", "{bad", "--quiet"])
+    with pytest.raises(bekker.InputError, match="--history"):
+        cli_train.main(["--history", "0,x", "--quiet"])

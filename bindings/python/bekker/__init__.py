@@ -13,7 +13,9 @@ The physics lives in a Rust core (``bekker._native``); this package is its Pytho
   policies on the single and the vector env, and closed-loop rollouts.
 - :mod:`bekker.benchmark`: the ``traction-v1`` suite with held-out seeds, the evaluator of any
   policy and the leaderboard (``python -m bekker evaluate``).
-- :mod:`bekker.policies`: numpy policies (linear, MLP) and their files (:func:`load_policy`).
+- :mod:`bekker.policies`: numpy policies (linear, MLP, with an observation history) and their
+  files (:func:`load_policy`); :mod:`bekker.pretrained`: the learned policies shipped with bekker
+  (``load_policy("pretrained/NAME")``).
 - :mod:`bekker.terramechanics`: the Wong–Reece wheel–soil model, vectorised over numpy arrays.
 - :mod:`bekker.sb3`: an adapter to Stable-Baselines3's ``VecEnv`` (needs the ``sb3`` extra).
 - :class:`EnvState` (:mod:`bekker.state`): saved env states (``get_state`` / ``set_state``,
@@ -25,7 +27,7 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from bekker import baselines, benchmark, policies, terramechanics
+from bekker import baselines, benchmark, policies, pretrained, terramechanics
 from bekker._native import __version__
 from bekker.envs import (
     LIVE_FIELDS,
@@ -93,6 +95,7 @@ __all__ = [
     "benchmark",
     "load_policy",
     "policies",
+    "pretrained",
     "resolve_scenario",
     "scenario_names",
     "terramechanics",

@@ -9,15 +9,27 @@ A policy maps an observation ``o`` (one ``(D,)`` row or an ``(N, D)`` batch) to 
 - ``mlp``: ``h = tanh(W₁ x + b₁)``, … through the hidden layers, then
   ``a = clip(W_L h + b_L, −1, 1)``.
 
+A policy with memory has an observation history: ``lags`` (control steps, the first 0), and its
+input is the normalised observations of those steps back, concatenated — ``[x_t, x_{t−l₁}, …]``
+(before the episode's first step, its first observation). Such a policy is stateful: call
+:meth:`NumpyPolicy.reset` at the start of each episode (the benchmark makes a fresh copy per run,
+:meth:`NumpyPolicy.actor`). Sensing needs memory on the rover: visual odometry updates every 2 s,
+so the last few updates are the only measure of the true speed.
+
 The metadata records what the policy was trained for, so that it is evaluated on the same
 observation and action: the ``env`` keyword overrides (``observation`` and ``control.action_mode``),
 the ``base_controller`` of residual mode, the scenario or suite, the seed, the trainer and its
 budget, and the bekker version. The file format: ``W{k}``/``b{k}`` for each layer k,
-``obs_mean``/``obs_std``, and ``metadata`` (a JSON string).
+``obs_mean``/``obs_std``, ``lags`` (absent: memoryless) and ``metadata`` (a JSON string).
+
+:func:`load_policy` also reads the pretrained policies shipped inside the package by name,
+``load_policy("pretrained/NAME")`` (:mod:`bekker.pretrained`).
 """
 
 from __future__ import annotations
 
+import copy
+import itertools
 import json
 import os
 from collections.abc import Mapping, Sequence
@@ -29,10 +41,59 @@ import numpy.typing as npt
 from bekker import _native
 from bekker.errors import ConfigError, InputError
 
-__all__ = ["NumpyPolicy", "load_policy"]
+__all__ = ["History", "NumpyPolicy", "check_lags", "load_policy"]
 
 #: Bound of the normalised observation.
 OBS_CLIP = 5.0
+#: Longest lag of an observation history, control steps.
+MAX_LAG = 400
+
+
+def check_lags(lags: Sequence[int]) -> tuple[int, ...]:
+    """``lags`` as a tuple if they are an observation history's: increasing integers from 0 up
+    to :data:`MAX_LAG` control steps; raises InputError otherwise."""
+    try:
+        out = tuple(int(v) for v in lags)
+        ok = all(int(v) == v and not isinstance(v, bool) for v in lags)
+    except (TypeError, ValueError):
+        ok, out = False, ()
+    if not ok or not out or out[0] != 0 or any(b <= a for a, b in itertools.pairwise(out)):
+        raise InputError(
+            f"lags = {lags!r}: increasing whole numbers of control steps, the first 0 (e.g. "
+            "0,10,20,40)"
+        )
+    if out[-1] > MAX_LAG:
+        raise InputError(f"lags = {lags!r}: the longest lag is {MAX_LAG} control steps")
+    return out
+
+
+class History:
+    """The last ``max(lags) + 1`` rows of N observation streams in a ring: :meth:`push` adds
+    this step's (N, D) rows and returns the (N, D·len(lags)) history ``[x_t, x_{t−l₁}, …]``;
+    before a stream's first push every slot holds its first row."""
+
+    def __init__(self, lags: Sequence[int], n: int, dim: int) -> None:
+        self.lags = check_lags(lags)
+        self.depth = self.lags[-1] + 1
+        self.buf = np.zeros((self.depth, n, dim))
+        self.pos = 0
+        self.started = False
+
+    @property
+    def num_streams(self) -> int:
+        """N."""
+        return int(self.buf.shape[1])
+
+    def push(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Adds this step's rows; the history (see the class docstring)."""
+        if not self.started:
+            self.buf[:] = x
+            self.started = True
+        else:
+            self.pos = (self.pos + 1) % self.depth
+            self.buf[self.pos] = x
+        rows = [self.buf[(self.pos - lag) % self.depth] for lag in self.lags]
+        return np.concatenate(rows, axis=1)
 
 
 class NumpyPolicy:
@@ -43,6 +104,8 @@ class NumpyPolicy:
             with tanh hidden units. The last layer has 3 outputs.
         obs_mean, obs_std: the normalisation, shape (D,); std > 0.
         metadata: what the policy was trained for (see the module docstring).
+        lags: the observation history, control steps (``(0,)``: memoryless); the first layer
+            takes D·len(lags) inputs.
     """
 
     def __init__(
@@ -51,7 +114,11 @@ class NumpyPolicy:
         obs_mean: npt.ArrayLike,
         obs_std: npt.ArrayLike,
         metadata: Mapping[str, Any] | None = None,
+        *,
+        lags: Sequence[int] = (0,),
     ) -> None:
+        self.lags = check_lags(lags)
+        self._history: History | None = None
         self.layers = [
             (np.array(w, dtype=np.float64), np.array(b, dtype=np.float64)) for w, b in layers
         ]
@@ -68,7 +135,7 @@ class NumpyPolicy:
             )
         if not (np.isfinite(self.obs_std).all() and (self.obs_std > 0).all()):
             raise InputError("obs_std must be finite and positive")
-        inputs = dim[0]
+        inputs = dim[0] * len(self.lags)
         for k, (w, b) in enumerate(self.layers):
             if w.ndim != 2 or w.shape[1] != inputs or b.shape != (w.shape[0],):
                 raise InputError(
@@ -90,13 +157,33 @@ class NumpyPolicy:
         """D, the observation length it takes."""
         return int(self.obs_mean.shape[0])
 
+    @property
+    def has_memory(self) -> bool:
+        """Whether it keeps an observation history (:meth:`reset` it per episode)."""
+        return self.lags != (0,)
+
+    def reset(self) -> None:
+        """Forgets the observation history (a new episode starts); nothing for a memoryless
+        policy."""
+        self._history = None
+
+    def actor(self) -> NumpyPolicy:
+        """A copy with a fresh history for a new run of episodes (the same weights): itself if
+        memoryless."""
+        if not self.has_memory:
+            return self
+        fresh = copy.copy(self)
+        fresh._history = None
+        return fresh
+
     def normalise(self, obs: npt.ArrayLike) -> npt.NDArray[np.float64]:
         """The normalised, clipped observation(s)."""
         x = (np.asarray(obs, dtype=np.float64) - self.obs_mean) / self.obs_std
         return np.clip(x, -OBS_CLIP, OBS_CLIP)
 
     def __call__(self, obs: npt.ArrayLike) -> npt.NDArray[np.float64]:
-        """Actions for one (D,) observation or an (N, D) batch."""
+        """Actions for one (D,) observation or an (N, D) batch (with memory: this step's of
+        each of N episodes, the same N every step until :meth:`reset`)."""
         o = np.asarray(obs, dtype=np.float64)
         if o.shape[-1:] != (self.observation_dim,) or o.ndim not in (1, 2):
             raise InputError(
@@ -104,6 +191,17 @@ class NumpyPolicy:
                 f"or (N, {self.observation_dim})"
             )
         h = self.normalise(o)
+        if self.has_memory:
+            rows = h.reshape(-1, self.observation_dim)
+            if self._history is None:
+                self._history = History(self.lags, rows.shape[0], self.observation_dim)
+            elif self._history.num_streams != rows.shape[0]:
+                raise InputError(
+                    f"{rows.shape[0]} observations after {self._history.num_streams} per step: "
+                    "a policy with memory takes the same batch every step; reset() it first"
+                )
+            stacked = self._history.push(rows)
+            h = stacked if o.ndim == 2 else stacked[0]
         for k, (w, b) in enumerate(self.layers):
             h = h @ w.T + b
             if k < len(self.layers) - 1:
@@ -120,6 +218,8 @@ class NumpyPolicy:
     def save(self, path: str | os.PathLike[str]) -> None:
         """Writes the policy to ``path`` (``.npz``)."""
         arrays: dict[str, Any] = {"obs_mean": self.obs_mean, "obs_std": self.obs_std}
+        if self.has_memory:
+            arrays["lags"] = np.array(self.lags, dtype=np.int64)
         for k, (w, b) in enumerate(self.layers):
             arrays[f"W{k}"] = w
             arrays[f"b{k}"] = b
@@ -129,16 +229,26 @@ class NumpyPolicy:
             np.savez(f, **arrays)
 
     def __repr__(self) -> str:
-        sizes = [self.observation_dim] + [w.shape[0] for w, _ in self.layers]
-        return f"NumpyPolicy({self.kind}, {' → '.join(map(str, sizes))})"
+        sizes = [self.layers[0][0].shape[1]] + [w.shape[0] for w, _ in self.layers]
+        memory = f", lags {list(self.lags)}" if self.has_memory else ""
+        return f"NumpyPolicy({self.kind}, {' → '.join(map(str, sizes))}{memory})"
 
 
 def load_policy(path: str | os.PathLike[str]) -> NumpyPolicy:
-    """Reads a policy file written by :meth:`NumpyPolicy.save` (or the trainers).
+    """Reads a policy file written by :meth:`NumpyPolicy.save` (or the trainers), or a pretrained
+    policy shipped with bekker by its name, ``"pretrained/NAME"`` (or ``"pretrained:NAME"``;
+    :func:`bekker.pretrained.names` lists them).
 
     Raises:
-        ConfigError: an unreadable file, or one that is not a bekker policy.
+        ConfigError: an unreadable file, one that is not a bekker policy, or an unknown
+            pretrained name.
     """
+    text = os.fspath(path)
+    for prefix in ("pretrained/", "pretrained:"):
+        if text.startswith(prefix) and not os.path.exists(text):
+            from bekker import pretrained
+
+            return pretrained.load(text[len(prefix) :])
     try:
         with np.load(os.fspath(path), allow_pickle=False) as data:
             files = set(data.files)
@@ -149,8 +259,9 @@ def load_policy(path: str | os.PathLike[str]) -> NumpyPolicy:
                 )
             layers = [(data[f"W{k}"], data[f"b{k}"]) for k in range(count)]
             meta = json.loads(str(data["metadata"]))
-            return NumpyPolicy(layers, data["obs_mean"], data["obs_std"], meta)
-    except (OSError, ValueError, KeyError) as exc:
+            lags = tuple(int(v) for v in data["lags"]) if "lags" in files else (0,)
+            return NumpyPolicy(layers, data["obs_mean"], data["obs_std"], meta, lags=lags)
+    except (OSError, ValueError, KeyError, InputError) as exc:
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"cannot read policy file {os.fspath(path)!r}: {exc}") from None

@@ -45,8 +45,9 @@ import csv
 import json
 import math
 import os
+import platform
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -57,12 +58,12 @@ from gymnasium.vector import AutoresetMode
 from bekker import _native
 from bekker._common import Progress, merged
 from bekker.benchmark.run import evaluate
-from bekker.benchmark.suite import TRACTION_V1, TRAIN_LIMIT, Task, check_train_seeds, get_suite
+from bekker.benchmark.suite import TRACTION_V2, TRAIN_LIMIT, Task, check_train_seeds, get_suite
 from bekker.envs import RoverVectorEnv
 from bekker.errors import ConfigError, InputError
-from bekker.policies import OBS_CLIP, NumpyPolicy
+from bekker.policies import OBS_CLIP, History, NumpyPolicy, check_lags
 
-__all__ = ["STD_FLOOR", "TrainConfig", "TrainResult", "train"]
+__all__ = ["STD_FLOOR", "TrainConfig", "TrainResult", "first_iterates", "machine", "train"]
 
 #: Floor of the running standard deviations, in the env's normalised units.
 STD_FLOOR = 0.1
@@ -95,11 +96,17 @@ class TrainConfig:
     action_mode: str = "residual"
     #: ``sensors`` or ``privileged``.
     observation: str = "sensors"
-    #: Residual mode's base controller (name or config); None: the SMC on sensors for the
-    #: sensors track, the privileged SMC for the privileged one.
+    #: Residual mode's base controller (name or config); None: on the sensors track the SMC on
+    #: the rover's state estimator where the suite senses as a rover does (traction-v2, -v3:
+    #: ``{"kind": "smc", "sensing": "estimated"}``), else on the sensors alone; the privileged
+    #: SMC on the privileged track.
     base_controller: Any = None
     #: The suite whose train and validation splits are used.
-    suite: str = TRACTION_V1.name
+    suite: str = TRACTION_V2.name
+    #: The observation history (memory), control steps back: the policy takes the normalised
+    #: observations of these steps, concatenated (``(0,)``: memoryless; ``(0, 10, 20, 40)``: now,
+    #: 0.5, 1 and 2 s ago at the 0.05 s control step). ARS and CMA-ES only.
+    history: tuple[int, ...] = (0,)
     #: The tasks trained on (default: all of the suite's).
     tasks: tuple[str, ...] | None = None
     #: Tasks drawn per iteration.
@@ -173,6 +180,9 @@ class TrainConfig:
                 isinstance(v, str) or not v or not all(isinstance(t, str) for t in v)
             ):
                 raise InputError(f"{name} = {v!r} must be a non-empty sequence of task names")
+        check_lags(self.history)
+        if self.algo == "ppo" and tuple(self.history) != (0,):
+            raise InputError("history: PPO trains memoryless policies (history = 0)")
         if self.top > self.directions:
             raise InputError(f"top = {self.top} exceeds directions = {self.directions}")
         for name in ("step_size", "noise", "sigma0"):
@@ -203,14 +213,70 @@ class TrainConfig:
             "control": {"action_mode": self.action_mode},
         }
         if self.action_mode == "residual":
-            kwargs["base_controller"] = self.base_controller or (
-                {"kind": "smc", "sensing": "sensors"} if self.observation == "sensors" else "smc"
-            )
+            kwargs["base_controller"] = self.base_controller or self.default_base()
         return kwargs
 
+    def default_base(self) -> Any:
+        """The residual base controller when none is given (see ``base_controller``)."""
+        if self.observation == "privileged":
+            return "smc"
+        scenario = get_suite(self.suite).tasks[0].scenario
+        rover = scenario.get("observation", {}).get("sensing") == "rover"
+        return {"kind": "smc", "sensing": "estimated" if rover else "sensors"}
+
     def label(self) -> str:
-        """A short name, e.g. ``ars-linear-residual-sensors``."""
-        return f"{self.algo}-{self.policy}-{self.action_mode}-{self.observation}"
+        """A short name, e.g. ``ars-linear-residual-sensors`` (``…-h4`` with a history of four
+        observations)."""
+        memory = f"-h{len(self.history)}" if tuple(self.history) != (0,) else ""
+        return f"{self.algo}-{self.policy}-{self.action_mode}-{self.observation}{memory}"
+
+    def command(self) -> str:
+        """The ``python -m bekker train`` command of these settings (the suite and the seed
+        always, other flags where they differ from the defaults)."""
+        d = TrainConfig()
+        flags: list[str] = ["--suite", self.suite, "--seed", str(self.seed)]
+        names = {
+            "algo": "--algo",
+            "policy": "--policy",
+            "action_mode": "--action-mode",
+            "observation": "--observation",
+            "tasks_per_iteration": "--tasks-per-iteration",
+            "iterations": "--iterations",
+            "directions": "--directions",
+            "top": "--top",
+            "step_size": "--step-size",
+            "noise": "--noise",
+            "population": "--population",
+            "sigma0": "--sigma0",
+            "eval_every": "--eval-every",
+            "num_threads": "--threads",
+            "ppo_steps": "--ppo-steps",
+            "ppo_envs_per_task": "--ppo-envs-per-task",
+        }
+        for name, flag in names.items():
+            if getattr(self, name) != getattr(d, name):
+                flags += [flag, str(getattr(self, name))]
+        if self.policy == "mlp":
+            flags += ["--hidden", ",".join(map(str, self.hidden))]
+        for name, flag in (("tasks", "--tasks"), ("validation_tasks", "--validation-tasks")):
+            if getattr(self, name) is not None:
+                flags += [flag, ",".join(getattr(self, name))]
+        if tuple(self.history) != (0,):
+            flags += ["--history", ",".join(map(str, self.history))]
+        if self.base_controller is not None:
+            base = self.base_controller
+            flags += ["--base-controller", base if isinstance(base, str) else json.dumps(base)]
+        if self.time_budget_s is not None:
+            flags += ["--minutes", f"{self.time_budget_s / 60.0:g}"]
+        if not self.standardise_per_task:
+            raise InputError("standardise_per_task = False has no command-line flag")
+        return " ".join(["python -m bekker train", *(_quote(f) for f in flags)])
+
+
+def _quote(flag: str) -> str:
+    """A shell word: quoted if it holds anything but letters, digits and ``-_.,:/``."""
+    plain = all(c.isalnum() or c in "-_.,:/" for c in flag)
+    return flag if plain and flag else "'" + flag.replace("'", "'\\''") + "'"
 
 
 class RunningStats:
@@ -342,7 +408,8 @@ class Trainer:
         shape = first.single_observation_space.shape
         assert shape is not None  # a Box has one
         self.dim = int(shape[0])
-        self.layout = Layout(self.dim, cfg.hidden if cfg.policy == "mlp" else ())
+        self.lags = check_lags(cfg.history)
+        self.layout = Layout(self.dim * len(self.lags), cfg.hidden if cfg.policy == "mlp" else ())
         self.stats = RunningStats(self.dim)
         self.env_steps = 0
 
@@ -371,10 +438,13 @@ class Trainer:
             done = np.zeros(env.num_envs, dtype=bool)
             mean, std = self.stats.mean.copy(), self.stats.std
             seen = []
+            history = History(self.lags, env.num_envs, self.dim) if len(self.lags) > 1 else None
             while not done.all():
                 o = np.asarray(obs, dtype=np.float64)
                 seen.append(o[~done])
                 x = np.clip((o - mean) / std, -OBS_CLIP, OBS_CLIP)
+                if history is not None:
+                    x = history.push(x)
                 obs, _, terminated, truncated, infos = env.step(self.layout.act(thetas, x))
                 self.env_steps += int((~done).sum())
                 done |= terminated | truncated
@@ -404,14 +474,16 @@ class Trainer:
             "base_controller": base,
             "suite": self.suite.name,
             "tasks": [t.name for t in self.tasks],
+            "suite_fingerprint": self.suite.fingerprint(),
             "trainer": cfg.algo,
             "seed": cfg.seed,
+            "command": cfg.command(),
             "config": asdict(cfg),
             **meta,
         }
         layers = [(w.copy(), b.copy()) for w, b in self.layout.layers(theta)]
         mean, std = stats if stats is not None else (self.stats.mean, self.stats.std)
-        return NumpyPolicy(layers, mean.copy(), std.copy(), metadata)
+        return NumpyPolicy(layers, mean.copy(), std.copy(), metadata, lags=self.lags)
 
     def validate_policy(self, policy: NumpyPolicy) -> float:
         """The policy's mean return over the validation split (the suite's overall mean over
@@ -444,6 +516,8 @@ def train(
         cfg.tasks = tuple(cfg.tasks)
     if isinstance(cfg.validation_tasks, list):
         cfg.validation_tasks = tuple(cfg.validation_tasks)
+    if isinstance(cfg.history, list):
+        cfg.history = tuple(cfg.history)
     cfg.check()
     if cfg.algo == "ppo":
         return _train_ppo(cfg, progress, log)
@@ -519,8 +593,41 @@ def train(
         iterations=len(result.curve),
         validation_return=result.best_validation_return,
         initial_validation_return=result.initial_validation_return,
+        first_iterates=first_iterates(result.curve),
+        machine=machine(),
     )
     return result
+
+
+#: Iterations recorded in a policy's ``first_iterates``.
+FIRST_ITERATES = 3
+
+
+def first_iterates(curve: Sequence[Mapping[str, Any]]) -> list[dict[str, float]]:
+    """The first :data:`FIRST_ITERATES` rows of a learning curve as (iteration, env steps, the
+    candidates' mean return): a run from the same command and seed reproduces them exactly."""
+    return [
+        {
+            "iteration": int(r["iteration"]),
+            "env_steps": int(r["env_steps"]),
+            "train_return": float(r["train_return"]),
+        }
+        for r in curve[:FIRST_ITERATES]
+    ]
+
+
+def machine() -> str:
+    """The CPU model and core count of this machine (for a policy's metadata)."""
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} cores"
 
 
 #: PPO's hyper-parameters (Stable-Baselines3's defaults but for the rollout length, the batch,
@@ -656,6 +763,8 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
         "validation_return": result.best_validation_return,
         "initial_validation_return": result.initial_validation_return,
         "ppo": PPO_SETTINGS,
+        "first_iterates": first_iterates(result.curve),
+        "machine": machine(),
     }
     result.policy.metadata.update(meta)
     return result

@@ -82,10 +82,16 @@ the planner ceiling reaches all.
 
 Anything a user has can be evaluated (:func:`resolve_policy`): a baseline controller's name or
 JSON config, a reference policy's name (:data:`REFERENCE_POLICIES`), a policy file
-(:func:`bekker.load_policy`), a Stable-Baselines3 model (an object with ``predict``, or a ``.zip``
+(:func:`bekker.load_policy`), a pretrained policy shipped with bekker (``pretrained:NAME``,
+:mod:`bekker.pretrained`), a Stable-Baselines3 model (an object with ``predict``, or a ``.zip``
 path with SB3 installed), or a Python callable taking one observation or a batch. Each task runs
 as one :class:`~bekker.RoverVectorEnv` with one sub-env per seed, ``DISABLED`` autoreset (an ended
 sub-env is frozen and costs no physics), until every episode has ended.
+
+**Generalisation** (:mod:`bekker.benchmark.generalisation`,
+:func:`evaluate_generalisation`): a policy on the test split of conditions its training never
+saw — the held-out soil (``regolith-simulant``), a held-out terrain family (rolling ground, the
+``profile`` family no task uses) and twice the rover sensors' noise (:func:`noisier_sensors`).
 """
 
 from __future__ import annotations
@@ -132,6 +138,8 @@ from bekker.benchmark.leaderboard import (
     DEFAULT_BASELINES as DEFAULT_BASELINES,
 )
 from bekker.benchmark.run import evaluate_cached as evaluate_cached
+from bekker.benchmark.run import noisier_sensors as noisier_sensors
+from bekker.benchmark.generalisation import evaluate_generalisation as evaluate_generalisation
 
 # isort: on
 

@@ -1,5 +1,6 @@
 """What the benchmark evaluates: :class:`PolicySpec` and :func:`resolve_policy` (a baseline
-controller, a reference policy, a policy file, a Stable-Baselines3 model or a callable), and the
+controller, a reference policy, a policy file, a pretrained policy shipped with bekker
+(``pretrained:NAME``), a Stable-Baselines3 model or a callable), and the
 scripted reference policies (:data:`REFERENCE_POLICIES`)."""
 
 from __future__ import annotations
@@ -161,9 +162,14 @@ def resolve_policy(policy: Any, *, label: str | None = None, **env_kwargs: Any) 
         return policy if label in (None, policy.label) else replace(policy, label=label)
     if isinstance(policy, NumpyPolicy):
         kwargs = {**policy.env_kwargs(), **env_kwargs}
-        return PolicySpec(label or "policy", lambda env: policy, kwargs)
+        # actor(): a fresh observation history per task for a policy with memory.
+        return PolicySpec(label or "policy", lambda env: policy.actor(), kwargs)
     if isinstance(policy, (str, os.PathLike)):
         text = os.fspath(policy)
+        for prefix in ("pretrained:", "pretrained/"):
+            if text.startswith(prefix) and not os.path.exists(text):
+                name = text[len(prefix) :]
+                return resolve_policy(load_policy(text), label=label or name, **env_kwargs)
         if text in REFERENCE_POLICIES:
             # Probes of the reward and the task, not of sensing: on the simulator's speed.
             kwargs = {"observation": {"sensing": "ideal"}, **env_kwargs}
@@ -192,7 +198,7 @@ def resolve_policy(policy: Any, *, label: str | None = None, **env_kwargs: Any) 
         return PolicySpec(fn_name, lambda env: _batched(policy, env), env_kwargs)
     raise InputError(
         f"cannot evaluate a {type(policy).__name__}: give a controller name or config, a reference "
-        "policy name, a .npz policy file, an SB3 model or a callable"
+        "policy name, a .npz policy file, pretrained:NAME, an SB3 model or a callable"
     )
 
 

@@ -20,8 +20,23 @@ from bekker.benchmark.policies import PolicySpec, resolve_policy
 from bekker.benchmark.results import EpisodeResult, Result
 from bekker.benchmark.suite import TRACTION_V2, Suite, Task, get_suite
 from bekker.envs import RoverVectorEnv, resolve_scenario
+from bekker.errors import InputError
 
-__all__ = ["evaluate", "evaluate_cached", "run_episodes", "with_soil"]
+__all__ = ["evaluate", "evaluate_cached", "noisier_sensors", "run_episodes", "with_soil"]
+
+#: The rover sensors' fields that are not noises (the visual odometry's timing).
+_SENSOR_TIMING = ("vo_period_s", "vo_latency_s")
+
+
+def noisier_sensors(scenario: Mapping[str, Any], scale: float) -> dict[str, Any]:
+    """The ``observation.rover_sensors`` override that multiplies every noise, bias and gain
+    error of ``scenario``'s rover sensors by ``scale`` (their timing unchanged): the held-out
+    sensing of a policy trained on the defaults (``scale`` 2: twice the default noise)."""
+    if not (isinstance(scale, (int, float)) and np.isfinite(scale) and scale >= 0):
+        raise InputError(f"sensing_noise = {scale!r} must be a finite scale ≥ 0")
+    sensors = resolve_scenario(scenario)["observation"]["rover_sensors"]
+    scaled = {k: (v if k in _SENSOR_TIMING else scale * v) for k, v in sensors.items()}
+    return {"observation": {"rover_sensors": scaled}}
 
 
 def with_soil(scenario: Mapping[str, Any], soil: str | Mapping[str, Any] | None) -> dict[str, Any]:
@@ -51,6 +66,7 @@ def run_episodes(
     soil: str | Mapping[str, Any] | None = None,
     num_threads: int = 0,
     on_step: Callable[[float, int, int, int], None] | None = None,
+    sensing_noise: float = 1.0,
 ) -> tuple[list[EpisodeResult], int]:
     """The episodes of ``task`` reset with ``seeds`` (one sub-env each, on one
     :class:`~bekker.RoverVectorEnv` with ``DISABLED`` autoreset), driven by ``policy`` until every
@@ -59,10 +75,13 @@ def run_episodes(
     depends only on its task, seed and policy, not on the other sub-envs beside it.
 
     ``on_step(sim_s, goals, num_envs, env_steps)`` is called every 20 steps and at the end.
+    ``sensing_noise`` scales the rover sensors' noises (:func:`noisier_sensors`).
     """
     kwargs = dict(policy.env_kwargs)
     base_controller = kwargs.pop("base_controller", None)
     scenario = merged(with_soil(task.scenario, soil), kwargs)
+    if sensing_noise != 1.0:
+        scenario = merged(scenario, noisier_sensors(scenario, sensing_noise))
     seeds = list(seeds)
     if not seeds:
         return [], 0
@@ -129,6 +148,7 @@ def evaluate(
     label: str | None = None,
     progress: bool = True,
     soil: str | Mapping[str, Any] | None = None,
+    sensing_noise: float = 1.0,
     **env_kwargs: Any,
 ) -> Result:
     """Evaluates ``policy`` (anything :func:`resolve_policy` takes) on every task of ``suite``
@@ -137,7 +157,8 @@ def evaluate(
     ``env_kwargs`` are env options the policy needs (``observation``, ``control={"action_mode":
     "residual"}``, ``base_controller``); a policy file brings its own. ``soil`` (a preset name or
     a soil mapping) replaces every task's soil and its drawn soil ranges — a held-out soil for a
-    policy trained on the suite's (e.g. ``"regolith-simulant"``).
+    policy trained on the suite's (e.g. ``"regolith-simulant"``); ``sensing_noise`` scales the
+    rover sensors' noises (2: twice the default, :func:`noisier_sensors`).
     """
     spec = resolve_policy(policy, label=label, **env_kwargs)
     s = get_suite(suite)
@@ -164,7 +185,13 @@ def evaluate(
             bar.update(sim_before + sim, task=name, goals=f"{goals}/{n}", steps_per_s=f"{rate:.0f}")
 
         task_episodes, steps_done = run_episodes(
-            spec, task, seeds, soil=soil, num_threads=num_threads, on_step=on_step
+            spec,
+            task,
+            seeds,
+            soil=soil,
+            num_threads=num_threads,
+            on_step=on_step,
+            sensing_noise=sensing_noise,
         )
         episodes += task_episodes
         total_steps += steps_done
@@ -175,7 +202,12 @@ def evaluate(
 
 
 def _cache_key(
-    spec: PolicySpec, suite: Suite, split: str, soil: Any = None, tasks: Any = None
+    spec: PolicySpec,
+    suite: Suite,
+    split: str,
+    soil: Any = None,
+    tasks: Any = None,
+    sensing_noise: float = 1.0,
 ) -> str | None:
     if spec.key is None:
         return None
@@ -190,6 +222,8 @@ def _cache_key(
             soil,
             # The tasks run (all of them: None): a subset's result is not the suite's.
             None if tasks is None else list(tasks),
+            # Absent at the default, so the keys of the results cached before it stay valid.
+            *([] if sensing_noise == 1.0 else [{"sensing_noise": sensing_noise}]),
             _native.__version__,
             stamp.st_size,
             stamp.st_mtime_ns,
@@ -212,7 +246,14 @@ def evaluate_cached(
     options and native build."""
     spec = resolve_policy(policy, label=kwargs.pop("label", None))
     key = (
-        _cache_key(spec, suite, split, kwargs.get("soil"), kwargs.get("tasks"))
+        _cache_key(
+            spec,
+            suite,
+            split,
+            kwargs.get("soil"),
+            kwargs.get("tasks"),
+            kwargs.get("sensing_noise", 1.0),
+        )
         if cache_dir
         else None
     )

@@ -9,6 +9,7 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from bekker import pretrained
 from bekker.benchmark.leaderboard import (
     DEFAULT_BASELINES,
     format_metric,
@@ -38,7 +39,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="what to evaluate: a controller name (smc, velocity_pid, energy_optimal, ...) or JSON "
         "config, a reference policy (zero_torque, full_torque, shuttle, overspeed), the privileged "
         "planner ceiling (planner, or planner:<method> with method cem, mppi or beam), a .npz "
-        "policy file, an SB3 .zip model",
+        "policy file, a pretrained policy shipped with bekker (pretrained:NAME), an SB3 .zip "
+        "model",
     )
     parser.add_argument("--suite", default=TRACTION_V2.name, choices=sorted(SUITES))
     parser.add_argument("--split", default="test", choices=["validation", "test"])
@@ -47,7 +49,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--baselines",
         default="default",
         help="rows beside the policies: 'default' (the controllers), 'all' (and the reference "
-        "policies and the planner ceiling), 'none', or a comma-separated list",
+        "policies, the planner ceiling and the pretrained policies trained on the suite), "
+        "'none', or a comma-separated list",
     )
     parser.add_argument("--threads", type=int, default=0, help="threads (default: one per core)")
     parser.add_argument("--tasks", help="comma-separated subset of the suite's tasks")
@@ -55,6 +58,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--soil",
         help="evaluate on this soil preset instead of the tasks' drawn soils (a held-out soil, "
         "e.g. regolith-simulant)",
+    )
+    parser.add_argument(
+        "--sensing-noise",
+        type=float,
+        default=1.0,
+        help="scale every noise of the rover's sensors (2: twice the default; held-out sensing)",
     )
     parser.add_argument("--no-plot", action="store_true", help="skip leaderboard.png")
     parser.add_argument("--no-cache", action="store_true", help="re-run the baselines' rows")
@@ -69,6 +78,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     suite = get_suite(args.suite)
     runner: Callable[..., Result] | None = None
+    if args.ray and args.sensing_noise != 1.0:
+        parser.error("--sensing-noise runs locally only (not with --ray)")
     if args.ray:
         try:
             from bekker import distributed
@@ -87,6 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.baselines == "all":
         rows.update({name: name for name in REFERENCE_POLICIES})
         rows["planner"] = "planner"  # keyed by its label below
+        rows.update({name: f"pretrained:{name}" for name in pretrained.names(suite.name)})
     elif args.baselines not in ("default", "none"):
         rows.update({name: name for name in args.baselines.split(",") if name})
     try:
@@ -125,6 +137,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             num_threads=args.threads,
             progress=not args.quiet,
             soil=args.soil,
+            **({} if args.sensing_noise == 1.0 else {"sensing_noise": args.sensing_noise}),
         )
         results.append(r)
         o = r.overall()

@@ -33,6 +33,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--action-mode", default=d.action_mode, choices=["residual", "torque"])
     parser.add_argument("--observation", default=d.observation, choices=["sensors", "privileged"])
     parser.add_argument("--base-controller", help="residual base: a name or JSON config")
+    parser.add_argument(
+        "--history",
+        default="0",
+        help="the observation history, control steps back (memory), e.g. 0,10,20,40 (0: none)",
+    )
     parser.add_argument("--suite", default=d.suite, choices=sorted(SUITES))
     parser.add_argument("--tasks", help="comma-separated tasks to train on (default: all)")
     parser.add_argument("--tasks-per-iteration", type=int, default=d.tasks_per_iteration)
@@ -68,6 +73,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise InputError(
             f"--hidden {args.hidden!r}: comma-separated layer sizes, e.g. 64,64"
         ) from None
+    try:
+        history = tuple(int(h) for h in args.history.split(",") if h)
+    except ValueError:
+        raise InputError(
+            f"--history {args.history!r}: comma-separated control steps, e.g. 0,10,20,40"
+        ) from None
     cfg = TrainConfig(
         algo=args.algo,
         policy=args.policy,
@@ -92,6 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         num_threads=args.threads,
         ppo_steps=args.ppo_steps,
         ppo_envs_per_task=args.ppo_envs_per_task,
+        history=history,
     )
     out = args.out or os.path.join("results", "train", cfg.label())
     print(f"bekker train {cfg.label()} (seed {cfg.seed}) → {out}/")

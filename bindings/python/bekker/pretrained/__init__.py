@@ -1,0 +1,66 @@
+"""The pretrained policies shipped inside the package: the README's learned rows, as small numpy
+policy files (:class:`~bekker.policies.NumpyPolicy`, ``.npz``) in this folder.
+
+``bekker.load_policy("pretrained/NAME")`` (or :func:`load`) reads one;
+``python -m bekker evaluate pretrained:NAME`` scores it; ``make leaderboard`` re-evaluates every
+one trained on the suite it runs. Each file's metadata records how it was made and what it
+scored, so that both can be checked (``tests/test_pretrained.py``):
+
+- ``command``: the ``python -m bekker train`` command that trained it, with its ``seed``, the
+  ``suite`` and its ``suite_fingerprint``, the ``bekker_version``, the ``env_steps``, ``wall_s``
+  and ``machine`` of the training;
+- ``first_iterates``: the first training iterations' (env steps, the candidates' mean return),
+  which a retraining with the same command reproduces;
+- ``test``: its test-split summary on the suite (goal rate, goal in band, J/m, return), the
+  README's row;
+- ``generalisation``: the same summary on the held-out conditions
+  (:mod:`bekker.benchmark.generalisation`).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+from bekker.errors import ConfigError
+from bekker.policies import NumpyPolicy, load_policy
+
+__all__ = ["describe", "load", "names", "path"]
+
+
+def _folder() -> str:
+    # The package's own folder (an installed wheel or the checkout): the files are plain files.
+    return os.path.dirname(os.path.abspath(__file__))
+
+
+def names(suite: str | None = None) -> list[str]:
+    """The shipped policies' names (sorted); with ``suite``, only those trained on it."""
+    found = sorted(f[: -len(".npz")] for f in os.listdir(_folder()) if f.endswith(".npz"))
+    if suite is None:
+        return found
+    return [n for n in found if load(n).metadata.get("suite") == suite]
+
+
+def path(name: str) -> str:
+    """The file of the shipped policy ``name``.
+
+    Raises:
+        ConfigError: no shipped policy has that name (the message lists them).
+    """
+    file = os.path.join(_folder(), f"{name}.npz")
+    if "/" in name or os.sep in name or not os.path.isfile(file):
+        known = ", ".join(names()) or "none"
+        raise ConfigError(f"no pretrained policy {name!r}; the shipped ones: {known}")
+    return file
+
+
+def load(name: str) -> NumpyPolicy:
+    """The shipped policy ``name`` (its metadata says how it was trained and what it scored)."""
+    policy = load_policy(path(name))
+    policy.metadata.setdefault("name", name)
+    return policy
+
+
+def describe(name: str) -> dict[str, Any]:
+    """The metadata of the shipped policy ``name``."""
+    return dict(load(name).metadata)
