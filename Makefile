@@ -111,9 +111,9 @@ generalisation: build ## the pretrained policies and the SMCs on the held-out so
 	mkdir -p results
 	$(PY) scripts/generalisation.py --suite $(SUITE) --json results/generalisation$(SUITE_TAG).json
 
-train: build ## the default training recipe (ARS, residual over the sensor-only SMC; 30 min) → results/train, then its leaderboard
-	$(PY) -m bekker train --minutes 30 --iterations 1000 --tasks ditch,step,rough,soft-patch,slope-12 \
-	  --out results/train/ars-linear-residual-sensors
+train: build ## the headline recipe, the shipped pretrained/ars-linear-residual-v2 retrained (ARS, linear, residual over the estimator SMC on traction-v2; 468 iterations, ≈ 31 min) → results/train/ars-linear-residual-v2, then its leaderboard
+	$(PY) -m bekker train --suite traction-v2 --seed 0 --iterations 468 \
+	  --out results/train/ars-linear-residual-v2
 
 tune: dev build ## tune the SMC's gains (ε, k, Δ, r1, r2) by Ray Tune + Optuna on traction-v1's train split (40 trials, ≤ 14 min of trials) → results/tune-smc, beside the default on the test split
 	$(PY) -m bekker tune --baseline smc --samples 40 --seed 0 --train-seeds 4 --minutes 14 --out results/tune-smc
