@@ -39,7 +39,10 @@ def main() -> int:
     rows = {}
     started = time.perf_counter()
     for p in policies:
-        spec = p if not (isinstance(p, str) and p.startswith("{")) else json.loads(p)
+        try:
+            spec = json.loads(p) if p.strip().startswith("{") else p
+        except json.JSONDecodeError as exc:
+            parser.error(f"{p!r}: not valid JSON ({exc})")
         label = resolve_policy(spec).label
         rows[label] = evaluate_generalisation(spec, args.suite, num_threads=args.threads)
         print(f"{label}: {time.perf_counter() - started:.0f} s", file=sys.stderr)

@@ -4,13 +4,14 @@ and on the held-out conditions, record how it was trained, and write it into
 
     python scripts/ship_pretrained.py results/train/RUN/policy.npz NAME
 
-The metadata it adds (:mod:`bekker.pretrained` lists it): ``name``; ``command`` (the training
-command, rebuilt from the recorded config if the run predates its recording), ``first_iterates``
-(from the run's ``learning_curve.csv`` beside the policy if the policy does not carry them),
-``suite_fingerprint``, ``machine``; ``test`` (the test-split summary, the README's row, with the
-per-task goal rates within the band) and ``generalisation``
-(:mod:`bekker.benchmark.generalisation`).
-It prints the README rows. ≈ 1 min per policy on the 2-core VM.
+The metadata it adds (:mod:`bekker.pretrained` lists it): ``name``; ``command`` and
+``retrain_command`` (the training command, and the one with the iterations the run made and no
+time budget, rebuilt from the recorded config if the run predates their recording),
+``first_iterates`` (from the run's ``learning_curve.csv`` beside the policy if the policy does
+not carry them), ``suite_fingerprint``, ``machine``; ``test`` (the test-split summary, the
+README's row, with the per-task goal rates within the band) and ``generalisation``
+(:mod:`bekker.benchmark.generalisation`). It prints the README rows. ≈ 1 min per policy on the
+2-core VM.
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from pathlib import Path
 import bekker
 from bekker.benchmark import evaluate, get_suite
 from bekker.benchmark.generalisation import CONDITIONS, evaluate_generalisation, summary
-from bekker.train import TrainConfig, first_iterates, machine
+from bekker.train import TrainConfig, first_iterates, machine, retrain_command
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDER = ROOT / "bindings" / "python" / "bekker" / "pretrained"
@@ -45,6 +46,7 @@ def main() -> int:
             config[key] = tuple(config[key])
     cfg = TrainConfig(**config)
     meta.setdefault("command", cfg.command())
+    meta.setdefault("retrain_command", retrain_command(cfg, int(meta["iterations"])))
     meta.setdefault("suite_fingerprint", suite.fingerprint())
     meta.setdefault("machine", machine())
     if "first_iterates" not in meta:

@@ -5,7 +5,6 @@ recorded command starts on the same iterates; policies with memory behave as doc
 from __future__ import annotations
 
 import csv
-import math
 import pathlib
 import shlex
 
@@ -48,17 +47,20 @@ def test_each_pretrained_policy_still_scores_its_readme_row(name: str) -> None:
     got = summary(result)
     for key in ("goal_rate", "goal_in_band", "energy_per_m", "speed_error", "return"):
         assert got[key] == pytest.approx(row[key], rel=1e-9, abs=1e-9), key
-    readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    line = next((ln for ln in readme.splitlines() if f"`pretrained/{name}`" in ln), None)
-    assert line is not None, f"the README has no row of pretrained/{name}"
-    cells = [c.strip() for c in line.split("|")]
-    for figure in (
-        f"{row['goal_rate']:.2f}",
-        f"{row['goal_in_band']:.2f}",
-        f"{row['energy_per_m']:.1f}",
-        f"{row['return']:.0f}",
-    ):
-        assert figure in cells, (figure, line)
+    readme = (ROOT / "README.md").read_text(encoding="utf-8").splitlines()
+    at = next((i for i, ln in enumerate(readme) if f"`pretrained/{name}`" in ln), None)
+    assert at is not None, f"the README has no row of pretrained/{name}"
+    # The row's columns by its table's header.
+    top = at
+    while readme[top - 1].startswith("|"):
+        top -= 1
+    header = [c.strip() for c in readme[top].strip("|").split("|")]
+    cells = dict(zip(header, (c.strip() for c in readme[at].strip("|").split("|")), strict=True))
+    assert cells["goal rate"] == f"{row['goal_rate']:.2f}"
+    assert cells["goal in band"] == f"{row['goal_in_band']:.2f}"
+    assert cells["speed error"] == f"{row['speed_error']:.2f}"
+    assert cells["J/m"] == f"{row['energy_per_m']:.1f}"
+    assert cells["return"] == f"{row['return']:.0f}"
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -78,6 +80,10 @@ def test_retraining_with_the_recorded_command_starts_on_the_same_iterates(
     assert [int(r["env_steps"]) for r in rows] == [r["env_steps"] for r in first]
     # The same iterates, so the same returns to the last bit (the csv holds the repr).
     assert [float(r["train_return"]) for r in rows] == [r["train_return"] for r in first]
+    # The exact command: the iterations the run made, no time budget.
+    exact = shlex.split(meta["retrain_command"])
+    assert exact[exact.index("--iterations") + 1] == str(meta["iterations"])
+    assert "--minutes" not in exact
 
 
 def test_pretrained_names_load_both_ways_and_an_unknown_one_is_named() -> None:
@@ -110,6 +116,38 @@ def test_a_history_holds_its_lags_and_starts_from_the_first_observation() -> Non
     np.testing.assert_array_equal(rows[0], [[0, 0, 0], [10, 10, 10]])
     np.testing.assert_array_equal(rows[2], [[2, 1, 0], [12, 11, 10]])
     np.testing.assert_array_equal(rows[4], [[4, 3, 1], [14, 13, 11]])
+    # A stream restarted (an autoreset episode) starts afresh; the other keeps its history.
+    h.restart([False, True])
+    np.testing.assert_array_equal(h.push(np.array([[5.0], [50.0]])), [[5, 4, 2], [50, 50, 50]])
+    np.testing.assert_array_equal(h.push(np.array([[6.0], [60.0]])), [[6, 5, 3], [60, 50, 50]])
+    with pytest.raises(InputError, match="reset mask"):
+        h.restart([True])
+
+
+def test_a_policy_with_memory_starts_each_task_afresh() -> None:
+    # The benchmark runs each task with a fresh copy: a task's episodes are the same whether
+    # another task ran before it in the same call or not.
+    name = next(n for n in NAMES if bekker.load_policy(f"pretrained/{n}").has_memory)
+    both = evaluate(
+        f"pretrained:{name}", "traction-v2", "validation", tasks=["flat", "slope-4"], progress=False
+    )
+    alone = evaluate(
+        f"pretrained:{name}", "traction-v2", "validation", tasks=["slope-4"], progress=False
+    )
+    assert [e.episode_return for e in both.by_task("slope-4")] == [
+        e.episode_return for e in alone.by_task("slope-4")
+    ]
+
+
+def test_twice_the_sensing_noise_needs_the_rovers_sensors() -> None:
+    from bekker.benchmark import TRACTION_V1, TRACTION_V2, noisier_sensors
+
+    scaled = noisier_sensors(TRACTION_V2.task("flat").scenario, 2.0)["observation"]
+    sensors = scaled["rover_sensors"]
+    assert sensors["vo_noise_fraction"] == pytest.approx(0.04)
+    assert sensors["vo_period_s"] == 2.0  # the timing unchanged
+    with pytest.raises(InputError, match="sensing is 'ideal'"):
+        noisier_sensors(TRACTION_V1.task("flat").scenario, 2.0)
 
 
 def test_a_policy_with_memory_is_reset_per_episode_and_saved_with_its_lags(
@@ -140,7 +178,6 @@ def test_a_policy_with_memory_is_reset_per_episode_and_saved_with_its_lags(
     loaded = bekker.load_policy(path)
     assert loaded.lags == lags
     np.testing.assert_array_equal(loaded(obs[0]), first)
-    assert not math.isnan(float(loaded(obs[1])[0]))
     with pytest.raises(InputError, match="lags"):
         NumpyPolicy([(w, np.zeros(3))], np.zeros(4), np.ones(4), lags=(1, 2))
     with pytest.raises(InputError, match="do not take 4 inputs"):

@@ -49,49 +49,58 @@ OBS_CLIP = 5.0
 MAX_LAG = 400
 
 
-def check_lags(lags: Sequence[int]) -> tuple[int, ...]:
+def check_lags(lags: Sequence[int], what: str = "lags") -> tuple[int, ...]:
     """``lags`` as a tuple if they are an observation history's: increasing integers from 0 up
-    to :data:`MAX_LAG` control steps; raises InputError otherwise."""
+    to :data:`MAX_LAG` control steps; raises InputError (naming them ``what``) otherwise."""
     try:
-        out = tuple(int(v) for v in lags)
-        ok = all(int(v) == v and not isinstance(v, bool) for v in lags)
-    except (TypeError, ValueError):
-        ok, out = False, ()
+        given = tuple(lags)
+        out = tuple(int(v) for v in given)
+        ok = all(int(v) == v and not isinstance(v, bool) for v in given)
+    except (TypeError, ValueError, OverflowError):
+        given, ok, out = (), False, ()
     if not ok or not out or out[0] != 0 or any(b <= a for a, b in itertools.pairwise(out)):
         raise InputError(
-            f"lags = {lags!r}: increasing whole numbers of control steps, the first 0 (e.g. "
+            f"{what} = {lags!r}: increasing whole numbers of control steps, the first 0 (e.g. "
             "0,10,20,40)"
         )
     if out[-1] > MAX_LAG:
-        raise InputError(f"lags = {lags!r}: the longest lag is {MAX_LAG} control steps")
+        raise InputError(f"{what} = {lags!r}: the longest lag is {MAX_LAG} control steps")
     return out
 
 
 class History:
     """The last ``max(lags) + 1`` rows of N observation streams in a ring: :meth:`push` adds
     this step's (N, D) rows and returns the (N, D·len(lags)) history ``[x_t, x_{t−l₁}, …]``;
-    before a stream's first push every slot holds its first row."""
+    before a stream's first push (and after :meth:`restart`) every slot holds its first row."""
 
     def __init__(self, lags: Sequence[int], n: int, dim: int) -> None:
         self.lags = check_lags(lags)
         self.depth = self.lags[-1] + 1
         self.buf = np.zeros((self.depth, n, dim))
         self.pos = 0
-        self.started = False
+        #: The streams whose next row starts an episode.
+        self.fresh = np.ones(n, dtype=bool)
 
     @property
     def num_streams(self) -> int:
         """N."""
         return int(self.buf.shape[1])
 
+    def restart(self, mask: npt.ArrayLike) -> None:
+        """Marks the streams of ``mask`` (N booleans) as starting a new episode at their next
+        row."""
+        m = np.asarray(mask, dtype=bool)
+        if m.shape != self.fresh.shape:
+            raise InputError(f"reset mask of shape {m.shape}; the history has {self.num_streams}")
+        self.fresh |= m
+
     def push(self, x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Adds this step's rows; the history (see the class docstring)."""
-        if not self.started:
-            self.buf[:] = x
-            self.started = True
-        else:
-            self.pos = (self.pos + 1) % self.depth
-            self.buf[self.pos] = x
+        self.pos = (self.pos + 1) % self.depth
+        self.buf[self.pos] = x
+        if self.fresh.any():
+            self.buf[:, self.fresh] = x[self.fresh]
+            self.fresh[:] = False
         rows = [self.buf[(self.pos - lag) % self.depth] for lag in self.lags]
         return np.concatenate(rows, axis=1)
 
@@ -162,10 +171,17 @@ class NumpyPolicy:
         """Whether it keeps an observation history (:meth:`reset` it per episode)."""
         return self.lags != (0,)
 
-    def reset(self) -> None:
-        """Forgets the observation history (a new episode starts); nothing for a memoryless
-        policy."""
-        self._history = None
+    def reset(self, mask: npt.ArrayLike | None = None) -> None:
+        """Forgets the observation history: of every episode (a new batch of episodes starts),
+        or of those where ``mask`` (N booleans) is true, whose next observation starts a new
+        episode — with an autoresetting vector env, ``reset(terminated | truncated)`` after a
+        step whose ended sub-envs return their new episode's first observation (Gymnasium's
+        ``SAME_STEP`` autoreset), or after the step that returns it (``NEXT_STEP``). Nothing
+        for a memoryless policy."""
+        if mask is None:
+            self._history = None
+        elif self._history is not None:
+            self._history.restart(mask)
 
     def actor(self) -> NumpyPolicy:
         """A copy with a fresh history for a new run of episodes (the same weights): itself if
@@ -259,9 +275,9 @@ def load_policy(path: str | os.PathLike[str]) -> NumpyPolicy:
                 )
             layers = [(data[f"W{k}"], data[f"b{k}"]) for k in range(count)]
             meta = json.loads(str(data["metadata"]))
-            lags = tuple(int(v) for v in data["lags"]) if "lags" in files else (0,)
+            lags = check_lags(np.atleast_1d(data["lags"]).tolist()) if "lags" in files else (0,)
             return NumpyPolicy(layers, data["obs_mean"], data["obs_std"], meta, lags=lags)
-    except (OSError, ValueError, KeyError, InputError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, InputError) as exc:
         if isinstance(exc, ConfigError):
             raise
         raise ConfigError(f"cannot read policy file {os.fspath(path)!r}: {exc}") from None

@@ -18,11 +18,13 @@ benchmark suite's train split, with periodic validation and the best iterate kep
   validation (every ``eval_every`` rollouts), so the result evaluates without torch.
 
 Policies are :class:`~bekker.policies.NumpyPolicy`: ``linear`` or ``mlp`` (tanh hidden layers).
-Two action modes (``torque``, or ``residual`` over a base controller: by default the SMC on
-sensors alone for the sensor-only track, so the whole policy senses nothing privileged, and the
-privileged SMC for the privileged track) and two observation tracks (``sensors``: the 14 measured
-components; ``privileged``: all the privileged terms too). The env's observation is normalised
-(``observation.normalize``) under the policy's own statistics.
+Two action modes (``torque``, or ``residual`` over a base controller: by default, on the
+sensor-only track, the SMC on the rover's state estimator where the suite senses as a rover does
+(traction-v2, -v3) and the SMC on its sensors alone on traction-v1, so the whole policy senses
+nothing privileged; the privileged SMC for the privileged track) and two observation tracks
+(``sensors``: the 14 measured components; ``privileged``: all the privileged terms too). The
+env's observation is normalised (``observation.normalize``) under the policy's own statistics.
+A policy may have memory (``history``: the observations of a few steps back, concatenated).
 
 Each iteration draws ``tasks_per_iteration`` of the suite's tasks and, for each, one seed of the
 **train split** (below 1 000 000: :func:`bekker.benchmark.check_train_seeds`); every candidate
@@ -48,7 +50,7 @@ import os
 import platform
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -63,7 +65,15 @@ from bekker.envs import RoverVectorEnv
 from bekker.errors import ConfigError, InputError
 from bekker.policies import OBS_CLIP, History, NumpyPolicy, check_lags
 
-__all__ = ["STD_FLOOR", "TrainConfig", "TrainResult", "first_iterates", "machine", "train"]
+__all__ = [
+    "STD_FLOOR",
+    "TrainConfig",
+    "TrainResult",
+    "first_iterates",
+    "machine",
+    "retrain_command",
+    "train",
+]
 
 #: Floor of the running standard deviations, in the env's normalised units.
 STD_FLOOR = 0.1
@@ -180,7 +190,7 @@ class TrainConfig:
                 isinstance(v, str) or not v or not all(isinstance(t, str) for t in v)
             ):
                 raise InputError(f"{name} = {v!r} must be a non-empty sequence of task names")
-        check_lags(self.history)
+        check_lags(self.history, "history")
         if self.algo == "ppo" and tuple(self.history) != (0,):
             raise InputError("history: PPO trains memoryless policies (history = 0)")
         if self.top > self.directions:
@@ -225,9 +235,9 @@ class TrainConfig:
         return {"kind": "smc", "sensing": "estimated" if rover else "sensors"}
 
     def label(self) -> str:
-        """A short name, e.g. ``ars-linear-residual-sensors`` (``…-h4`` with a history of four
-        observations)."""
-        memory = f"-h{len(self.history)}" if tuple(self.history) != (0,) else ""
+        """A short name, e.g. ``ars-linear-residual-sensors`` (``…-h0.10.40`` with a history of
+        the observations 0, 10 and 40 steps back)."""
+        memory = f"-h{'.'.join(map(str, self.history))}" if tuple(self.history) != (0,) else ""
         return f"{self.algo}-{self.policy}-{self.action_mode}-{self.observation}{memory}"
 
     def command(self) -> str:
@@ -267,9 +277,9 @@ class TrainConfig:
             base = self.base_controller
             flags += ["--base-controller", base if isinstance(base, str) else json.dumps(base)]
         if self.time_budget_s is not None:
-            flags += ["--minutes", f"{self.time_budget_s / 60.0:g}"]
+            flags += ["--minutes", repr(self.time_budget_s / 60.0)]
         if not self.standardise_per_task:
-            raise InputError("standardise_per_task = False has no command-line flag")
+            flags += ["--no-standardise-per-task"]
         return " ".join(["python -m bekker train", *(_quote(f) for f in flags)])
 
 
@@ -594,9 +604,16 @@ def train(
         validation_return=result.best_validation_return,
         initial_validation_return=result.initial_validation_return,
         first_iterates=first_iterates(result.curve),
+        retrain_command=retrain_command(cfg, len(result.curve)),
         machine=machine(),
     )
     return result
+
+
+def retrain_command(cfg: TrainConfig, iterations: int) -> str:
+    """The command that trains the same policy again: ``cfg``'s with the iterations the run
+    made and no time budget (a time budget stops a rerun after another number of iterations)."""
+    return replace(cfg, iterations=iterations, time_budget_s=None).command()
 
 
 #: Iterations recorded in a policy's ``first_iterates``.
@@ -764,6 +781,8 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
         "initial_validation_return": result.initial_validation_return,
         "ppo": PPO_SETTINGS,
         "first_iterates": first_iterates(result.curve),
+        # The env steps it made, without the time budget (whole rollouts: the same ones again).
+        "retrain_command": replace(cfg, ppo_steps=result.env_steps, time_budget_s=None).command(),
         "machine": machine(),
     }
     result.policy.metadata.update(meta)

@@ -25,12 +25,13 @@ from bekker._common import merged
 from bekker.benchmark.results import Result
 from bekker.benchmark.run import evaluate
 from bekker.benchmark.suite import TRACTION_V2, Suite, Task, get_suite
+from bekker.errors import InputError
 
 __all__ = ["CONDITIONS", "HELD_OUT_SOIL", "evaluate_generalisation", "rolling_task", "summary"]
 
 #: The held-out soil preset.
 HELD_OUT_SOIL = "regolith-simulant"
-#: The conditions :func:`generalisation` reports, in order.
+#: The conditions :func:`evaluate_generalisation` reports, in order.
 CONDITIONS = ("test split", "held-out soil", "held-out family", "2× sensing noise")
 
 #: Rolling ground: half the swells' height (trough to crest), their wavelength, their start and
@@ -87,6 +88,9 @@ def evaluate_generalisation(
 ) -> dict[str, Mapping[str, float]]:
     """``policy``'s :func:`summary` on the suite's test split and on each held-out condition
     (:data:`CONDITIONS`; the module docstring describes them)."""
+    clash = {"soil", "sensing_noise", "tasks", "split"} & set(env_kwargs)
+    if clash:
+        raise InputError(f"{', '.join(sorted(clash))}: set by the held-out conditions themselves")
     s = get_suite(suite)
     rolling = Suite(f"{s.name}-rolling", "the held-out terrain family", (rolling_task(s),))
     common: dict[str, Any] = {"num_threads": num_threads, "progress": progress, **env_kwargs}

@@ -34,7 +34,13 @@ def noisier_sensors(scenario: Mapping[str, Any], scale: float) -> dict[str, Any]
     sensing of a policy trained on the defaults (``scale`` 2: twice the default noise)."""
     if not (isinstance(scale, (int, float)) and np.isfinite(scale) and scale >= 0):
         raise InputError(f"sensing_noise = {scale!r} must be a finite scale ≥ 0")
-    sensors = resolve_scenario(scenario)["observation"]["rover_sensors"]
+    observation = resolve_scenario(scenario)["observation"]
+    if observation["sensing"] != "rover":
+        raise InputError(
+            f"sensing_noise scales the rover's sensors; this scenario's sensing is "
+            f"{observation['sensing']!r} (its noise is observation.noise)"
+        )
+    sensors = observation["rover_sensors"]
     scaled = {k: (v if k in _SENSOR_TIMING else scale * v) for k, v in sensors.items()}
     return {"observation": {"rover_sensors": scaled}}
 
@@ -245,6 +251,8 @@ def evaluate_cached(
     cacheable policy (a baseline or reference) in ``cache_dir`` for the same suite, split,
     options and native build."""
     spec = resolve_policy(policy, label=kwargs.pop("label", None))
+    if runner is not None and kwargs.get("sensing_noise", 1.0) != 1.0:
+        raise InputError("sensing_noise runs locally only (not through another runner)")
     key = (
         _cache_key(
             spec,

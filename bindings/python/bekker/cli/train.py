@@ -56,6 +56,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--eval-every", type=int, default=d.eval_every, help="iterations (PPO: rollouts)"
     )
+    parser.add_argument(
+        "--no-standardise-per-task",
+        dest="standardise_per_task",
+        action="store_false",
+        help="sum the tasks' raw returns (default: each task's standardised over the candidates)",
+    )
     parser.add_argument("--threads", type=int, default=0)
     parser.add_argument("--out", default=None, help="output folder (results/train/<label>)")
     parser.add_argument("--no-leaderboard", action="store_true", help="skip the test split")
@@ -104,6 +110,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ppo_steps=args.ppo_steps,
         ppo_envs_per_task=args.ppo_envs_per_task,
         history=history,
+        standardise_per_task=args.standardise_per_task,
     )
     out = args.out or os.path.join("results", "train", cfg.label())
     print(f"bekker train {cfg.label()} (seed {cfg.seed}) → {out}/")

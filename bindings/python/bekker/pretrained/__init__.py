@@ -6,7 +6,9 @@ policy files (:class:`~bekker.policies.NumpyPolicy`, ``.npz``) in this folder.
 one trained on the suite it runs. Each file's metadata records how it was made and what it
 scored, so that both can be checked (``tests/test_pretrained.py``):
 
-- ``command``: the ``python -m bekker train`` command that trained it, with its ``seed``, the
+- ``command``: the ``python -m bekker train`` command that trained it, and ``retrain_command``,
+  the same with the iterations it made and no time budget (it trains this very policy again), with
+  its ``seed``, the
   ``suite`` and its ``suite_fingerprint``, the ``bekker_version``, the ``env_steps``, ``wall_s``
   and ``machine`` of the training;
 - ``first_iterates``: the first training iterations' (env steps, the candidates' mean return),
