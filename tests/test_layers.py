@@ -31,6 +31,7 @@ LAYERS: dict[str, int] = {
     "bekker.envs": 2,
     "bekker.terramechanics": 2,
     "bekker.policies": 2,
+    "bekker.pretrained": 2,
     "bekker.render": 2,
     # 3: built on the environments
     "bekker.baselines": 3,
@@ -43,6 +44,7 @@ LAYERS: dict[str, int] = {
     "bekker.benchmark.results": 4,
     "bekker.benchmark.run": 4,
     "bekker.benchmark.leaderboard": 4,
+    "bekker.benchmark.generalisation": 4,
     "bekker.sb3": 4,
     "bekker.reproduce": 4,
     "bekker.planner": 4,

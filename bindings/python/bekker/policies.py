@@ -41,7 +41,15 @@ import numpy.typing as npt
 from bekker import _native
 from bekker.errors import ConfigError, InputError
 
-__all__ = ["History", "NumpyPolicy", "check_lags", "load_policy"]
+__all__ = [
+    "PRETRAINED_DIR",
+    "History",
+    "NumpyPolicy",
+    "check_lags",
+    "load_policy",
+    "pretrained_file",
+    "pretrained_names",
+]
 
 #: Bound of the normalised observation.
 OBS_CLIP = 5.0
@@ -66,6 +74,29 @@ def check_lags(lags: Sequence[int], what: str = "lags") -> tuple[int, ...]:
     if out[-1] > MAX_LAG:
         raise InputError(f"{what} = {lags!r}: the longest lag is {MAX_LAG} control steps")
     return out
+
+
+#: The folder of the pretrained policies shipped with the package (:mod:`bekker.pretrained`).
+PRETRAINED_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "pretrained")
+
+
+def pretrained_names() -> list[str]:
+    """The names of the shipped pretrained policies, sorted."""
+    files = os.listdir(PRETRAINED_DIR) if os.path.isdir(PRETRAINED_DIR) else []
+    return sorted(f[: -len(".npz")] for f in files if f.endswith(".npz"))
+
+
+def pretrained_file(name: str) -> str:
+    """The file of the shipped policy ``name``.
+
+    Raises:
+        ConfigError: no shipped policy has that name (the message lists them).
+    """
+    file = os.path.join(PRETRAINED_DIR, f"{name}.npz")
+    if "/" in name or os.sep in name or not os.path.isfile(file):
+        known = ", ".join(pretrained_names()) or "none"
+        raise ConfigError(f"no pretrained policy {name!r}; the shipped ones: {known}")
+    return file
 
 
 class History:
@@ -262,9 +293,10 @@ def load_policy(path: str | os.PathLike[str]) -> NumpyPolicy:
     text = os.fspath(path)
     for prefix in ("pretrained/", "pretrained:"):
         if text.startswith(prefix) and not os.path.exists(text):
-            from bekker import pretrained
-
-            return pretrained.load(text[len(prefix) :])
+            name = text[len(prefix) :]
+            policy = load_policy(pretrained_file(name))
+            policy.metadata.setdefault("name", name)
+            return policy
     try:
         with np.load(os.fspath(path), allow_pickle=False) as data:
             files = set(data.files)

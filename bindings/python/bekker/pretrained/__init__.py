@@ -21,23 +21,16 @@ scored, so that both can be checked (``tests/test_pretrained.py``):
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
-from bekker.errors import ConfigError
-from bekker.policies import NumpyPolicy, load_policy
+from bekker.policies import NumpyPolicy, load_policy, pretrained_file, pretrained_names
 
 __all__ = ["describe", "load", "names", "path"]
 
 
-def _folder() -> str:
-    # The package's own folder (an installed wheel or the checkout): the files are plain files.
-    return os.path.dirname(os.path.abspath(__file__))
-
-
 def names(suite: str | None = None) -> list[str]:
     """The shipped policies' names (sorted); with ``suite``, only those trained on it."""
-    found = sorted(f[: -len(".npz")] for f in os.listdir(_folder()) if f.endswith(".npz"))
+    found = pretrained_names()
     if suite is None:
         return found
     return [n for n in found if load(n).metadata.get("suite") == suite]
@@ -49,18 +42,12 @@ def path(name: str) -> str:
     Raises:
         ConfigError: no shipped policy has that name (the message lists them).
     """
-    file = os.path.join(_folder(), f"{name}.npz")
-    if "/" in name or os.sep in name or not os.path.isfile(file):
-        known = ", ".join(names()) or "none"
-        raise ConfigError(f"no pretrained policy {name!r}; the shipped ones: {known}")
-    return file
+    return pretrained_file(name)
 
 
 def load(name: str) -> NumpyPolicy:
     """The shipped policy ``name`` (its metadata says how it was trained and what it scored)."""
-    policy = load_policy(path(name))
-    policy.metadata.setdefault("name", name)
-    return policy
+    return load_policy(f"pretrained/{name}")
 
 
 def describe(name: str) -> dict[str, Any]:
