@@ -40,7 +40,7 @@ def main() -> int:
     started = time.perf_counter()
     for p in policies:
         try:
-            spec = json.loads(p) if p.strip().startswith("{") else p
+            spec = json.loads(p) if isinstance(p, str) and p.strip().startswith("{") else p
         except json.JSONDecodeError as exc:
             parser.error(f"{p!r}: not valid JSON ({exc})")
         label = resolve_policy(spec).label
