@@ -107,7 +107,7 @@ passability: build ## which of traction-v2's test seeds the planner passes withi
 	$(PY) scripts/passability.py --suite $(SUITE) --out results/passability$(SUITE_TAG) \
 	  --cache results/benchmark$(SUITE_TAG)/cache
 
-generalisation: build ## the pretrained policies and the SMCs on the held-out soil, terrain family and twice the sensing noise → results/generalisation.json (≈ 4 min)
+generalisation: build ## the pretrained policies and the SMCs on the held-out soil, terrain family and twice the sensing noise → results/generalisation.json (≈ 3 min)
 	mkdir -p results
 	$(PY) scripts/generalisation.py --suite $(SUITE) --json results/generalisation$(SUITE_TAG).json
 

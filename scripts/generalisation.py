@@ -6,7 +6,7 @@ speed band and the energy per metre under each.
     python scripts/generalisation.py                     # the pretrained policies and the SMCs
     python scripts/generalisation.py pretrained:NAME smc --suite traction-v2
 
-≈ 40 s per row on the 2-core VM (`make generalisation`).
+≈ 30 s per row on the 2-core VM (`make generalisation`, ≈ 3 min).
 """
 
 from __future__ import annotations

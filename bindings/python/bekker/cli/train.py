@@ -73,18 +73,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             base = json.loads(base)
         except json.JSONDecodeError as exc:
             raise InputError(f"--base-controller: not valid JSON ({exc})") from None
-    try:
-        hidden = tuple(int(h) for h in args.hidden.split(",") if h)
-    except ValueError:
-        raise InputError(
-            f"--hidden {args.hidden!r}: comma-separated layer sizes, e.g. 64,64"
-        ) from None
-    try:
-        history = tuple(int(h) for h in args.history.split(",") if h)
-    except ValueError:
-        raise InputError(
-            f"--history {args.history!r}: comma-separated control steps, e.g. 0,10,20,40"
-        ) from None
+    hidden = _integers("--hidden", args.hidden, "layer sizes, e.g. 64,64")
+    history = _integers("--history", args.history, "control steps, e.g. 0,10,20,40")
     cfg = TrainConfig(
         algo=args.algo,
         policy=args.policy,
@@ -150,3 +140,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print()
         print(leaderboard_markdown(results))
     return 0
+
+
+def _integers(flag: str, text: str, what: str) -> tuple[int, ...]:
+    """A flag's comma-separated integers; InputError naming the flag otherwise."""
+    try:
+        return tuple(int(h) for h in text.split(",") if h)
+    except ValueError:
+        raise InputError(f"{flag} {text!r}: comma-separated {what}") from None
