@@ -23,8 +23,8 @@ import sys
 from pathlib import Path
 
 import bekker
-from bekker.benchmark import evaluate, get_suite
-from bekker.benchmark.generalisation import CONDITIONS, evaluate_generalisation, summary
+from bekker.benchmark import get_suite
+from bekker.benchmark.generalisation import CONDITIONS, generalisation_results, summary
 from bekker.train import TrainConfig, first_iterates, machine, retrain_command
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,11 +40,7 @@ def main() -> int:
     policy = bekker.load_policy(args.policy)
     meta = policy.metadata
     suite = get_suite(meta["suite"])
-    config = dict(meta["config"])
-    for key in ("hidden", "tasks", "validation_tasks", "history"):
-        if isinstance(config.get(key), list):
-            config[key] = tuple(config[key])
-    cfg = TrainConfig(**config)
+    cfg = TrainConfig(**meta["config"])
     meta.setdefault("command", cfg.command())
     meta.setdefault("retrain_command", retrain_command(cfg, int(meta["iterations"])))
     meta.setdefault("suite_fingerprint", suite.fingerprint())
@@ -54,15 +50,14 @@ def main() -> int:
         with open(curve, encoding="utf-8") as f:
             meta["first_iterates"] = first_iterates(list(csv.DictReader(f)))
     meta["name"] = args.name
-    test = evaluate(
-        policy, suite, "test", label=args.name, num_threads=args.threads, progress=False
-    )
+    runs = generalisation_results(policy, suite, num_threads=args.threads)
+    test = runs["test split"]
     row = summary(test)
     row["by_task_goal_in_band"] = {
         task: test.task_metrics(task)["goal_in_band"] for task in test.tasks()
     }
     meta["test"] = row
-    meta["generalisation"] = evaluate_generalisation(policy, suite, num_threads=args.threads)
+    meta["generalisation"] = {k: summary(v) for k, v in runs.items()}
     FOLDER.mkdir(exist_ok=True)
     out = FOLDER / f"{args.name}.npz"
     policy.save(out)

@@ -48,6 +48,7 @@ __all__ = [
     "check_lags",
     "load_policy",
     "pretrained_file",
+    "pretrained_name",
     "pretrained_names",
 ]
 
@@ -84,6 +85,16 @@ def pretrained_names() -> list[str]:
     """The names of the shipped pretrained policies, sorted."""
     files = os.listdir(PRETRAINED_DIR) if os.path.isdir(PRETRAINED_DIR) else []
     return sorted(f[: -len(".npz")] for f in files if f.endswith(".npz"))
+
+
+def pretrained_name(path: str | os.PathLike[str]) -> str | None:
+    """The shipped policy's name a path names (``"pretrained/NAME"`` or ``"pretrained:NAME"``,
+    unless a file of that path exists); None for any other path."""
+    text = os.fspath(path)
+    for prefix in ("pretrained/", "pretrained:"):
+        if text.startswith(prefix) and not os.path.exists(text):
+            return text[len(prefix) :]
+    return None
 
 
 def pretrained_file(name: str) -> str:
@@ -290,13 +301,11 @@ def load_policy(path: str | os.PathLike[str]) -> NumpyPolicy:
         ConfigError: an unreadable file, one that is not a bekker policy, or an unknown
             pretrained name.
     """
-    text = os.fspath(path)
-    for prefix in ("pretrained/", "pretrained:"):
-        if text.startswith(prefix) and not os.path.exists(text):
-            name = text[len(prefix) :]
-            policy = load_policy(pretrained_file(name))
-            policy.metadata.setdefault("name", name)
-            return policy
+    name = pretrained_name(path)
+    if name is not None:
+        policy = load_policy(pretrained_file(name))
+        policy.metadata.setdefault("name", name)
+        return policy
     try:
         with np.load(os.fspath(path), allow_pickle=False) as data:
             files = set(data.files)

@@ -155,6 +155,16 @@ class TrainConfig:
     #: PPO: sub-envs per task (every task side by side).
     ppo_envs_per_task: int = 4
 
+    def __post_init__(self) -> None:
+        self.as_tuples()
+
+    def as_tuples(self) -> None:
+        """Turns the sequence fields given as lists (JSON, a policy's recorded ``config``) into
+        the tuples they are."""
+        for name in _TUPLE_FIELDS:
+            if isinstance(getattr(self, name), list):
+                setattr(self, name, tuple(getattr(self, name)))
+
     def check(self) -> None:
         """Raises InputError naming a bad setting."""
         choices = {
@@ -281,6 +291,10 @@ class TrainConfig:
         if not self.standardise_per_task:
             flags += ["--no-standardise-per-task"]
         return " ".join(["python -m bekker train", *(_quote(f) for f in flags)])
+
+
+#: The fields of :class:`TrainConfig` that hold tuples.
+_TUPLE_FIELDS = ("hidden", "tasks", "validation_tasks", "history")
 
 
 def _quote(flag: str) -> str:
@@ -520,14 +534,7 @@ def train(
     cfg = config or TrainConfig()
     if settings:
         cfg = TrainConfig(**{**asdict(cfg), **settings})
-    if isinstance(cfg.hidden, list):
-        cfg.hidden = tuple(cfg.hidden)
-    if isinstance(cfg.tasks, list):
-        cfg.tasks = tuple(cfg.tasks)
-    if isinstance(cfg.validation_tasks, list):
-        cfg.validation_tasks = tuple(cfg.validation_tasks)
-    if isinstance(cfg.history, list):
-        cfg.history = tuple(cfg.history)
+    cfg.as_tuples()  # fields set to lists after construction
     cfg.check()
     if cfg.algo == "ppo":
         return _train_ppo(cfg, progress, log)

@@ -27,7 +27,14 @@ from bekker.benchmark.run import evaluate
 from bekker.benchmark.suite import TRACTION_V2, Suite, Task, get_suite
 from bekker.errors import InputError
 
-__all__ = ["CONDITIONS", "HELD_OUT_SOIL", "evaluate_generalisation", "rolling_task", "summary"]
+__all__ = [
+    "CONDITIONS",
+    "HELD_OUT_SOIL",
+    "evaluate_generalisation",
+    "generalisation_results",
+    "rolling_task",
+    "summary",
+]
 
 #: The held-out soil preset.
 HELD_OUT_SOIL = "regolith-simulant"
@@ -88,16 +95,31 @@ def evaluate_generalisation(
 ) -> dict[str, Mapping[str, float]]:
     """``policy``'s :func:`summary` on the suite's test split and on each held-out condition
     (:data:`CONDITIONS`; the module docstring describes them)."""
+    runs = generalisation_results(
+        policy, suite, num_threads=num_threads, progress=progress, **env_kwargs
+    )
+    return {k: summary(v) for k, v in runs.items()}
+
+
+def generalisation_results(
+    policy: Any,
+    suite: str | Suite = TRACTION_V2,
+    *,
+    num_threads: int = 0,
+    progress: bool = False,
+    **env_kwargs: Any,
+) -> dict[str, Result]:
+    """The :class:`~bekker.benchmark.Result` of ``policy`` under each of :data:`CONDITIONS`
+    (what :func:`evaluate_generalisation` summarises)."""
     clash = {"soil", "sensing_noise", "tasks", "split"} & set(env_kwargs)
     if clash:
         raise InputError(f"{', '.join(sorted(clash))}: set by the held-out conditions themselves")
     s = get_suite(suite)
     rolling = Suite(f"{s.name}-rolling", "the held-out terrain family", (rolling_task(s),))
     common: dict[str, Any] = {"num_threads": num_threads, "progress": progress, **env_kwargs}
-    runs = {
+    return {
         "test split": evaluate(policy, s, "test", **common),
         "held-out soil": evaluate(policy, s, "test", soil=HELD_OUT_SOIL, **common),
         "held-out family": evaluate(policy, rolling, "test", **common),
         "2× sensing noise": evaluate(policy, s, "test", sensing_noise=2.0, **common),
     }
-    return {k: summary(v) for k, v in runs.items()}

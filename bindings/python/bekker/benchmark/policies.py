@@ -18,7 +18,7 @@ from bekker import _native, baselines
 from bekker._common import resolve_controller
 from bekker.envs import RoverVectorEnv
 from bekker.errors import ConfigError, InputError
-from bekker.policies import NumpyPolicy, load_policy
+from bekker.policies import NumpyPolicy, load_policy, pretrained_name
 
 __all__ = ["REFERENCE_POLICIES", "Actor", "PolicySpec", "resolve_policy"]
 
@@ -166,10 +166,9 @@ def resolve_policy(policy: Any, *, label: str | None = None, **env_kwargs: Any) 
         return PolicySpec(label or "policy", lambda env: policy.actor(), kwargs)
     if isinstance(policy, (str, os.PathLike)):
         text = os.fspath(policy)
-        for prefix in ("pretrained:", "pretrained/"):
-            if text.startswith(prefix) and not os.path.exists(text):
-                name = text[len(prefix) :]
-                return resolve_policy(load_policy(text), label=label or name, **env_kwargs)
+        name = pretrained_name(text)
+        if name is not None:
+            return resolve_policy(load_policy(text), label=label or name, **env_kwargs)
         if text in REFERENCE_POLICIES:
             # Probes of the reward and the task, not of sensing: on the simulator's speed.
             kwargs = {"observation": {"sensing": "ideal"}, **env_kwargs}
