@@ -136,6 +136,8 @@ def test_the_command_line_writes_the_policy_and_its_curve(tmp_path: pathlib.Path
         "2",
         "--eval-every",
         "1",
+        "--cost-weight",
+        "5",
         "--out",
         str(out),
         "--no-leaderboard",
@@ -153,6 +155,9 @@ def test_the_command_line_writes_the_policy_and_its_curve(tmp_path: pathlib.Path
     # The benchmark reads the file back with its env options.
     policy = bekker.load_policy(out / "policy.npz")
     assert policy.env_kwargs()["control"]["action_mode"] == "torque"
+    # The price of a step above the band is recorded, in the config and in the command.
+    assert policy.metadata["config"]["cost_weight"] == 5.0
+    assert "--cost-weight 5.0" in policy.metadata["command"]
 
 
 def test_the_sb3_suite_env_steps_every_task_from_train_seeds_only() -> None:
@@ -234,10 +239,30 @@ def test_the_sb3_suite_env_reports_finished_episodes_as_monitor_does() -> None:
         assert info["episode"]["r"] == pytest.approx(ret, rel=1e-5)
 
 
+def test_the_sb3_suite_env_reports_each_steps_cost() -> None:
+    # Full torque on traction-v2's flat task is above the speed band within a second (≈ 0.3 m/s
+    # against a top of 1.2 × 0.04–0.07 m/s): its steps cost 1 each, and the episode's cost is
+    # their sum, which is what PPO's reward is priced by (cost_weight).
+    pytest.importorskip("stable_baselines3")
+    from bekker.sb3 import make_sb3_suite_vec_env
+
+    venv = make_sb3_suite_vec_env("traction-v2", 2, tasks=["flat"], episode={"time_limit_s": 2.0})
+    venv.seed(0)
+    venv.reset()
+    costs = np.zeros(2)
+    dones = np.zeros(2, dtype=bool)
+    while not dones.all():
+        _, _, dones, infos = venv.step(np.ones((2, 3)))
+        costs += [i["cost"] for i in infos]
+    assert all(c > 20 for c in costs)
+    assert [i["episode_cost"] for i in infos] == costs.tolist()
+
+
 def _ppo_on_flat(**settings: object) -> train.TrainResult:
-    """PPO in torque mode on the flat task, 2 sub-envs (a rollout: 256 steps × 2)."""
+    """PPO in torque mode on traction-v1's flat task, 2 sub-envs (a rollout: 256 steps × 2)."""
     pytest.importorskip("stable_baselines3")
     return train.train(
+        suite="traction-v1",
         algo="ppo",
         action_mode="torque",
         tasks=("flat",),
@@ -295,6 +320,10 @@ def test_ppo_stopped_by_its_time_budget_reports_the_steps_it_ran() -> None:
         ({"history": (0, 10, 10)}, "history = "),
         ({"history": (0, 1000)}, "longest lag"),
         ({"algo": "ppo", "history": (0, 10)}, "PPO trains memoryless"),
+        ({"cost_weight": -1.0}, "cost_weight"),
+        ({"algo": "ppo", "init": "pretrained/ars-linear-torque-v2"}, "PPO starts from"),
+        ({"init": ""}, "init = ''"),
+        ({"cost_weight": math.nan}, "cost_weight"),
     ],
 )
 def test_bad_settings_are_named_before_any_work(setting: dict, match: str) -> None:
@@ -309,3 +338,62 @@ def test_the_cli_names_a_bad_hidden_or_base_controller() -> None:
         cli_train.main(["--base-controller", "{bad", "--quiet"])
     with pytest.raises(bekker.InputError, match="--history"):
         cli_train.main(["--history", "0,x", "--quiet"])
+
+
+def test_the_cost_weight_prices_the_steps_above_the_band_in_training_and_validation() -> None:
+    # Full torque on traction-v2's flat task drives far above the band (≈ 1,500 m/h against
+    # 150–250): every step of its episodes costs 1, so the score less 10 per step is below the
+    # return alone by 10 × the mean episode cost, which is most of the episode's steps.
+    result = benchmark.evaluate(
+        "full_torque", "traction-v2", split="validation", tasks=["flat"], progress=False
+    )
+    episodes = result.by_task("flat")
+    mean_cost = float(np.mean([e.cost for e in episodes]))
+    assert mean_cost > 0.5 * float(np.mean([e.steps for e in episodes]))
+    plain = train.validation_score(result)
+    assert plain == result.overall()["return"]
+    assert train.validation_score(result, 10.0) == pytest.approx(plain - 10.0 * mean_cost)
+    # The trainers' objective: an iteration's scores are its returns less the cost's price; on
+    # the same seed and iterate, priced and unpriced runs see the same returns.
+    small = {**SMALL, "suite": "traction-v2", "standardise_per_task": False}
+    a = train.Trainer(train.TrainConfig(**small), candidates=2)
+    b = train.Trainer(train.TrainConfig(**small, cost_weight=10.0), candidates=2)
+    # A linear policy's last three parameters are its biases: no torque, and full torque.
+    thetas = np.zeros((2, a.layout.size))
+    thetas[1, -3:] = 1.0
+    score_a, total_a = a.rollout(thetas)
+    score_b, total_b = b.rollout(thetas)
+    np.testing.assert_array_equal(total_a, total_b)
+    np.testing.assert_array_equal(score_a, total_a)
+    assert score_b[1] < score_a[1] - 1000  # full torque drives above the band
+    assert score_b[0] == score_a[0]  # no torque: never above it
+
+
+def test_a_run_can_start_from_a_policy_that_fits_it() -> None:
+    # Fine-tuning a shipped policy: the run starts on its weights and its normalisation, so its
+    # initial validation is the shipped policy's own score on the same episodes (to rounding: the
+    # normalisation's std is carried as a running variance).
+    name = "pretrained/ars-linear-torque-v2"
+    flat = {
+        "action_mode": "torque",
+        "tasks": ("flat",),
+        "validation_tasks": ("flat",),
+        "tasks_per_iteration": 1,
+        "directions": 1,
+        "top": 1,
+        "noise": 0.02,
+        "step_size": 0.01,
+    }
+    result = train.train(init=name, iterations=1, eval_every=1, progress=False, **flat)
+    shipped = benchmark.evaluate(
+        bekker.load_policy(name), "traction-v2", split="validation", tasks=["flat"], progress=False
+    ).overall()["return"]
+    assert result.initial_validation_return == pytest.approx(shipped, rel=1e-9)
+    assert "--init pretrained/ars-linear-torque-v2" in result.policy.metadata["command"]
+    # One that does not fit is named: another action mode, another layout, another history.
+    with pytest.raises(bekker.InputError, match="it was trained with"):
+        train.train(init=name, iterations=1, progress=False, **{**flat, "action_mode": "residual"})
+    with pytest.raises(bekker.InputError, match="its layers"):
+        train.train(init=name, iterations=1, progress=False, policy="mlp", hidden=(4,), **flat)
+    with pytest.raises(bekker.InputError, match="its history"):
+        train.train(init=name, iterations=1, progress=False, history=(0, 10), **flat)

@@ -46,7 +46,8 @@ def make_sb3_vec_env(
 
     ``base_controller`` and ``overrides`` are as for :class:`bekker.RoverVectorEnv` (residual mode
     attaches the SMC unless told otherwise). Each step's ``infos[i]`` also carries the reward terms
-    (``reward_*``) and, at an episode's end, its ``episode_*`` statistics.
+    (``reward_*``), the step's ``cost`` (1 above the speed band) and, at an episode's end, its
+    ``episode_*`` statistics.
 
     Raises:
         ImportError: Stable-Baselines3 is not installed.
@@ -210,8 +211,9 @@ def _step(
     vector_infos = env.infos()
     n = len(rewards)
     terms = [k for k in vector_infos if k.startswith("reward_")]
+    cost = vector_infos["cost"]
     infos: list[dict[str, Any]] = [
-        {"end_reason": str(vector_infos["end_reason"][i])}
+        {"end_reason": str(vector_infos["end_reason"][i]), "cost": float(cost[i])}
         | {k: float(vector_infos[k][i]) for k in terms}
         for i in range(n)
     ]
@@ -224,6 +226,7 @@ def _step(
             infos[i]["terminal_observation"] = np.asarray(final_obs[i])
             infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
             infos[i]["end_reason"] = str(final_info["end_reason"][i])
+            infos[i]["cost"] = float(final_info["cost"][i])
             for k in terms:
                 infos[i][k] = float(final_info[k][i])
             for k in stats:

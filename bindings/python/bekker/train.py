@@ -15,7 +15,8 @@ benchmark suite's train split, with periodic validation and the best iterate kep
   (:func:`bekker.sb3.make_sb3_suite_vec_env`, ``ppo_envs_per_task`` each, train seeds), the
   returns scaled by SB3's running reward normalisation, :data:`PPO_SETTINGS`; the actor (a
   ``linear`` or ``mlp`` mean, tanh hidden layers) is exported to a numpy policy at every
-  validation (every ``eval_every`` rollouts), so the result evaluates without torch.
+  validation (every ``eval_every`` rollouts, once PPO has updated on the rollout), so the result
+  evaluates without torch; the minibatch is at most a rollout.
 
 Policies are :class:`~bekker.policies.NumpyPolicy`: ``linear`` or ``mlp`` (tanh hidden layers).
 Two action modes (``torque``, or ``residual`` over a base controller: by default, on the
@@ -30,7 +31,9 @@ Each iteration draws ``tasks_per_iteration`` of the suite's tasks and, for each,
 **train split** (below 1 000 000: :func:`bekker.benchmark.check_train_seeds`); every candidate
 runs that episode (one sub-env each, ``DISABLED`` autoreset, common random numbers). Every
 ``eval_every`` iterations the current θ is evaluated on the **validation split** (every task); the
-best validation return's θ is kept and written. A run is deterministic for a given seed and
+best validation return's θ is kept and written (with ``cost_weight``, the best return less its
+price of the steps above the speed band). ``init`` starts from a policy (fine-tuning: a shipped
+one, ``pretrained/NAME``, or a file). A run is deterministic for a given seed and
 thread count: an iteration budget gives the same policy every time; a time budget stops the same
 sequence of iterates earlier or later.
 
@@ -63,7 +66,7 @@ from bekker.benchmark.run import evaluate
 from bekker.benchmark.suite import TRACTION_V2, TRAIN_LIMIT, Task, check_train_seeds, get_suite
 from bekker.envs import RoverVectorEnv
 from bekker.errors import ConfigError, InputError
-from bekker.policies import OBS_CLIP, History, NumpyPolicy, check_lags
+from bekker.policies import OBS_CLIP, History, NumpyPolicy, check_lags, load_policy
 
 __all__ = [
     "STD_FLOOR",
@@ -150,6 +153,17 @@ class TrainConfig:
     #: so that every task weighs the same in the update whatever its return scale (a task where
     #: a perturbation flips a goal would otherwise swamp the others).
     standardise_per_task: bool = True
+    #: The price of a step above the speed band, in return units (0: none). The trainers
+    #: maximise ``return − cost_weight × episode_cost`` (``info["episode_cost"]`` counts the
+    #: steps above the band, Safety Gymnasium's cost) and keep the iterate that scores best so on
+    #: the validation split: traction-v2 ranks arrivals within the band (at most a tenth of the
+    #: steps above it) first, and the reward's overspeed term prices only the distance beyond it.
+    cost_weight: float = 0.0
+    #: A policy to start from (a file or ``pretrained/NAME``; None: θ₀, below): its weights and
+    #: observation normalisation, the running statistics continuing from its own (counted as its
+    #: env steps). It must take this run's observations and actions: the same inputs and history,
+    #: the same action mode, base controller and observation options. ARS and CMA-ES.
+    init: str | None = None
     #: PPO: env steps.
     ppo_steps: int = 2_000_000
     #: PPO: sub-envs per task (every task side by side).
@@ -201,10 +215,17 @@ class TrainConfig:
             ):
                 raise InputError(f"{name} = {v!r} must be a non-empty sequence of task names")
         check_lags(self.history, "history")
+        if self.init is not None and (not isinstance(self.init, str) or not self.init):
+            raise InputError(f"init = {self.init!r} must be a policy file or pretrained/NAME")
+        if self.algo == "ppo" and self.init is not None:
+            raise InputError("init: PPO starts from its own initial network (ARS and CMA-ES only)")
         if self.algo == "ppo" and tuple(self.history) != (0,):
             raise InputError("history: PPO trains memoryless policies (history = 0)")
         if self.top > self.directions:
             raise InputError(f"top = {self.top} exceeds directions = {self.directions}")
+        w = self.cost_weight
+        if not (_is_real(w) and math.isfinite(w) and w >= 0):
+            raise InputError(f"cost_weight = {w!r} must be finite and ≥ 0")
         for name in ("step_size", "noise", "sigma0"):
             v = getattr(self, name)
             if not (_is_real(v) and math.isfinite(v) and v > 0):
@@ -272,6 +293,8 @@ class TrainConfig:
             "num_threads": "--threads",
             "ppo_steps": "--ppo-steps",
             "ppo_envs_per_task": "--ppo-envs-per-task",
+            "cost_weight": "--cost-weight",
+            "init": "--init",
         }
         for name, flag in names.items():
             if getattr(self, name) != getattr(d, name):
@@ -437,6 +460,32 @@ class Trainer:
         self.stats = RunningStats(self.dim)
         self.env_steps = 0
 
+    def start_from(self, path: str) -> npt.NDArray[np.float64]:
+        """θ of the policy at ``path`` (a file or ``pretrained/NAME``), whose observation
+        normalisation becomes the running statistics' start, counted as the env steps it was
+        trained on. Raises InputError where it does not fit this run."""
+        policy = load_policy(path)
+        where = f"init = {path!r}"
+        if policy.lags != self.lags:
+            raise InputError(f"{where}: its history {policy.lags} is not this run's {self.lags}")
+        shapes = [w.shape for w, _ in policy.layers]
+        if shapes != self.layout.shapes or policy.observation_dim != self.dim:
+            raise InputError(
+                f"{where}: its layers {shapes} are not this run's {self.layout.shapes} "
+                f"(policy {self.cfg.policy!r}, hidden {self.cfg.hidden})"
+            )
+        theirs, ours = policy.env_kwargs(), self.cfg.env_kwargs()
+        if theirs != ours:
+            raise InputError(
+                f"{where}: it was trained with {json.dumps(theirs, sort_keys=True)}, "
+                f"this run uses {json.dumps(ours, sort_keys=True)}"
+            )
+        count = max(int(policy.metadata.get("env_steps", 0)), 2)
+        self.stats.count = count
+        self.stats.mean = policy.obs_mean.copy()
+        self.stats.m2 = policy.obs_std**2 * (count - 1)
+        return np.concatenate([np.concatenate([w.ravel(), b]) for w, b in policy.layers])
+
     def episodes(self) -> list[tuple[Task, int]]:
         """This iteration's tasks and train seeds."""
         k = min(self.cfg.tasks_per_iteration, len(self.tasks))
@@ -475,6 +524,8 @@ class Trainer:
             self.stats.update(np.concatenate(seen))
             returns = np.asarray(infos["episode_return"], dtype=np.float64)
             total += returns
+            if self.cfg.cost_weight:
+                returns = returns - self.cfg.cost_weight * np.asarray(infos["episode_cost"])
             if self.cfg.standardise_per_task:
                 spread = returns.std()
                 score += (returns - returns.mean()) / spread if spread > 0 else 0.0
@@ -511,7 +562,7 @@ class Trainer:
 
     def validate_policy(self, policy: NumpyPolicy) -> float:
         """The policy's mean return over the validation split (the suite's overall mean over
-        tasks)."""
+        tasks), less ``cost_weight`` × its mean episode cost (the same mean)."""
         result = evaluate(
             policy,
             self.suite,
@@ -520,7 +571,7 @@ class Trainer:
             num_threads=self.cfg.num_threads,
             progress=False,
         )
-        return result.overall()["return"]
+        return validation_score(result, self.cfg.cost_weight)
 
 
 def train(
@@ -540,7 +591,7 @@ def train(
         return _train_ppo(cfg, progress, log)
     candidates = 2 * cfg.directions if cfg.algo == "ars" else cfg.population
     t = Trainer(cfg, candidates)
-    theta = t.layout.initial(t.rng)
+    theta = t.layout.initial(t.rng) if cfg.init is None else t.start_from(cfg.init)
     es = None
     if cfg.algo == "cmaes":
         try:
@@ -617,6 +668,18 @@ def train(
     return result
 
 
+def validation_score(result: Any, cost_weight: float = 0.0) -> float:
+    """A validation result's score: the mean over its tasks of the episodes' mean return, less
+    ``cost_weight`` × their mean cost (steps above the band) — the return alone at 0."""
+    if not cost_weight:
+        return float(result.overall()["return"])
+    scores = [
+        np.mean([e.episode_return - cost_weight * e.cost for e in result.by_task(t)])
+        for t in result.tasks()
+    ]
+    return float(np.mean(scores))
+
+
 def retrain_command(cfg: TrainConfig, iterations: int) -> str:
     """The command that trains the same policy again: ``cfg``'s with the iterations the run
     made and no time budget (a time budget stops a rerun after another number of iterations)."""
@@ -627,14 +690,15 @@ def retrain_command(cfg: TrainConfig, iterations: int) -> str:
 FIRST_ITERATES = 3
 
 
-def first_iterates(curve: Sequence[Mapping[str, Any]]) -> list[dict[str, float]]:
+def first_iterates(curve: Sequence[Mapping[str, Any]]) -> list[dict[str, float | None]]:
     """The first :data:`FIRST_ITERATES` rows of a learning curve as (iteration, env steps, the
-    candidates' mean return): a run from the same command and seed reproduces them exactly."""
+    candidates' mean return): a run from the same command and seed reproduces them exactly. A
+    PPO rollout in which no episode ended has no return (None: JSON's null)."""
     return [
         {
             "iteration": int(r["iteration"]),
             "env_steps": int(r["env_steps"]),
-            "train_return": float(r["train_return"]),
+            "train_return": None if math.isnan(r["train_return"]) else float(r["train_return"]),
         }
         for r in curve[:FIRST_ITERATES]
     ]
@@ -675,6 +739,7 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
             BaseCallback,
         )
         from stable_baselines3.common.vec_env import (  # type: ignore[import-not-found]
+            VecEnvWrapper,
             VecNormalize,
         )
     except ImportError:
@@ -692,9 +757,29 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
         base_controller=base,
         **kwargs,
     )
+    if cfg.cost_weight:
+        weight = cfg.cost_weight
+
+        class CostPriced(VecEnvWrapper):  # type: ignore[misc]
+            """The reward less ``cost_weight`` × the step's cost (1 above the band)."""
+
+            def reset(self) -> Any:
+                return self.venv.reset()
+
+            def step_wait(self) -> Any:
+                obs, rewards, dones, infos = self.venv.step_wait()
+                cost = np.array([info["cost"] for info in infos], dtype=np.float32)
+                return obs, rewards - np.float32(weight) * cost, dones, infos
+
+        venv = CostPriced(venv)
     # PPO(seed=) seeds the env too: sub-env i starts at train seed ``seed + i`` and autoresets
     # along its own stream (the adapter refuses seeds outside the train split).
     pi = list(cfg.hidden) if cfg.policy == "mlp" else []
+    # A minibatch is at most the rollout (a few sub-envs give fewer than 1024 steps a rollout).
+    settings = {
+        **PPO_SETTINGS,
+        "batch_size": min(PPO_SETTINGS["batch_size"], PPO_SETTINGS["n_steps"] * venv.num_envs),
+    }
     model = PPO(
         "MlpPolicy",
         # The observation is normalised by the env; the returns (thousands, the arrival bonus at
@@ -707,7 +792,7 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
         seed=cfg.seed,
         device="cpu",
         verbose=0,
-        **PPO_SETTINGS,
+        **settings,
     )
     started = time.perf_counter()
     result = TrainResult(numpy_actor(model, t), cfg)
@@ -718,7 +803,9 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
     bar = Progress(cfg.label(), total, progress, unit="rollout")
 
     class Validate(BaseCallback):  # type: ignore[misc]
-        """After each rollout: the curve, a validation every ``eval_every``, the time budget."""
+        """After each rollout, the curve and the time budget; once PPO has updated on it (at the
+        next rollout's start, or after ``learn``), a validation every ``eval_every`` rollouts,
+        so that a row's validation is of the policy its rollout trained."""
 
         def __init__(self) -> None:
             super().__init__()
@@ -733,24 +820,20 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
                     self.returns.append(float(info["episode"]["r"]))
             return not self.out_of_time  # False stops SB3's learn() at once
 
+        def _on_rollout_start(self) -> None:
+            if self.rollouts and self.rollouts % cfg.eval_every == 0:
+                validate_last_row(f"rollout {self.rollouts}")
+
         def _on_rollout_end(self) -> None:
             self.rollouts += 1
             elapsed = time.perf_counter() - started
-            val = math.nan
-            if self.rollouts % cfg.eval_every == 0:
-                policy = numpy_actor(model, t)
-                val = t.validate_policy(policy)
-                result.consider(policy, val)
-                result.log_validation(
-                    log, f"rollout {self.rollouts}", val, self.num_timesteps, elapsed
-                )
             result.curve.append(
                 {
                     "iteration": self.rollouts,
                     "env_steps": self.num_timesteps,
                     "wall_s": elapsed,
                     "train_return": float(np.mean(self.returns)) if self.returns else math.nan,
-                    "validation_return": val,
+                    "validation_return": math.nan,
                 }
             )
             self.returns.clear()
@@ -760,33 +843,43 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
             if cfg.time_budget_s is not None and elapsed >= cfg.time_budget_s:
                 self.out_of_time = True
 
+    def validate_last_row(where: str) -> float:
+        """Validates the current policy as the last row's (once), keeping it if best."""
+        row = result.curve[-1]
+        if math.isnan(row["validation_return"]):
+            policy = numpy_actor(model, t)
+            row["validation_return"] = t.validate_policy(policy)
+            result.consider(policy, row["validation_return"])
+            elapsed = time.perf_counter() - started
+            result.log_validation(
+                log, where, row["validation_return"], int(row["env_steps"]), elapsed
+            )
+        return float(row["validation_return"])
+
     callback = Validate()
     model.learn(total_timesteps=cfg.ppo_steps, callback=callback)
     bar.close()
-    last = numpy_actor(model, t)
-    val = t.validate_policy(last)
-    result.consider(last, val)
-    result.final_policy = last
     result.env_steps = int(model.num_timesteps)
-    result.wall_s = time.perf_counter() - started
     if not (result.curve and result.curve[-1]["env_steps"] == result.env_steps):
-        result.curve.append(  # the final validation, unless the last rollout's already was
+        # Stopped inside a rollout (the time budget): a row for where it stopped.
+        result.curve.append(
             {
                 "iteration": callback.rollouts,
                 "env_steps": result.env_steps,
-                "wall_s": result.wall_s,
+                "wall_s": time.perf_counter() - started,
                 "train_return": math.nan,
-                "validation_return": val,
+                "validation_return": math.nan,
             }
         )
-    elif math.isnan(result.curve[-1]["validation_return"]):
-        result.curve[-1]["validation_return"] = val
+    validate_last_row(f"rollout {callback.rollouts} (the end)")
+    result.final_policy = numpy_actor(model, t)
+    result.wall_s = time.perf_counter() - started
     meta = {
         "env_steps": result.env_steps,
         "wall_s": round(result.wall_s, 1),
         "validation_return": result.best_validation_return,
         "initial_validation_return": result.initial_validation_return,
-        "ppo": PPO_SETTINGS,
+        "ppo": settings,
         "first_iterates": first_iterates(result.curve),
         # The env steps it made, without the time budget (whole rollouts: the same ones again).
         "retrain_command": replace(cfg, ppo_steps=result.env_steps, time_budget_s=None).command(),

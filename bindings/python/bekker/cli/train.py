@@ -51,6 +51,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--noise", type=float, default=d.noise, help="ARS")
     parser.add_argument("--population", type=int, default=d.population, help="CMA-ES")
     parser.add_argument("--sigma0", type=float, default=d.sigma0, help="CMA-ES")
+    parser.add_argument(
+        "--cost-weight",
+        type=float,
+        default=d.cost_weight,
+        help="price of a step above the speed band, in return units (0)",
+    )
+    parser.add_argument(
+        "--init", help="start from this policy (a file or pretrained/NAME; ARS, CMA-ES)"
+    )
     parser.add_argument("--ppo-steps", type=int, default=d.ppo_steps, help="PPO")
     parser.add_argument("--ppo-envs-per-task", type=int, default=d.ppo_envs_per_task, help="PPO")
     parser.add_argument(
@@ -98,6 +107,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         eval_every=args.eval_every,
         num_threads=args.threads,
         ppo_steps=args.ppo_steps,
+        cost_weight=args.cost_weight,
+        init=args.init,
         ppo_envs_per_task=args.ppo_envs_per_task,
         history=history,
         standardise_per_task=args.standardise_per_task,
