@@ -68,12 +68,17 @@ def test_retraining_with_the_recorded_command_starts_on_the_same_iterates(
     name: str, tmp_path: pathlib.Path
 ) -> None:
     meta = pretrained.describe(name)
-    first = meta["first_iterates"]
-    assert len(first) >= 2
+    assert len(meta["first_iterates"]) >= 2
+    # The first two of the recorded iterates (an iteration of the band policy's recipe, nine
+    # tasks, takes 20 s on the 2-core VM).
+    first = meta["first_iterates"][:2]
     args = shlex.split(meta["command"])[len(shlex.split("python -m bekker train")) :]
     n = len(first)
     out = tmp_path / "retrain"
-    args += ["--iterations", str(n), "--eval-every", str(n), "--out", str(out)]
+    # Every core, whatever the run used: the iterates do not depend on the thread count; nor on
+    # the validation (it draws nothing from the run's generator), so one task of it will do.
+    args += ["--iterations", str(n), "--eval-every", str(n), "--threads", "0"]
+    args += ["--validation-tasks", "flat", "--out", str(out)]
     assert cli_train.main([*args, "--no-leaderboard", "--quiet"]) == 0
     with open(out / "learning_curve.csv", encoding="utf-8") as f:
         rows = list(csv.DictReader(f))

@@ -261,7 +261,7 @@ class NumpyPolicy:
             stacked = self._history.push(rows)
             h = stacked if o.ndim == 2 else stacked[0]
         for k, (w, b) in enumerate(self.layers):
-            h = h @ w.T + b
+            h = _affine(h, w, b)
             if k < len(self.layers) - 1:
                 h = np.tanh(h)
         return np.clip(h, -1.0, 1.0)
@@ -290,6 +290,17 @@ class NumpyPolicy:
         sizes = [self.layers[0][0].shape[1]] + [w.shape[0] for w, _ in self.layers]
         memory = f", lags {list(self.lags)}" if self.has_memory else ""
         return f"NumpyPolicy({self.kind}, {' → '.join(map(str, sizes))}{memory})"
+
+
+def _affine(h: npt.NDArray[np.float64], w: npt.NDArray[np.float64], b: Any) -> Any:
+    """b + h Wᵀ summed input by input, in order: every product and sum is one correctly rounded
+    elementwise operation, so the result is the same on every CPU. (``h @ w.T`` goes to BLAS,
+    whose kernels, chosen per CPU, sum in different orders and with fused multiply-adds: a
+    policy's score differed in the eighth digit between an Intel and an AMD machine.)"""
+    out = np.broadcast_to(np.asarray(b, dtype=np.float64), (*h.shape[:-1], w.shape[0])).copy()
+    for i in range(w.shape[1]):
+        out += h[..., i, None] * w[:, i]
+    return out
 
 
 def load_policy(path: str | os.PathLike[str]) -> NumpyPolicy:
