@@ -111,9 +111,12 @@ generalisation: build ## the pretrained policies and the SMCs on the held-out so
 	mkdir -p results
 	$(PY) scripts/generalisation.py --suite $(SUITE) --json results/generalisation$(SUITE_TAG).json
 
-train: build ## the headline recipe, the shipped pretrained/ars-linear-residual-v2 retrained (ARS, linear, residual over the estimator SMC on traction-v2; 468 iterations, ≈ 31 min) → results/train/ars-linear-residual-v2, then its leaderboard
-	$(PY) -m bekker train --suite traction-v2 --seed 0 --iterations 468 \
-	  --out results/train/ars-linear-residual-v2
+train: build ## the headline recipe, the shipped pretrained/ars-linear-torque-band-v2 retrained on traction-v2: ARS, linear, torque (252 iterations, ≈ 15 min → results/train/ars-linear-torque-v2), then fine-tuned with the steps above the speed band priced (67 iterations, ≈ 20–32 min) → results/train/ars-linear-torque-band-v2, then its leaderboard
+	$(PY) -m bekker train --suite traction-v2 --seed 0 --action-mode torque --iterations 252 \
+	  --step-size 0.02 --noise 0.05 --no-leaderboard --out results/train/ars-linear-torque-v2
+	$(PY) -m bekker train --suite traction-v2 --seed 0 --action-mode torque --iterations 67 \
+	  --tasks-per-iteration 9 --step-size 0.01 --noise 0.03 --cost-weight 3 \
+	  --init results/train/ars-linear-torque-v2/policy.npz --out results/train/ars-linear-torque-band-v2
 
 tune: dev build ## tune the SMC's gains (ε, k, Δ, r1, r2) by Ray Tune + Optuna on traction-v1's train split (40 trials, ≤ 14 min of trials) → results/tune-smc, beside the default on the test split
 	$(PY) -m bekker tune --baseline smc --samples 40 --seed 0 --train-seeds 4 --minutes 14 --out results/tune-smc
