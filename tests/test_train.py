@@ -298,6 +298,8 @@ def test_ppo_stopped_by_its_time_budget_reports_the_steps_it_ran() -> None:
     # One rollout (256 steps × 2 sub-envs), then the first step of the next, where it stopped.
     assert result.env_steps == 2 * 256 + 2
     assert result.policy.metadata["env_steps"] == result.env_steps
+    # Retraining runs the one rollout it trained on, not the step of the next it stopped in.
+    assert "--ppo-steps 512 " in result.policy.metadata["retrain_command"] + " "
     assert result.curve[-1]["env_steps"] == result.env_steps
     assert math.isfinite(result.curve[-1]["validation_return"])
 

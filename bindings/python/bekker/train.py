@@ -33,7 +33,7 @@ runs that episode (one sub-env each, ``DISABLED`` autoreset, common random numbe
 ``eval_every`` iterations the current θ is evaluated on the **validation split** (every task); the
 best validation return's θ is kept and written (with ``cost_weight``, the best return less its
 price of the steps above the speed band). ``init`` starts from a policy (fine-tuning: a shipped
-one, ``pretrained/NAME``, or a file). A run is deterministic for a given seed and
+one, ``pretrained/NAME``, or a file). A run is deterministic for a given seed, whatever the
 thread count: an iteration budget gives the same policy every time; a time budget stops the same
 sequence of iterates earlier or later.
 
@@ -76,6 +76,7 @@ __all__ = [
     "machine",
     "retrain_command",
     "train",
+    "validation_score",
 ]
 
 #: Floor of the running standard deviations, in the env's normalised units.
@@ -881,8 +882,11 @@ def _train_ppo(cfg: TrainConfig, progress: bool, log: Callable[[str], None] | No
         "initial_validation_return": result.initial_validation_return,
         "ppo": settings,
         "first_iterates": first_iterates(result.curve),
-        # The env steps it made, without the time budget (whole rollouts: the same ones again).
-        "retrain_command": replace(cfg, ppo_steps=result.env_steps, time_budget_s=None).command(),
+        # The rollouts it trained on, without the time budget (whole rollouts: the same ones
+        # again; a run stopped by its budget took one step of a rollout it did not train on).
+        "retrain_command": replace(
+            cfg, ppo_steps=callback.rollouts * rollout_steps, time_budget_s=None
+        ).command(),
         "machine": machine(),
     }
     result.policy.metadata.update(meta)
