@@ -32,7 +32,7 @@ $(DEV_STAMP): $(RUNTIME_STAMP) requirements-dev.txt
 
 setup: $(RUNTIME_STAMP) ## create .venv and install what bekker needs to build and run (maturin, numpy, gymnasium, matplotlib, …)
 
-dev: $(DEV_STAMP) ## add the test and lint tools (pytest, hypothesis, ruff, mypy, pygame) to .venv
+dev: $(DEV_STAMP) ## add the test and lint tools (pytest, pytest-xdist, hypothesis, ruff, mypy, pygame) to .venv
 
 build: setup ## build the native extension (release, with cargo's progress) and install bekker into .venv
 	$(if $(BUILT),@true,$(IN_VENV) maturin develop --release)
@@ -43,8 +43,8 @@ wheel: setup ## the release wheel → ./dist (abi3: one file for CPython ≥ 3.1
 
 test: dev build ## build, then every Rust and Python test, the lints, the docs build and the wheel (what CI runs)
 	@# The wheel's release build (its own target dir: zig links it) runs at the lowest priority
-	@# beside the tests instead of after them: on the 2-core VM it (3.5 minutes alone) ends before pytest
-	@# does, which it slows by about a minute.
+	@# beside the tests instead of after them, on the cycles they leave (3.5 minutes alone on the
+	@# 2-core VM).
 	@mkdir -p target
 	$(MAKE) --no-print-directory -j2 BUILT=1 test-steps wheel-background
 	$(PY) scripts/check_wheel.py
@@ -63,8 +63,10 @@ wheel-background:
 test-rust: ## cargo test over the pure-Rust crates (the pyo3 crate needs Python and has no Rust tests)
 	$(CARGO_TEST)
 
-test-python: dev build ## the pytest suite against the installed extension
-	$(PY) -m pytest
+# pytest-xdist: one worker per core, each test file on one worker (a file's module fixtures are
+# built once). On the 2-core VM the suite ran in 8 minutes so, about half its serial time.
+test-python: dev build ## the pytest suite against the installed extension, one worker per core
+	$(PY) -m pytest -n auto --dist loadfile
 
 test-wheel: wheel ## install the wheel into a fresh venv with no Rust on PATH and run it
 	$(PY) scripts/check_wheel.py
