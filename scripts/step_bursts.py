@@ -2,13 +2,21 @@
 
     python scripts/step_bursts.py                 # the step's validation seeds, ≈ 1 min
     python scripts/step_bursts.py --split test
+    python scripts/step_bursts.py --policy pretrained/ars-linear-torque-band-v2 --train-seeds 16
 
 The planner ceiling climbs the step with full-torque bursts of 1–4 s on top of the SMC, timed from
 the terrain it knows. This probe drives the SMC on the rover's state estimator (the residual base
 of the learned policies) and adds a +1 burst on every wheel for a set time, started either at a
 known distance (privileged: what foresight would give) or by a trigger on a sensed term a policy
-could use: the front motor's measured torque, or the pitch rate. Each row prints the goals, the
-goals within the band (at most a tenth of the steps above it) and the energy per metre.
+could use: the front motor's measured torque, the pitch rate, or the measured bogie angle (a gate:
+the burst lasts while the bogie is tilted beyond the threshold, and the set time after). Each row
+prints the goals, the goals within the band (at most a tenth of the steps above it) and the energy
+per metre.
+
+With ``--policy`` (a torque-mode policy file or ``pretrained/NAME``) the bursts are full torque on
+every wheel in place of that policy's action, and ``--train-seeds N`` runs the step's first N
+train seeds (100, 101, …) instead of a held-out split. Thresholds are in the sensed units (rad,
+rad/s, N·m) whatever the policy's observation normalisation.
 """
 
 from __future__ import annotations
@@ -19,7 +27,7 @@ from collections.abc import Sequence
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from bekker import RoverVectorEnv
+from bekker import RoverVectorEnv, load_policy
 from bekker._common import merged
 from bekker.benchmark import TRACTION_V2
 
@@ -27,24 +35,38 @@ from bekker.benchmark import TRACTION_V2
 DT = 0.05
 #: A trigger re-arms this long after its burst ends, s.
 REARM_S = 4.0
-#: Observation components (docs/environments.md): the front motor's torque, the pitch rate.
-TRIGGERS = {"front torque": 3, "pitch rate": 7}
+#: Observation components (docs/environments.md): the front motor's torque, the pitch rate, the
+#: bogie angle (positive when the middle wheel is above the front one's line: the bogie tilted
+#: back, as it is when the front and middle wheels are on the step and the rear is not).
+TRIGGERS = {"front torque": 3, "pitch rate": 7, "bogie": 8}
+#: Triggers that gate: they fire at every step their term is beyond the threshold (no re-arming).
+GATES = {"bogie"}
 
 
 def run(
-    seeds: Sequence[int], trigger: str, threshold: float, burst_s: float
+    seeds: Sequence[int], trigger: str, threshold: float, burst_s: float, policy: str | None = None
 ) -> tuple[int, int, float]:
-    """(goals, goals within the band, J/m) of the estimator SMC with bursts on the step task.
+    """(goals, goals within the band, J/m) of the estimator SMC (or ``policy``, a torque-mode
+    policy: the bursts replace its action) with bursts on the step task.
     ``trigger``: ``none``, ``distance`` (once, at ``threshold`` m of path; privileged) or a key
     of :data:`TRIGGERS` (whenever the raw term exceeds ``threshold``, re-armed after
-    :data:`REARM_S`)."""
+    :data:`REARM_S`; a gate of :data:`GATES` at every such step, ``burst_s`` its hold after)."""
     task = TRACTION_V2.task("step")
-    env = RoverVectorEnv(
-        merged(dict(task.scenario), {"control": {"action_mode": "residual"}}),
-        len(seeds),
-        autoreset_mode=AutoresetMode.DISABLED,
-        base_controller={"kind": "smc", "sensing": "estimated"},
-    )
+    actor = load_policy(policy).actor() if policy is not None else None
+    if actor is None:
+        env = RoverVectorEnv(
+            merged(dict(task.scenario), {"control": {"action_mode": "residual"}}),
+            len(seeds),
+            autoreset_mode=AutoresetMode.DISABLED,
+            base_controller={"kind": "smc", "sensing": "estimated"},
+        )
+    else:
+        kwargs = actor.env_kwargs()
+        if kwargs.get("control", {}).get("action_mode") != "torque":
+            raise SystemExit(f"{policy}: a torque-mode policy, please (its env: {kwargs})")
+        env = RoverVectorEnv(
+            merged(dict(task.scenario), kwargs), len(seeds), autoreset_mode=AutoresetMode.DISABLED
+        )
     n = len(seeds)
     obs, _ = env.reset(seed=list(seeds))
     timer = np.full(n, -np.inf)  # > 0: bursting; the time since the burst ended, negated
@@ -53,18 +75,20 @@ def run(
     distance = np.zeros(n)
     infos: dict = {}
     while not done.all():
-        o = np.asarray(obs)
+        # In sensed units whatever the normalisation (offset + scale · x; without it 0 and 1).
+        o = env.observation_offset + env.observation_scale * np.asarray(obs, dtype=np.float64)
         if trigger == "none":
             start = np.zeros(n, dtype=bool)
         elif trigger == "distance":
             start = (distance >= threshold) & ~fired
         else:
-            start = (o[:, TRIGGERS[trigger]] > threshold) & (timer < -REARM_S)
+            armed = (timer < -REARM_S) | (trigger in GATES)
+            start = (o[:, TRIGGERS[trigger]] > threshold) & armed
         fired |= start
-        timer = np.where(start, burst_s, timer - DT)
-        obs, _, terminated, truncated, infos = env.step(
-            np.where(timer[:, None] > 0, 1.0, 0.0) * np.ones((n, 3))
-        )
+        # A burst of burst_s from this step (a gate's hold: at least this step).
+        timer = np.where(start, max(burst_s, DT / 2), timer - DT)
+        base = np.zeros((n, 3)) if actor is None else actor(obs)
+        obs, _, terminated, truncated, infos = env.step(np.where(timer[:, None] > 0, 1.0, base))
         done |= terminated | truncated
         distance = np.asarray(infos["distance_m"])
     goal = np.asarray(infos["end_reason"]) == "goal"
@@ -77,17 +101,33 @@ def run(
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--split", default="validation", choices=["validation", "test"])
+    parser.add_argument("--policy", help="a torque-mode policy to burst on (default: the SMC)")
+    parser.add_argument("--train-seeds", type=int, help="the first N train seeds (100, …)")
+    parser.add_argument(
+        "--triggers", help="comma-separated rows to run: none, distance, or a trigger (all)"
+    )
     args = parser.parse_args()
-    seeds = list(TRACTION_V2.task("step").seeds(args.split))
+    if args.train_seeds:
+        seeds, where = list(range(100, 100 + args.train_seeds)), "train"
+    else:
+        seeds, where = list(TRACTION_V2.task("step").seeds(args.split)), args.split
     rows = [("none", 0.0, 0.0)]
     rows += [("distance", d, s) for d in (1.5, 1.6, 1.7) for s in (1.0, 2.0, 3.0)]
     rows += [("front torque", t, s) for t in (1.4, 1.7, 2.0) for s in (1.0, 2.0, 3.0)]
     rows += [("pitch rate", t, s) for t in (0.01, 0.02, 0.04) for s in (1.0, 2.0, 4.0)]
-    print(f"the step, {args.split} seeds {seeds}: the estimator SMC with +1 bursts on every wheel")
+    rows += [("bogie", t, s) for t in (0.02, 0.03, 0.04) for s in (0.0, 0.5, 1.0)]
+    if args.triggers:
+        chosen = args.triggers.split(",")
+        unknown = set(chosen) - {row[0] for row in rows}
+        if unknown:
+            parser.error(f"--triggers: unknown {sorted(unknown)}")
+        rows = [row for row in rows if row[0] in chosen]
+    what = "the estimator SMC with +1" if args.policy is None else f"{args.policy} with full-torque"
+    print(f"the step, {where} seeds {seeds}: {what} bursts on every wheel")
     print("| trigger | threshold | burst s | goals | within the band | J/m |")
     print("|---|---:|---:|---:|---:|---:|")
     for trigger, threshold, burst in rows:
-        goals, in_band, jm = run(seeds, trigger, threshold, burst)
+        goals, in_band, jm = run(seeds, trigger, threshold, burst, args.policy)
         n = len(seeds)
         print(f"| {trigger} | {threshold:g} | {burst:g} | {goals}/{n} | {in_band}/{n} | {jm:.1f} |")
     return 0
