@@ -113,7 +113,7 @@ generalisation: build ## the pretrained policies and the SMCs on the held-out so
 	mkdir -p results
 	$(PY) scripts/generalisation.py --suite $(SUITE) --json results/generalisation$(SUITE_TAG).json
 
-train: build ## the headline recipe, the shipped pretrained/ars-linear-torque-band-v2 retrained on traction-v2: ARS, linear, torque (252 iterations, ≈ 15 min → results/train/ars-linear-torque-v2), then fine-tuned with the steps above the speed band priced (67 iterations, ≈ 20–32 min) → results/train/ars-linear-torque-band-v2, then its leaderboard
+train: build ## the headline recipe, the shipped pretrained/ars-linear-torque-band-v2 retrained on traction-v2: ARS, linear, torque (252 iterations, 15–22 min → results/train/ars-linear-torque-v2), then fine-tuned with the steps above the speed band priced (67 iterations, 15 min) → results/train/ars-linear-torque-band-v2, then its leaderboard (40 min in all on the 2-core VM)
 	$(PY) -m bekker train --suite traction-v2 --seed 0 --action-mode torque --iterations 252 \
 	  --step-size 0.02 --noise 0.05 --no-leaderboard --out results/train/ars-linear-torque-v2
 	$(PY) -m bekker train --suite traction-v2 --seed 0 --action-mode torque --iterations 67 \
