@@ -64,7 +64,7 @@ test-rust: ## cargo test over the pure-Rust crates (the pyo3 crate needs Python 
 	$(CARGO_TEST)
 
 # pytest-xdist: one worker per core, each test file on one worker (a file's module fixtures are
-# built once). On the 2-core VM the suite ran in 8 minutes so, about half its serial time.
+# built once). On the 2-core VM the suite ran in 8 minutes, about half its serial 15.5.
 test-python: dev build ## the pytest suite against the installed extension, one worker per core
 	$(PY) -m pytest -n auto --dist loadfile
 

@@ -14,8 +14,8 @@ prints the goals, the goals within the band (at most a tenth of the steps above 
 per metre.
 
 With ``--policy`` (a torque-mode policy file or ``pretrained/NAME``) the bursts are full torque on
-every wheel in place of that policy's action, and ``--train-seeds N`` runs the step's first N
-train seeds (100, 101, …) instead of a held-out split. Thresholds are in the sensed units (rad,
+every wheel in place of that policy's action, and ``--train-seeds N`` runs N of the step's train
+seeds, from 100 (100, 101, …), instead of a held-out split. Thresholds are in the sensed units (rad,
 rad/s, N·m) whatever the policy's observation normalisation.
 """
 
@@ -36,8 +36,9 @@ DT = 0.05
 #: A trigger re-arms this long after its burst ends, s.
 REARM_S = 4.0
 #: Observation components (docs/environments.md): the front motor's torque, the pitch rate, the
-#: bogie angle (positive when the middle wheel is above the front one's line: the bogie tilted
-#: back, as it is when the front and middle wheels are on the step and the rear is not).
+#: bogie angle (the bogie carries the middle and rear wheels; relative to the rocker, positive
+#: when the middle wheel is above the rear one — the bogie tilted back, as it is when the front
+#: and middle wheels are up the step and the rear is not).
 TRIGGERS = {"front torque": 3, "pitch rate": 7, "bogie": 8}
 #: Triggers that gate: they fire at every step their term is beyond the threshold (no re-arming).
 GATES = {"bogie"}
@@ -49,7 +50,7 @@ def run(
     """(goals, goals within the band, J/m) of the estimator SMC (or ``policy``, a torque-mode
     policy: the bursts replace its action) with bursts on the step task.
     ``trigger``: ``none``, ``distance`` (once, at ``threshold`` m of path; privileged) or a key
-    of :data:`TRIGGERS` (whenever the raw term exceeds ``threshold``, re-armed after
+    of :data:`TRIGGERS` (whenever the sensed term exceeds ``threshold``, re-armed after
     :data:`REARM_S`; a gate of :data:`GATES` at every such step, ``burst_s`` its hold after)."""
     task = TRACTION_V2.task("step")
     actor = load_policy(policy).actor() if policy is not None else None
@@ -100,24 +101,29 @@ def run(
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--split", default="validation", choices=["validation", "test"])
+    parser.add_argument("--split", choices=["validation", "test"], help="(default: validation)")
     parser.add_argument("--policy", help="a torque-mode policy to burst on (default: the SMC)")
-    parser.add_argument("--train-seeds", type=int, help="the first N train seeds (100, …)")
+    parser.add_argument("--train-seeds", type=int, help="N train seeds from 100 (100, 101, …)")
     parser.add_argument(
-        "--triggers", help="comma-separated rows to run: none, distance, or a trigger (all)"
+        "--triggers",
+        help="comma-separated rows to run: none, distance, 'front torque', 'pitch rate', bogie "
+        "(default: all)",
     )
     args = parser.parse_args()
-    if args.train_seeds:
+    if args.train_seeds is not None:
+        if args.train_seeds < 1 or args.split is not None:
+            parser.error("--train-seeds takes N ≥ 1, and no --split")
         seeds, where = list(range(100, 100 + args.train_seeds)), "train"
     else:
-        seeds, where = list(TRACTION_V2.task("step").seeds(args.split)), args.split
+        where = args.split or "validation"
+        seeds = list(TRACTION_V2.task("step").seeds(where))
     rows = [("none", 0.0, 0.0)]
     rows += [("distance", d, s) for d in (1.5, 1.6, 1.7) for s in (1.0, 2.0, 3.0)]
     rows += [("front torque", t, s) for t in (1.4, 1.7, 2.0) for s in (1.0, 2.0, 3.0)]
     rows += [("pitch rate", t, s) for t in (0.01, 0.02, 0.04) for s in (1.0, 2.0, 4.0)]
     rows += [("bogie", t, s) for t in (0.02, 0.03, 0.04) for s in (0.0, 0.5, 1.0)]
     if args.triggers:
-        chosen = args.triggers.split(",")
+        chosen = [name.strip() for name in args.triggers.split(",")]
         unknown = set(chosen) - {row[0] for row in rows}
         if unknown:
             parser.error(f"--triggers: unknown {sorted(unknown)}")
