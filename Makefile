@@ -10,15 +10,12 @@ RUNTIME_STAMP := $(VENV)/.runtime-stamp
 DEV_STAMP := $(VENV)/.dev-stamp
 DOCS_STAMP := $(VENV)/.docs-stamp
 # The tests run optimised but without LTO and with parallel codegen (profile `citest`): the same
-# arithmetic as the release build (no fast-math: LTO and codegen units change inlining, not the
-# IEEE operations), compiled in less than half the time. `make test` builds the extension it
-# tests with it too, sharing the dependencies' artifacts with cargo test; the release build it
-# checks is the wheel's (check_wheel.py).
+# arithmetic as the release build, compiled in less than half the time.
 CARGO_TEST := cargo test --workspace --exclude bekker-bindings --profile citest
 # maturin installs into the venv it finds through VIRTUAL_ENV.
 IN_VENV := VIRTUAL_ENV=$(VENV_ABS) PATH=$(VENV_ABS)/bin:$$PATH
 
-.PHONY: help setup dev build build-citest wheel test test-steps wheel-background test-rust test-python test-wheel lint docs demo leaderboard step-climb passability generalisation train tune bench bench-ray soak clean
+.PHONY: help setup dev build wheel test test-steps wheel-background test-rust test-python test-wheel lint docs demo leaderboard step-climb passability generalisation train tune bench bench-ray soak clean
 
 help: ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  make %-12s %s\n", $$1, $$2}'
@@ -40,14 +37,11 @@ dev: $(DEV_STAMP) ## add the test and lint tools (pytest, pytest-xdist, hypothes
 build: setup ## build the native extension (release, with cargo's progress) and install bekker into .venv
 	$(if $(BUILT),@true,$(IN_VENV) maturin develop --release)
 
-build-citest: setup
-	$(IN_VENV) maturin develop --profile citest
-
 wheel: setup ## the release wheel → ./dist (abi3: one file for CPython ≥ 3.10; manylinux2014 on Linux, linked with zig from PyPI)
 	$(PY) -m pip install --quiet -r requirements-wheel.txt
 	$(IN_VENV) maturin build --release --zig --compatibility manylinux2014 --out dist
 
-test: dev build-citest ## build, then every Rust and Python test, the lints, the docs build and the wheel (what CI runs)
+test: dev build ## build, then every Rust and Python test, the lints, the docs build and the wheel (what CI runs)
 	@# The wheel's release build (its own target dir: zig links it) runs at the lowest priority
 	@# beside the tests instead of after them, on the cycles they leave (3.5 minutes alone on the
 	@# 2-core VM).
