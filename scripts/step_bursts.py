@@ -30,6 +30,7 @@ from gymnasium.vector import AutoresetMode
 from bekker import RoverVectorEnv, load_policy
 from bekker._common import merged
 from bekker.benchmark import TRACTION_V2
+from bekker.benchmark.results import IN_BAND_TOLERANCE
 
 #: The control step, s.
 DT = 0.05
@@ -93,7 +94,9 @@ def run(
         done |= terminated | truncated
         distance = np.asarray(infos["distance_m"])
     goal = np.asarray(infos["end_reason"]) == "goal"
-    in_band = goal & (np.asarray(infos["episode_cost"]) <= 0.1 * np.asarray(infos["episode_steps"]))
+    # The benchmark's "within the band" (EpisodeResult.goal_in_band); an ended episode has steps.
+    above = np.asarray(infos["episode_cost"]) / np.asarray(infos["episode_steps"])
+    in_band = goal & (above <= IN_BAND_TOLERANCE)
     energy = float(np.sum(infos["episode_energy_j"]) / np.sum(infos["episode_furthest_m"]))
     env.close()
     return int(goal.sum()), int(in_band.sum()), energy
