@@ -373,6 +373,10 @@ class Layout:
             parts += [w.ravel(), np.zeros(o)]
         return np.concatenate(parts)
 
+    def flatten(self, layers: Sequence[tuple[Any, Any]]) -> npt.NDArray[np.float64]:
+        """θ of a policy's (W, b) layers: the inverse of :meth:`layers`."""
+        return np.concatenate([np.concatenate([np.ravel(w), b]) for w, b in layers])
+
     def layers(self, theta: npt.NDArray[np.float64]) -> list[tuple[Any, Any]]:
         """The (W, b) of each layer of one θ."""
         out, k = [], 0
@@ -485,7 +489,7 @@ class Trainer:
         self.stats.count = count
         self.stats.mean = policy.obs_mean.copy()
         self.stats.m2 = policy.obs_std**2 * (count - 1)
-        return np.concatenate([np.concatenate([w.ravel(), b]) for w, b in policy.layers])
+        return self.layout.flatten(policy.layers)
 
     def episodes(self) -> list[tuple[Task, int]]:
         """This iteration's tasks and train seeds."""
@@ -671,9 +675,8 @@ def train(
 
 def validation_score(result: Any, cost_weight: float = 0.0) -> float:
     """A validation result's score: the mean over its tasks of the episodes' mean return, less
-    ``cost_weight`` × their mean cost (steps above the band) — the return alone at 0."""
-    if not cost_weight:
-        return float(result.overall()["return"])
+    ``cost_weight`` × their mean cost (steps above the band) — at 0, ``result.overall()["return"]``
+    to the bit (the same means in the same order)."""
     scores = [
         np.mean([e.episode_return - cost_weight * e.cost for e in result.by_task(t)])
         for t in result.tasks()
